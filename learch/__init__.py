@@ -1,0 +1,32 @@
+"""The learning problem: worlds, annotations, features, planning, demonstrations and LEARCH.
+
+Public names are imported lazily, so that ``import learch.grid`` does not pay for torch or
+numba. Each entry of ``_EXPORTS`` maps one public name to the module that defines it.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+_EXPORTS = {
+    "RoughnavError": "learch.errors",
+    "InputError": "learch.errors",
+    "FormatError": "learch.errors",
+    "NoPathError": "learch.errors",
+    "cell_centers": "learch.grid",
+    "World": "learch.world",
+    "save_world": "learch.world",
+    "load_world": "learch.world",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'learch' has no attribute {name!r}")
+    return getattr(importlib.import_module(_EXPORTS[name]), name)
+
+
+def __dir__() -> list[str]:
+    return __all__

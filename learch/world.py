@@ -1,0 +1,207 @@
+"""The physical ground truth of a map: elevation, rocks and vegetation, and its file format.
+
+A :class:`World` holds elevation samples at a fine resolution (default 0.5 m) following the grid
+convention of :mod:`learch.grid`, plus the rocks and plants standing on it. Everything else in the
+project (annotations, features, the hidden true cost, MuJoCo scenes) is derived from a World.
+
+File format (``.npz``, see ``docs/formats.md``): one array per field below, and a JSON metadata
+entry with ``format`` (``"roughnav.world"``), ``version``, ``resolution``, ``origin``, ``world_id``
+and ``units``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from learch.errors import FormatError, InputError
+from learch.fileio import load_npz, save_npz
+from learch.grid import check_cell_size
+
+WORLD_FORMAT = "roughnav.world"
+WORLD_VERSION = 1
+
+_ROCK_FIELDS = ("rock_xy", "rock_radius", "rock_height", "rock_seed")
+_PLANT_FIELDS = ("plant_xy", "plant_radius", "plant_height", "plant_density")
+
+
+def _empty(n: int = 0, d: int | None = None) -> np.ndarray:
+    return np.zeros((n,) if d is None else (n, d), dtype=np.float64)
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """Ground truth of one map. Arrays are read-only after construction.
+
+    Rocks sit on the ground at ``rock_xy``; ``rock_radius`` is their horizontal half-extent and
+    ``rock_height`` their height above the ground (both m, about 0.1-1.2 m). ``rock_seed`` seeds
+    each rock's mesh. Plants are shrubs or trees with a canopy of ``plant_radius`` (m), a height
+    of ``plant_height`` (m) and a foliage ``plant_density`` in [0, 1]. ``grass`` is a ground-cover
+    density field in [0, 1] on the elevation grid.
+    """
+
+    elevation: np.ndarray
+    """(H, W) float64, metres; row 0 at the southern edge."""
+    resolution: float = 0.5
+    """Spacing of the elevation samples, metres."""
+    origin: tuple[float, float] = (0.0, 0.0)
+    """South-west corner (x0, y0) of the sample grid, metres."""
+    rock_xy: np.ndarray = field(default_factory=lambda: _empty(0, 2))
+    """(N, 2) float64, metres."""
+    rock_radius: np.ndarray = field(default_factory=_empty)
+    """(N,) float64, metres."""
+    rock_height: np.ndarray = field(default_factory=_empty)
+    """(N,) float64, metres."""
+    rock_seed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    """(N,) int64, seeds of the rock meshes."""
+    plant_xy: np.ndarray = field(default_factory=lambda: _empty(0, 2))
+    """(M, 2) float64, metres."""
+    plant_radius: np.ndarray = field(default_factory=_empty)
+    """(M,) float64, canopy radius, metres."""
+    plant_height: np.ndarray = field(default_factory=_empty)
+    """(M,) float64, metres."""
+    plant_density: np.ndarray = field(default_factory=_empty)
+    """(M,) float64 in [0, 1]."""
+    grass: np.ndarray | None = None
+    """(H, W) float64 in [0, 1], or None for no ground cover."""
+    world_id: str = "world"
+    """A name that demonstrations and models refer to."""
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        elevation = np.array(self.elevation, dtype=np.float64)
+        if elevation.ndim != 2 or min(elevation.shape) < 2:
+            raise InputError(
+                f"elevation must be a 2-D array of at least 2x2, got {elevation.shape}"
+            )
+        if not np.all(np.isfinite(elevation)):
+            bad = int(np.count_nonzero(~np.isfinite(elevation)))
+            raise InputError(f"elevation holds {bad} NaN or infinite values; all must be finite")
+        set_(self, "elevation", elevation)
+        set_(self, "resolution", check_cell_size(self.resolution, "resolution"))
+        origin = tuple(float(v) for v in self.origin)
+        if len(origin) != 2 or not all(np.isfinite(origin)):
+            raise InputError(f"origin must be two finite numbers (x0, y0), got {self.origin!r}")
+        set_(self, "origin", origin)
+        grass = np.zeros_like(elevation) if self.grass is None else np.array(self.grass, float)
+        if grass.shape != elevation.shape:
+            raise InputError(f"grass has shape {grass.shape}, elevation has {elevation.shape}")
+        set_(self, "grass", grass)
+        self._set_group(_ROCK_FIELDS, ("rock_radius", "rock_height"))
+        self._set_group(_PLANT_FIELDS, ("plant_radius", "plant_height"))
+        for name in ("grass", "plant_density"):
+            values = getattr(self, name)
+            if values.size and (
+                not np.all(np.isfinite(values)) or values.min() < 0 or values.max() > 1
+            ):
+                raise InputError(f"{name} must lie in [0, 1], got [{values.min()}, {values.max()}]")
+        for name in (f.name for f in dataclasses.fields(self)):
+            value = getattr(self, name)
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+
+    def _set_group(self, names: tuple[str, ...], positive: tuple[str, ...]) -> None:
+        n = None
+        for name in names:
+            dtype = np.int64 if name.endswith("seed") else np.float64
+            value = np.array(getattr(self, name), dtype=dtype)
+            if name.endswith("xy"):
+                value = value.reshape(-1, 2)
+            if value.ndim != (2 if name.endswith("xy") else 1):
+                raise InputError(f"{name} has shape {value.shape}; expected one entry per item")
+            if n is None:
+                n = len(value)
+            elif len(value) != n:
+                raise InputError(f"{name} has {len(value)} entries, {names[0]} has {n}")
+            if not np.all(np.isfinite(value)):
+                raise InputError(f"{name} holds NaN or infinite values")
+            if name in positive and value.size and value.min() <= 0:
+                raise InputError(f"{name} must be > 0 m, got a minimum of {value.min()}")
+            object.__setattr__(self, name, value)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(rows, cols) of the elevation grid."""
+        return self.elevation.shape
+
+    @property
+    def size_m(self) -> tuple[float, float]:
+        """Extent (width along x, height along y) in metres."""
+        return (self.shape[1] * self.resolution, self.shape[0] * self.resolution)
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(xmin, ymin, xmax, ymax) of the map, metres."""
+        w, h = self.size_m
+        return (self.origin[0], self.origin[1], self.origin[0] + w, self.origin[1] + h)
+
+    def height_at(self, xy: np.ndarray) -> np.ndarray:
+        """Bilinear ground height (m) at ``(..., 2)`` points ``xy`` (m), clamped to the map."""
+        xy = np.asarray(xy, dtype=np.float64)
+        fx = (xy[..., 0] - self.origin[0]) / self.resolution - 0.5
+        fy = (xy[..., 1] - self.origin[1]) / self.resolution - 0.5
+        rows, cols = self.shape
+        fx = np.clip(fx, 0, cols - 1)
+        fy = np.clip(fy, 0, rows - 1)
+        c0 = np.minimum(np.floor(fx).astype(np.int64), cols - 2)
+        r0 = np.minimum(np.floor(fy).astype(np.int64), rows - 2)
+        tx, ty = fx - c0, fy - r0
+        z = self.elevation
+        return (
+            z[r0, c0] * (1 - tx) * (1 - ty)
+            + z[r0, c0 + 1] * tx * (1 - ty)
+            + z[r0 + 1, c0] * (1 - tx) * ty
+            + z[r0 + 1, c0 + 1] * tx * ty
+        )
+
+    def replace(self, **changes) -> World:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+def save_world(world: World, path: str | os.PathLike) -> None:
+    """Atomically write ``world`` to an ``.npz`` file (format ``roughnav.world`` v1)."""
+    arrays = {
+        f.name: getattr(world, f.name)
+        for f in dataclasses.fields(world)
+        if isinstance(getattr(world, f.name), np.ndarray)
+    }
+    meta = {
+        "format": WORLD_FORMAT,
+        "version": WORLD_VERSION,
+        "resolution": world.resolution,
+        "origin": list(world.origin),
+        "world_id": world.world_id,
+        "units": {"length": "m", "density": "1"},
+    }
+    save_npz(path, arrays, meta)
+
+
+def load_world(path: str | os.PathLike) -> World:
+    """Read a world written by :func:`save_world`; every error names the file and the field."""
+    arrays, meta = load_npz(path)
+    if meta.get("format") != WORLD_FORMAT:
+        raise FormatError(
+            f"{path}: field format: expected {WORLD_FORMAT!r}, got {meta.get('format')!r}"
+        )
+    if meta.get("version") != WORLD_VERSION:
+        raise FormatError(
+            f"{path}: field version: unknown world format version {meta.get('version')!r} "
+            f"(this roughnav reads version {WORLD_VERSION})"
+        )
+    if "elevation" not in arrays:
+        raise FormatError(f"{path}: field elevation: missing")
+    names = {f.name for f in dataclasses.fields(World)}
+    kwargs = {k: v for k, v in arrays.items() if k in names}
+    try:
+        return World(
+            resolution=meta.get("resolution", 0.5),
+            origin=tuple(meta.get("origin", (0.0, 0.0))),
+            world_id=str(meta.get("world_id", "world")),
+            **kwargs,
+        )
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from None

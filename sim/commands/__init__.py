@@ -1,0 +1,1 @@
+"""Subcommands of the ``roughnav`` CLI, one module per command group."""
