@@ -17,6 +17,21 @@ _EXPORTS = {
     "World": "learch.world",
     "save_world": "learch.world",
     "load_world": "learch.world",
+    "plan": "learch.planner",
+    "plan_many": "learch.planner",
+    "default_eps": "learch.planner",
+    "visitation": "learch.paths",
+    "path_cost": "learch.paths",
+    "cells_to_polyline": "learch.paths",
+    "polyline_to_cells": "learch.paths",
+    "true_cost": "learch.truecost",
+    "TrueCostConfig": "learch.truecost",
+    "Demo": "learch.demos",
+    "ExpertNoise": "learch.demos",
+    "generate_demos": "learch.demos",
+    "save_geojson": "learch.demos",
+    "load_geojson": "learch.demos",
+    "load_csv": "learch.demos",
 }
 
 __all__ = sorted(_EXPORTS)
