@@ -1,0 +1,696 @@
+"""Rerun recordings of a run: terrain, cost maps, paths and the robot over simulated time.
+
+This is the only module of the project that imports :mod:`rerun`. :func:`record_run` writes one
+``.rrd`` file, headless, through a local :class:`rerun.RecordingStream` (no global recording, so
+calls are re-entrant and thread-safe), and sends a default blueprint with it.
+
+Entity layout (``docs/recording.md`` has the full table):
+
+- ``world/terrain`` (static ``Mesh3D``), ``world/rocks``, ``world/vegetation`` (``Ellipsoids3D``);
+- ``world/cost_layers/<map>``: each cost map draped over the terrain (``Mesh3D``);
+- ``world/paths/<key>``: demonstrated and planned paths lifted to the terrain (``LineStrips3D``);
+- ``world/rollouts/<planner>/<i>``: the robot pose over time (``Transform3D``), with a static
+  ``body`` box and a ``verdict`` label shown from the moment the verdict is decided;
+- ``world/driven/<planner>/<i>``: the driven trace, growing over time (``LineStrips3D``);
+- ``maps/<map>/image`` and ``maps/<map>/paths/<key>``: each cost map as a north-up image with the
+  paths over it; ``legends/<map>``: its colour bar; ``maps/aerial`` the aerial image;
+- ``scalars/{speed,tilt_deg,wheel_torque,energy}/<planner>/<i>`` and ``logs/<planner>/<i>``.
+
+Every rollout starts at 0 s on the one timeline ``sim_time`` in its own entity subtree, so that
+scrubbing time drives every robot at once and the planners can be compared side by side.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from learch.errors import InputError
+from learch.fileio import atomic_write
+from learch.grid import check_cell_size, xy_to_cells
+from learch.world import World
+
+TIMELINE = "sim_time"
+"""The one timeline of a recording: seconds since the start of each rollout."""
+
+BODY_SIZE_M = (0.99, 0.67, 0.4)
+"""Length, width and height of the robot's body box, metres."""
+
+DEMO_COLOR = (255, 255, 255)
+PALETTE = (
+    (31, 119, 180),
+    (255, 127, 14),
+    (44, 160, 44),
+    (214, 39, 40),
+    (148, 103, 189),
+    (140, 86, 75),
+    (227, 119, 194),
+    (23, 190, 207),
+    (188, 189, 34),
+    (127, 127, 127),
+)
+"""Colours of the planners (tab10), given out in the sorted order of planner names."""
+
+VERDICT_COLORS = {
+    "reached": (40, 200, 60),
+    "stuck": (255, 150, 0),
+    "flipped": (230, 30, 30),
+    "timeout": (240, 220, 0),
+    "left_map": (170, 80, 230),
+    "unstable": (255, 0, 200),
+    "error": (128, 128, 128),
+}
+IMPASSABLE_COLOR = (200, 20, 20)
+"""Colour of the impassable cells (infinite, NaN or <= 0 cost) in cost images and layers."""
+
+TRACE_FIELDS = ("t", "pos", "quat_wxyz", "speed", "tilt", "wheel_torque", "energy", "distance")
+
+
+@dataclass(frozen=True)
+class RecordConfig:
+    """How a run is drawn and how much of it is kept."""
+
+    max_terrain_side: int = 200
+    """Most vertices along each side of the terrain and cost-layer meshes."""
+    cost_lift_m: float = 0.15
+    """Height of the cost layers above the ground, metres."""
+    path_lift_m: float = 0.4
+    """Height of the demonstrated and planned paths above the ground, metres."""
+    path_step_m: float = 1.0
+    """Spacing of the points a path is resampled at before lifting it to the terrain, metres."""
+    pose_rate_hz: float = 50.0
+    """Most samples per second of simulated time kept for poses and scalars."""
+    trail_keyframes: int = 200
+    """Most steps of the growing driven trace per rollout (its size grows as the square)."""
+    cost_colormap: str = "viridis"
+    """Matplotlib colormap of the costs: low cost dark, high cost bright."""
+    height_colormap: str = "gist_earth"
+    """Matplotlib colormap of the terrain when no aerial image is given."""
+
+    def __post_init__(self) -> None:
+        if int(self.max_terrain_side) != self.max_terrain_side or self.max_terrain_side < 2:
+            raise InputError(
+                f"max_terrain_side must be an integer >= 2, got {self.max_terrain_side!r}"
+            )
+        if int(self.trail_keyframes) != self.trail_keyframes or self.trail_keyframes < 2:
+            raise InputError(
+                f"trail_keyframes must be an integer >= 2, got {self.trail_keyframes!r}"
+            )
+        for name in ("cost_lift_m", "path_lift_m"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0:
+                raise InputError(f"{name} must be a finite number >= 0 m, got {value!r}")
+        for name in ("path_step_m", "pose_rate_hz"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value <= 0:
+                raise InputError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+def entity_part(name: str) -> str:
+    """A name made safe as one entity-path part: runs of other characters become ``_``.
+
+    Examples
+    --------
+    >>> entity_part("planned/hybrid #2")
+    'planned_hybrid_2'
+    """
+    part = re.sub(r"[^A-Za-z0-9_.\-]+", "_", str(name)).strip("_")
+    return part or "_"
+
+
+def _key_path(key: str) -> str:
+    """A ``/``-separated key (``"planned/hybrid"``) as entity-path parts."""
+    return "/".join(entity_part(p) for p in str(key).split("/") if p) or "_"
+
+
+def planner_colors(names: Sequence[str]) -> dict[str, tuple[int, int, int]]:
+    """Colour of each planner name: :data:`PALETTE` in sorted order; ``demo`` is white.
+
+    Examples
+    --------
+    >>> planner_colors(["true", "hybrid", "demo"])
+    {'demo': (255, 255, 255), 'hybrid': (31, 119, 180), 'true': (255, 127, 14)}
+    """
+    others = sorted({str(n) for n in names} - {"demo"})
+    colors = {n: PALETTE[i % len(PALETTE)] for i, n in enumerate(others)}
+    return {"demo": DEMO_COLOR, **colors} if "demo" in names else colors
+
+
+def _path_planner(key: str) -> str:
+    """The planner a path key names: its last ``/`` part (``planned/hybrid`` -> ``hybrid``)."""
+    return str(key).rstrip("/").split("/")[-1]
+
+
+def cost_to_rgb(cost: np.ndarray, colormap: str = "viridis") -> tuple[np.ndarray, dict]:
+    """Colour a cost map; impassable cells get :data:`IMPASSABLE_COLOR`.
+
+    Costs spanning a factor of 10 or more are coloured on a log scale, others linearly.
+
+    Parameters
+    ----------
+    cost : (R, C) float
+        Costs; non-finite or <= 0 means impassable.
+    colormap : str
+        A matplotlib colormap name.
+
+    Returns
+    -------
+    rgb : (R, C, 3) uint8
+    scale : dict
+        ``{"lo", "hi", "log", "colormap"}``: the cost range mapped onto the colormap.
+
+    Examples
+    --------
+    >>> rgb, scale = cost_to_rgb(np.array([[1.0, 100.0], [np.inf, 10.0]]))
+    >>> scale["log"], rgb[1, 0].tolist()
+    (True, [200, 20, 20])
+    """
+    import matplotlib
+
+    cost = np.asarray(cost, dtype=np.float64)
+    ok = np.isfinite(cost) & (cost > 0)
+    lo, hi = (float(cost[ok].min()), float(cost[ok].max())) if ok.any() else (1.0, 1.0)
+    log = hi >= 10 * lo
+    value = np.where(ok, cost, lo)
+    if log:
+        value, lo_v, hi_v = np.log10(value), math.log10(lo), math.log10(hi)
+    else:
+        lo_v, hi_v = lo, hi
+    u = (value - lo_v) / (hi_v - lo_v) if hi_v > lo_v else np.zeros_like(value)
+    rgb = (matplotlib.colormaps[colormap](np.clip(u, 0, 1))[..., :3] * 255).round()
+    rgb = rgb.astype(np.uint8)
+    rgb[~ok] = IMPASSABLE_COLOR
+    return rgb, {"lo": lo, "hi": hi, "log": bool(log), "colormap": colormap}
+
+
+def colorbar_image(scale: dict, title: str) -> np.ndarray:
+    """A readable colour bar of a cost scale (ticks, title, impassable swatch) as an RGBA image.
+
+    Returns
+    -------
+    (H, W, 4) uint8
+    """
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.colors import LogNorm, Normalize
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
+
+    lo, hi = scale["lo"], scale["hi"]
+    if hi <= lo:
+        hi = lo * 1.001 + 1e-9
+    norm = LogNorm(lo, hi) if scale["log"] else Normalize(lo, hi)
+    fig = Figure(figsize=(4.8, 1.1), dpi=100)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.04, 0.55, 0.68, 0.2))
+    mappable = matplotlib.cm.ScalarMappable(norm=norm, cmap=scale["colormap"])
+    fig.colorbar(mappable, cax=ax, orientation="horizontal")
+    ax.set_title(f"{title}: cost ({'log' if scale['log'] else 'linear'} scale)", fontsize=9)
+    ax.tick_params(labelsize=8)
+    swatch = Patch(color=np.array(IMPASSABLE_COLOR) / 255, label="impassable")
+    fig.legend(handles=[swatch], loc="center right", fontsize=8, frameon=False)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba()).copy()
+
+
+def _grid_indices(n: int, most: int) -> np.ndarray:
+    """At most ``most`` sample indices spread evenly over ``0 .. n-1``, both ends included."""
+    return np.unique(np.linspace(0, n - 1, min(n, most)).round().astype(np.int64))
+
+
+def terrain_grid(world: World, max_side: int = 200) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The decimated terrain surface: vertices, triangles and normals.
+
+    Returns
+    -------
+    vertices : (n_r, n_c, 3) float32, metres
+        Elevation samples at the centres of their squares (every ``k``-th sample).
+    triangles : (2 (n_r-1)(n_c-1), 3) uint32
+        Counter-clockwise seen from above, indices into ``vertices.reshape(-1, 3)``.
+    normals : (n_r, n_c, 3) float32, unit
+
+    Examples
+    --------
+    >>> w = World(elevation=np.zeros((5, 5)), resolution=1.0)
+    >>> v, tri, nrm = terrain_grid(w, max_side=3)
+    >>> v.shape, tri.shape, v[0, 1].tolist(), nrm[0, 0].tolist()
+    ((3, 3, 3), (8, 3), [2.5, 0.5, 0.0], [0.0, 0.0, 1.0])
+    """
+    rows, cols = _grid_indices(world.shape[0], max_side), _grid_indices(world.shape[1], max_side)
+    xs = world.origin[0] + (cols + 0.5) * world.resolution
+    ys = world.origin[1] + (rows + 0.5) * world.resolution
+    z = world.elevation[np.ix_(rows, cols)]
+    x, y = np.meshgrid(xs, ys)
+    vertices = np.stack([x, y, z], axis=-1).astype(np.float32)
+    dz_dy, dz_dx = np.gradient(z, ys, xs)
+    normals = np.stack([-dz_dx, -dz_dy, np.ones_like(z)], axis=-1)
+    normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
+    n_r, n_c = z.shape
+    a = (np.arange(n_r - 1)[:, None] * n_c + np.arange(n_c - 1)[None, :]).ravel()
+    b, c, d = a + 1, a + n_c, a + n_c + 1
+    triangles = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)]).astype(np.uint32)
+    return vertices, triangles, normals.astype(np.float32)
+
+
+def _sample_image(image: np.ndarray, world: World, xy: np.ndarray) -> np.ndarray:
+    """Pixels of a south-up ``(h, w, 3)`` image covering the world, at ``(..., 2)`` points."""
+    h, w = image.shape[:2]
+    width, height = world.size_m
+    col = np.clip(((xy[..., 0] - world.origin[0]) * w / width).astype(np.int64), 0, w - 1)
+    row = np.clip(((xy[..., 1] - world.origin[1]) * h / height).astype(np.int64), 0, h - 1)
+    return image[row, col, :3]
+
+
+def _map_cells(xy: np.ndarray, shape: tuple[int, int], cell_size: float, world: World):
+    cells = xy_to_cells(xy, cell_size, world.origin)
+    return np.clip(cells[..., 0], 0, shape[0] - 1), np.clip(cells[..., 1], 0, shape[1] - 1)
+
+
+def lift_path(world: World, xy: np.ndarray, lift_m: float, step_m: float) -> np.ndarray:
+    """Resample a ``(K, 2)`` polyline every ``step_m`` metres and set z to ground + ``lift_m``.
+
+    Returns
+    -------
+    (M, 3) float32, metres
+        Every original vertex is kept, so corners stay sharp.
+
+    Examples
+    --------
+    >>> w = World(elevation=np.full((4, 4), 2.0), resolution=1.0)
+    >>> lift_path(w, np.array([[0.5, 0.5], [2.5, 0.5]]), 0.5, 1.0).tolist()
+    [[0.5, 0.5, 2.5], [1.5, 0.5, 2.5], [2.5, 0.5, 2.5]]
+    """
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    if len(xy) > 1:
+        seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        extra = np.linspace(0.0, s[-1], max(2, math.ceil(s[-1] / step_m) + 1))
+        s_all = np.union1d(s, extra)
+        xy = np.stack([np.interp(s_all, s, xy[:, 0]), np.interp(s_all, s, xy[:, 1])], axis=1)
+    z = world.height_at(xy) + lift_m
+    return np.column_stack([xy, z]).astype(np.float32)
+
+
+def _check_path(key: str, i: int, xy: Any) -> np.ndarray:
+    arr = np.asarray(xy, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 2 or len(arr) < 1 or not np.all(np.isfinite(arr)):
+        raise InputError(
+            f"paths[{key!r}][{i}] must be a (K, 2) array of finite x, y metres with K >= 1, "
+            f"got shape {arr.shape}"
+        )
+    return arr
+
+
+def _check_trace(planner: str, i: int, rollout: Any) -> dict[str, np.ndarray]:
+    where = f"rollouts[{planner!r}][{i}]"
+    trace = getattr(rollout, "trace", None)
+    if not isinstance(getattr(rollout, "verdict", None), str) or not isinstance(trace, Mapping):
+        raise InputError(
+            f"{where} must have a str verdict and a trace dict (a sim.rollout.Rollout)"
+        )
+    missing = [f for f in TRACE_FIELDS if f not in trace]
+    if missing:
+        raise InputError(f"{where}.trace lacks the fields {missing}")
+    out = {f: np.asarray(trace[f], dtype=np.float64) for f in TRACE_FIELDS}
+    n = len(out["t"])
+    widths = {"pos": 3, "quat_wxyz": 4, "wheel_torque": 4}
+    for name, arr in out.items():
+        want = (n, widths[name]) if name in widths else (n,)
+        if arr.shape != want:
+            raise InputError(f"{where}.trace[{name!r}] has shape {arr.shape}, expected {want}")
+    if n and (np.any(np.diff(out["t"]) < 0) or not np.all(np.isfinite(out["t"]))):
+        raise InputError(f"{where}.trace['t'] must be finite and non-decreasing")
+    return out
+
+
+def _decimate(t: np.ndarray, rate_hz: float) -> np.ndarray:
+    """Indices of samples at least ``1 / rate_hz`` apart, the first and the last one kept."""
+    if len(t) <= 2:
+        return np.arange(len(t))
+    bins = np.floor((t - t[0]) * rate_hz).astype(np.int64)
+    keep = np.flatnonzero(np.diff(bins, prepend=-1) > 0)
+    return np.union1d(keep, [len(t) - 1])
+
+
+class _Recorder:
+    """Writes one run into a local recording stream; one method per kind of content."""
+
+    def __init__(self, rec: Any, world: World, config: RecordConfig) -> None:
+        import rerun as rr
+
+        self.rr, self.rec, self.world, self.config = rr, rec, world, config
+        self.vertices, self.triangles, self.normals = terrain_grid(world, config.max_terrain_side)
+
+    def log_static(self, path: str, *entities: Any) -> None:
+        self.rec.log(path, *entities, static=True)
+
+    def terrain(self, aerial: np.ndarray | None) -> tuple[int, float]:
+        """Log the terrain mesh and the aerial image; return the image's rows and pixel size (m).
+
+        Without an aerial image, the elevation coloured by height stands in for it.
+        """
+        rr, v = self.rr, self.vertices
+        if aerial is None:
+            import matplotlib
+
+            z = self.world.elevation
+            u = (z - z.min()) / max(float(np.ptp(z)), 1e-9)
+            aerial = (matplotlib.colormaps[self.config.height_colormap](u)[..., :3] * 255).round()
+            aerial = aerial.astype(np.uint8)
+        colors = _sample_image(aerial, self.world, v[..., :2].astype(np.float64))
+        mesh = rr.Mesh3D(
+            vertex_positions=v.reshape(-1, 3),
+            triangle_indices=self.triangles,
+            vertex_normals=self.normals.reshape(-1, 3),
+            vertex_colors=colors.reshape(-1, 3),
+        )
+        self.log_static("world/terrain", mesh)
+        self.log_static(
+            "maps/aerial/image", rr.Image(np.ascontiguousarray(np.flipud(aerial[..., :3])))
+        )
+        return aerial.shape[0], self.world.size_m[1] / aerial.shape[0]
+
+    def obstacles(self) -> None:
+        rr, w = self.rr, self.world
+        if len(w.rock_xy):
+            ground = w.height_at(w.rock_xy)
+            centers = np.column_stack([w.rock_xy, ground])
+            halves = np.column_stack([w.rock_radius, w.rock_radius, w.rock_height])
+            rocks = rr.Ellipsoids3D(
+                centers=centers, half_sizes=halves, colors=(120, 110, 100), fill_mode="solid"
+            )
+            self.log_static("world/rocks", rocks)
+        if len(w.plant_xy):
+            ground = w.height_at(w.plant_xy)
+            centers = np.column_stack([w.plant_xy, ground + w.plant_height / 2])
+            halves = np.column_stack([w.plant_radius, w.plant_radius, w.plant_height / 2])
+            alpha = (80 + 150 * w.plant_density).astype(np.uint8)
+            colors = np.column_stack([np.tile([40, 140, 50], (len(alpha), 1)), alpha])
+            plants = rr.Ellipsoids3D(
+                centers=centers, half_sizes=halves, colors=colors.astype(np.uint8)
+            )
+            self.log_static("world/vegetation", plants)
+
+    def cost_map(self, name: str, cost: np.ndarray, cell_size: float) -> dict:
+        rr, part = self.rr, entity_part(name)
+        rgb, scale = cost_to_rgb(cost, self.config.cost_colormap)
+        image = rr.Image(np.flipud(rgb), magnification_filter="Nearest")
+        self.log_static(f"maps/{part}/image", image)
+        self.log_static(f"legends/{part}", rr.Image(colorbar_image(scale, name)))
+        rows, cols = _map_cells(self.vertices[..., :2], cost.shape, cell_size, self.world)
+        layer = self.vertices.copy()
+        layer[..., 2] += self.config.cost_lift_m
+        mesh = rr.Mesh3D(
+            vertex_positions=layer.reshape(-1, 3),
+            triangle_indices=self.triangles,
+            vertex_normals=self.normals.reshape(-1, 3),
+            vertex_colors=rgb[rows, cols].reshape(-1, 3),
+        )
+        self.log_static(f"world/cost_layers/{part}", mesh)
+        return scale
+
+    def paths(self, paths: dict[str, list[np.ndarray]], colors: dict, maps: dict) -> None:
+        """3-D paths over the terrain, and 2-D paths over each map image (pixel coordinates).
+
+        ``maps`` gives, per map entity part, the image's rows and its pixel size in metres.
+        """
+        rr, cfg = self.rr, self.config
+        for key, strips in paths.items():
+            color = colors[_path_planner(key)]
+            labels = [f"{key} #{i}" for i in range(len(strips))]
+            lifted = [lift_path(self.world, xy, cfg.path_lift_m, cfg.path_step_m) for xy in strips]
+            radius = 0.25 if key == "demo" else 0.18
+            self.log_static(
+                f"world/paths/{_key_path(key)}",
+                rr.LineStrips3D(lifted, colors=color, radii=radius, labels=labels),
+            )
+            for map_part, (n_rows, pixel_m) in maps.items():
+                px = [
+                    np.column_stack(
+                        [
+                            (xy[:, 0] - self.world.origin[0]) / pixel_m,
+                            n_rows - (xy[:, 1] - self.world.origin[1]) / pixel_m,
+                        ]
+                    )
+                    for xy in strips
+                ]
+                strips2d = rr.LineStrips2D(px, colors=color, radii=0.3, labels=labels)
+                self.log_static(f"maps/{map_part}/paths/{_key_path(key)}", strips2d)
+
+    def rollout(self, planner: str, i: int, rollout: Any, trace: dict, color: tuple) -> None:
+        rr, rec, cfg = self.rr, self.rec, self.config
+        sub = f"{entity_part(planner)}/{i}"
+        label = f"{planner} #{i}"
+        t = trace["t"]
+        if len(t):
+            keep = _decimate(t, cfg.pose_rate_hz)
+            times = [rr.TimeColumn(TIMELINE, duration=t[keep])]
+            quat_xyzw = trace["quat_wxyz"][keep][:, [1, 2, 3, 0]]
+            rec.send_columns(
+                f"world/rollouts/{sub}",
+                indexes=times,
+                columns=rr.Transform3D.columns(
+                    translation=trace["pos"][keep], quaternion=quat_xyzw
+                ),
+            )
+            half = np.array(BODY_SIZE_M) / 2
+            body = rr.Boxes3D(half_sizes=[half], colors=color, labels=[label], fill_mode="solid")
+            self.log_static(f"world/rollouts/{sub}/body", body)
+            series = {
+                "speed": trace["speed"][keep],
+                "tilt_deg": np.degrees(trace["tilt"][keep]),
+                "wheel_torque": trace["wheel_torque"][keep],
+                "energy": trace["energy"][keep],
+            }
+            for quantity, values in series.items():
+                names = [f"{label} wheel {w}" for w in range(4)] if values.ndim == 2 else [label]
+                style = rr.SeriesLines(colors=[color] * len(names), names=names)
+                self.log_static(f"scalars/{quantity}/{sub}", style)
+                rec.send_columns(
+                    f"scalars/{quantity}/{sub}",
+                    indexes=times,
+                    columns=rr.Scalars.columns(scalars=values),
+                )
+            self._trail(sub, trace, color)
+        self._verdict(sub, label, rollout, t)
+
+    def _trail(self, sub: str, trace: dict, color: tuple) -> None:
+        """The driven trace up to each keyframe: strip ``k`` holds keyframes ``0 .. k``."""
+        rr, t = self.rr, trace["t"]
+        n_key = min(self.config.trail_keyframes, len(t))
+        key_t = np.linspace(t[0], t[-1], n_key)
+        pos = np.column_stack([np.interp(key_t, t, trace["pos"][:, j]) for j in range(3)])
+        strips = [pos[: k + 1] for k in range(n_key)]
+        self.rec.send_columns(
+            f"world/driven/{sub}",
+            indexes=[rr.TimeColumn(TIMELINE, duration=key_t)],
+            columns=rr.LineStrips3D.columns(strips=strips),
+        )
+        self.log_static(f"world/driven/{sub}", rr.LineStrips3D.from_fields(colors=color, radii=0.1))
+
+    def _verdict(self, sub: str, label: str, rollout: Any, t: np.ndarray) -> None:
+        rr = self.rr
+        verdict = rollout.verdict
+        time_s = float(getattr(rollout, "time_s", math.nan))
+        if not math.isfinite(time_s) or time_s < 0:
+            time_s = float(t[-1]) if len(t) else 0.0
+        level = "INFO" if verdict == "reached" else "ERROR" if verdict == "error" else "WARN"
+        text = (
+            f"{label}: {verdict} after {time_s:.1f} s, "
+            f"{float(getattr(rollout, 'distance_m', math.nan)):.1f} m, "
+            f"{float(getattr(rollout, 'energy_j', math.nan)):.0f} J"
+        )
+        message = str(getattr(rollout, "message", "") or "")
+        if message:
+            text += f": {message}"
+        color = VERDICT_COLORS.get(verdict, VERDICT_COLORS["error"])
+        self.rec.set_time(TIMELINE, duration=time_s)
+        self.rec.log(f"logs/{sub}", rr.TextLog(text, level=level, color=color))
+        if len(t):
+            marker = rr.Points3D([[0.0, 0.0, 0.8]], radii=0.2, colors=color, labels=[verdict])
+            self.rec.log(f"world/rollouts/{sub}/verdict", marker)
+
+
+def default_blueprint(map_names: Sequence[str]) -> Any:
+    """The layout sent with a recording: the 3-D scene large; cost maps and scalars beside it.
+
+    The 3-D scene has one tab on the aerial terrain and one per cost map draped over it.
+    """
+    import rerun.blueprint as rrb
+
+    parts = [entity_part(n) for n in map_names]
+    base = ["+ /world/**", "- /world/cost_layers/**"]
+    scenes = [rrb.Spatial3DView(origin="/world", contents=base, name="terrain")]
+    scenes += [
+        rrb.Spatial3DView(
+            origin="/world", contents=[*base, f"+ /world/cost_layers/{p}/**"], name=f"cost: {n}"
+        )
+        for p, n in zip(parts, map_names, strict=True)
+    ]
+    maps = [rrb.Spatial2DView(origin="/maps/aerial", name="aerial")]
+    maps += [
+        rrb.Vertical(
+            rrb.Spatial2DView(origin=f"/maps/{p}", name=f"cost: {n}"),
+            rrb.Spatial2DView(origin=f"/legends/{p}", name="legend"),
+            row_shares=[4, 1],
+            name=n,
+        )
+        for p, n in zip(parts, map_names, strict=True)
+    ]
+    plots = [
+        rrb.TimeSeriesView(origin=f"/scalars/{q}", name=title)
+        for q, title in (
+            ("speed", "speed (m/s)"),
+            ("tilt_deg", "tilt (deg)"),
+            ("wheel_torque", "wheel torque (N m)"),
+            ("energy", "energy (J)"),
+        )
+    ]
+    side = rrb.Vertical(
+        rrb.Tabs(*maps, rrb.TextDocumentView(origin="/legend", name="legend")),
+        rrb.Tabs(*plots),
+        rrb.TextLogView(origin="/logs", name="verdicts"),
+        row_shares=[5, 4, 2],
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(rrb.Tabs(*scenes), side, column_shares=[3, 2]),
+        rrb.TimePanel(timeline=TIMELINE),
+        collapse_panels=False,
+    )
+
+
+def _legend_markdown(scales: dict[str, dict], colors: dict, paths: dict, cell_size: float | None):
+    def rgb(c):
+        return "#{:02x}{:02x}{:02x}".format(*c)
+
+    lines = ["# Legend", "", "## Cost maps", ""]
+    if cell_size is not None:
+        lines.append(f"Cells of {cell_size:g} m. Images are north up.")
+    for name, s in scales.items():
+        kind = "log" if s["log"] else "linear"
+        lines.append(
+            f"- **{name}**: {s['colormap']}, {kind} scale from {s['lo']:.4g} (dark) to "
+            f"{s['hi']:.4g} (bright); impassable {rgb(IMPASSABLE_COLOR)}"
+        )
+    lines += ["", "## Paths and robots", ""]
+    for name, c in colors.items():
+        lines.append(f"- `{name}`: {rgb(c)}")
+    lines += ["", "## Verdicts", ""]
+    lines += [f"- {v}: {rgb(c)}" for v, c in VERDICT_COLORS.items()]
+    return "\n".join(lines) + "\n"
+
+
+def record_run(
+    path: str | os.PathLike,
+    world: World,
+    *,
+    aerial: np.ndarray | None = None,
+    cost_maps: Mapping[str, np.ndarray] | None = None,
+    cell_size: float | None = None,
+    paths: Mapping[str, Sequence[np.ndarray]] | None = None,
+    rollouts: Mapping[str, Sequence[Any]] | None = None,
+    app_id: str = "roughnav",
+    config: RecordConfig | None = None,
+) -> Path:
+    """Write a rerun recording of a run to ``path`` (atomically) and return the path.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.rrd`` file to write; its folder must exist.
+    world : World
+        The map: terrain mesh, rocks and vegetation.
+    aerial : (h, w, 3) uint8, optional
+        An aerial image covering the world, row 0 at the southern edge (as every grid of the
+        project); colours the terrain. Without it the terrain is coloured by height.
+    cost_maps : dict of str to (R, C) float, optional
+        Cost maps on the grid of ``cell_size`` metres whose south-west corner is the world's
+        origin; non-finite or <= 0 costs are impassable.
+    cell_size : float, optional
+        Edge of a cost-map cell, metres; required when ``cost_maps`` is not empty.
+    paths : dict of str to list of (K, 2) float, optional
+        Polylines in map metres, e.g. ``"demo"``, ``"planned/hybrid"``. The last ``/`` part names
+        the planner, which gives the colour (the same as that planner's robots).
+    rollouts : dict of str to list of Rollout, optional
+        Per planner name, objects with the attributes of :class:`sim.rollout.Rollout`.
+    app_id : str
+        The rerun application id.
+    config : RecordConfig, optional
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    InputError
+        If an argument is malformed or the folder of ``path`` cannot be written.
+    """
+    import rerun as rr
+
+    config = config or RecordConfig()
+    path = Path(path)
+    cost_maps = dict(cost_maps or {})
+    paths = {
+        str(k): [_check_path(k, i, p) for i, p in enumerate(v)] for k, v in (paths or {}).items()
+    }
+    rollouts = {str(k): list(v) for k, v in (rollouts or {}).items()}
+    traces = {k: [_check_trace(k, i, r) for i, r in enumerate(v)] for k, v in rollouts.items()}
+    if cost_maps:
+        if cell_size is None:
+            raise InputError("cell_size (m) is required to record cost maps")
+        cell_size = check_cell_size(cell_size)
+    for name, cost in list(cost_maps.items()):
+        if entity_part(name) == "aerial":
+            raise InputError("cost_maps: the name 'aerial' is taken by the aerial image")
+        cost = np.asarray(cost, dtype=np.float64)
+        width, height = world.size_m
+        want = (math.ceil(height / cell_size - 1e-9), math.ceil(width / cell_size - 1e-9))
+        if cost.ndim != 2 or abs(cost.shape[0] - want[0]) > 1 or abs(cost.shape[1] - want[1]) > 1:
+            raise InputError(
+                f"cost_maps[{name!r}] has shape {cost.shape}; cells of {cell_size} m over a "
+                f"{width:g} x {height:g} m world need about {want}"
+            )
+        cost_maps[name] = cost
+    if aerial is not None:
+        aerial = np.asarray(aerial)
+        if aerial.ndim != 3 or aerial.shape[2] not in (3, 4) or aerial.dtype != np.uint8:
+            raise InputError(
+                f"aerial must be an (h, w, 3) uint8 image, got {aerial.shape} {aerial.dtype}"
+            )
+
+    colors = planner_colors([*(_path_planner(k) for k in paths), *rollouts])
+    rec = rr.RecordingStream(app_id)
+    stream = rec.binary_stream()
+    try:
+        rec.set_log_time_enabled(False)
+        rec.set_log_tick_enabled(False)
+        rec.send_blueprint(default_blueprint(list(cost_maps)))
+        recorder = _Recorder(rec, world, config)
+        recorder.obstacles()
+        aerial_rows, aerial_px = recorder.terrain(aerial)
+        scales = {n: recorder.cost_map(n, c, cell_size) for n, c in cost_maps.items()}
+        maps = {"aerial": (aerial_rows, aerial_px)}
+        maps.update({entity_part(n): (c.shape[0], cell_size) for n, c in cost_maps.items()})
+        recorder.paths(paths, colors, maps)
+        legend = _legend_markdown(scales, colors, paths, cell_size)
+        recorder.log_static("legend", rr.TextDocument(legend, media_type="text/markdown"))
+        for planner, runs in rollouts.items():
+            for i, (rollout, trace) in enumerate(zip(runs, traces[planner], strict=True)):
+                recorder.rollout(planner, i, rollout, trace, colors[planner])
+        rec.flush()
+        data = stream.read() or b""
+    finally:
+        rec.disconnect()
+    data += stream.read() or b""
+    with atomic_write(path, "wb") as handle:
+        handle.write(data)
+    return path
