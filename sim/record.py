@@ -238,10 +238,10 @@ def terrain_grid(world: World, max_side: int = 200) -> tuple[np.ndarray, np.ndar
 
     Examples
     --------
-    >>> w = World(elevation=np.zeros((5, 5)), resolution=1.0)
+    >>> w = World(elevation=np.tile(np.arange(5.0), (5, 1)), resolution=1.0)  # z = x - 0.5
     >>> v, tri, nrm = terrain_grid(w, max_side=3)
-    >>> v.shape, tri.shape, v[0, 1].tolist(), nrm[0, 0].tolist()
-    ((3, 3, 3), (8, 3), [2.5, 0.5, 0.0], [0.0, 0.0, 1.0])
+    >>> v.shape, tri.shape, v[0, 1].tolist(), [round(float(u), 3) + 0.0 for u in nrm[0, 0]]
+    ((3, 3, 3), (8, 3), [2.5, 0.5, 2.0], [-0.707, 0.0, 0.707])
     """
     rows, cols = _grid_indices(world.shape[0], max_side), _grid_indices(world.shape[1], max_side)
     xs = world.origin[0] + (cols + 0.5) * world.resolution
