@@ -1,0 +1,51 @@
+"""cga: the conformal geometric algebra G(4,1) in numpy.
+
+Multivectors are float64 arrays of shape ``(..., 32)`` on the blades :data:`BLADES`; they
+broadcast. e1..e4 square to +1, e5 to -1, e∞ = e4 + e5 and e0 = (e5 - e4) / 2. Grade-aware
+fast kernels on compact single-grade arrays are in :mod:`cga.graded`.
+"""
+
+from cga import graded
+from cga.algebra import BLADES, dual, gp, grade, lc, op, reverse
+from cga.entities import (
+    circle_through,
+    down,
+    line_through,
+    plane,
+    plane_params,
+    plane_through,
+    point_pair,
+    sphere,
+    sphere_params,
+    sphere_through,
+    up,
+)
+from cga.fit import fit_plane, fit_sphere
+from cga.versors import apply, rotor, translator
+
+__all__ = [
+    "BLADES",
+    "apply",
+    "circle_through",
+    "down",
+    "dual",
+    "fit_plane",
+    "fit_sphere",
+    "gp",
+    "grade",
+    "graded",
+    "lc",
+    "line_through",
+    "op",
+    "plane",
+    "plane_params",
+    "plane_through",
+    "point_pair",
+    "reverse",
+    "rotor",
+    "sphere",
+    "sphere_params",
+    "sphere_through",
+    "translator",
+    "up",
+]

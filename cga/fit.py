@@ -1,0 +1,148 @@
+"""Least-squares CGA fits of spheres and planes to point sets, batched over leading axes.
+
+The best IPNS entity s through points x_i minimises Σ (X_i · s)² subject to s² = 1
+(Hildenbrand & Hitzer 2008; Dorst 2014 shows that it is the Pratt fit). On the coordinates
+s = (s1, s2, s3, s∞, s0) each point gives X_i · s = w_iᵀ s with w_i = (x_i, -1, -½|x_i|²),
+so the fit is the generalised 5 x 5 eigenproblem B s = λ G s with B = Σ w_i w_iᵀ and
+G = I₃ ⊕ [[0, -1], [-1, 0]]; the residual is λ, and the answer is the eigenvector of the
+smallest positive λ. Fixing s0 = 0 gives the plane fit, which is exactly PCA.
+
+How it is solved, for every cell at once (no Python loop over the batch):
+
+1. The points of each cell are centred on their centroid and scaled to unit RMS radius; the
+   fit is similarity-invariant, and this makes B well conditioned.
+2. B = L Lᵀ (Cholesky, with a ridge of 1e-13 tr B so that an exact fit, where B is singular,
+   stays solvable; it moves the answer by about that relative amount).
+3. With y = Lᵀ s the pencil becomes the symmetric C y = μ y, C = L⁻¹ G L⁻ᵀ and μ = 1/λ. By
+   Sylvester's law C has G's inertia (four μ > 0, one μ < 0), so the smallest positive λ is
+   the largest μ, the last eigenvector of ``np.linalg.eigh``; s = L⁻ᵀ y.
+4. s is mapped back to the original frame, scaled to s² = 1 and signed so that s0 >= 0
+   (points inside a sphere then have X · s > 0).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cga._checks import as_float_array
+
+_G = np.eye(5)
+_G[3:, 3:] = [[0.0, -1.0], [-1.0, 0.0]]
+_RIDGE = 1e-13
+
+
+def _point_sets(points: object, name: str, minimum: int) -> np.ndarray:
+    array = as_float_array(points, name)
+    if array.ndim < 2 or array.shape[-1] != 3:
+        raise ValueError(f"{name} must have shape (..., K, 3), got shape {array.shape}")
+    if array.shape[-2] < minimum:
+        raise ValueError(
+            f"{name} must hold K >= {minimum} points per set, got K = {array.shape[-2]}"
+        )
+    return array
+
+
+def _vector(e123: np.ndarray, s_inf: np.ndarray, s_0: np.ndarray) -> np.ndarray:
+    """Full multivectors from (s1, s2, s3), s∞ and s0: e4 = s∞ - s0/2, e5 = s∞ + s0/2."""
+    out = np.zeros((*e123.shape[:-1], 32))
+    out[..., 1:4] = e123
+    out[..., 4] = s_inf - 0.5 * s_0
+    out[..., 5] = s_inf + 0.5 * s_0
+    return out
+
+
+def fit_sphere(points: np.ndarray) -> np.ndarray:
+    """Least-squares IPNS sphere of each point set (the CGA / Pratt fit).
+
+    Parameters
+    ----------
+    points : (..., K, 3) float64
+        K >= 4 points per set, metres; leading axes are batch axes.
+
+    Returns
+    -------
+    (..., 32) float64
+        IPNS vectors s with s² = 1 and e0 coefficient s0 >= 0; read them with
+        :func:`cga.sphere_params`. Nearly planar sets give s0 ≈ 0: the fit degrades
+        gracefully into a plane, which :func:`cga.plane_params` reads.
+
+    Raises
+    ------
+    ValueError
+        If the last axis is not 3, K < 4, or a value is not finite.
+
+    Examples
+    --------
+    >>> import numpy as np, cga
+    >>> pts = np.array([1.0, 2.0, 3.0]) + 2.0 * np.vstack([np.eye(3), -np.eye(3)])
+    >>> center, radius = cga.sphere_params(cga.fit_sphere(pts))
+    >>> np.round(center, 9).tolist(), float(np.round(radius, 9))
+    ([1.0, 2.0, 3.0], 2.0)
+    """
+    pts = _point_sets(points, "points", 4)
+    centroid = pts.mean(axis=-2)
+    centred = pts - centroid[..., None, :]
+    scale = np.sqrt(np.einsum("...ki,...ki->...", centred, centred) / pts.shape[-2])
+    scale = np.where(scale > 0, scale, 1.0)
+    y = centred / scale[..., None, None]
+    w = np.concatenate(
+        [y, -np.ones((*y.shape[:-1], 1)), -0.5 * np.einsum("...i,...i->...", y, y)[..., None]],
+        axis=-1,
+    )
+    b = np.matmul(np.swapaxes(w, -1, -2), w)
+    b += (_RIDGE * np.trace(b, axis1=-2, axis2=-1))[..., None, None] * np.eye(5)
+    l_inv = np.linalg.inv(np.linalg.cholesky(b))
+    c = l_inv @ _G @ np.swapaxes(l_inv, -1, -2)
+    _, vectors = np.linalg.eigh(c)
+    s = np.einsum("...ji,...j->...i", l_inv, vectors[..., -1])  # s = L⁻ᵀ y
+    v, s_inf, s_0 = s[..., :3], s[..., 3], s[..., 4]
+    # Undo y = (x - centroid) / scale: see docs/cga.md, "Fits".
+    v_x = scale[..., None] * v + s_0[..., None] * centroid
+    s_inf_x = (
+        scale**2 * s_inf
+        + scale * np.einsum("...i,...i->...", centroid, v)
+        + 0.5 * np.einsum("...i,...i->...", centroid, centroid) * s_0
+    )
+    norm2 = np.einsum("...i,...i->...", v_x, v_x) - 2.0 * s_inf_x * s_0
+    factor = np.where(s_0 < 0, -1.0, 1.0) / np.sqrt(norm2)
+    return _vector(v_x * factor[..., None], s_inf_x * factor, s_0 * factor)
+
+
+def fit_plane(points: np.ndarray) -> np.ndarray:
+    """Least-squares IPNS plane of each point set (the s0 = 0 CGA fit, which is PCA).
+
+    Parameters
+    ----------
+    points : (..., K, 3) float64
+        K >= 3 points per set, metres; leading axes are batch axes.
+
+    Returns
+    -------
+    (..., 32) float64
+        IPNS planes n + d e∞ with |n| = 1 (so π² = 1), n oriented to +z (ties: +y, then +x);
+        read them with :func:`cga.plane_params`.
+
+    Raises
+    ------
+    ValueError
+        If the last axis is not 3, K < 3, or a value is not finite.
+
+    Examples
+    --------
+    >>> import numpy as np, cga
+    >>> pts = np.array([[0, 0, 1.0], [1, 0, 1.0], [0, 1, 1.0], [1, 1, 1.0]])
+    >>> n, d = cga.plane_params(cga.fit_plane(pts))
+    >>> np.round(n, 12).tolist(), float(np.round(d, 12))
+    ([0.0, 0.0, 1.0], 1.0)
+    """
+    pts = _point_sets(points, "points", 3)
+    centroid = pts.mean(axis=-2)
+    centred = pts - centroid[..., None, :]
+    scatter = np.matmul(np.swapaxes(centred, -1, -2), centred)
+    _, vectors = np.linalg.eigh(scatter)
+    n = vectors[..., :, 0]
+    # Orient: first nonzero of (n_z, n_y, n_x) positive.
+    key = np.where(n[..., 2] != 0, n[..., 2], np.where(n[..., 1] != 0, n[..., 1], n[..., 0]))
+    n = n * np.where(key < 0, -1.0, 1.0)[..., None]
+    d = np.einsum("...i,...i->...", n, centroid)
+    return _vector(n, d, np.zeros_like(d))
