@@ -213,6 +213,7 @@ def import_heightmap(
     vertical_scale: float | None = None,
     origin: tuple[float, float] = (0.0, 0.0),
     world_id: str | None = None,
+    crop_to: float | None = None,
 ) -> World:
     """Import a DEM or heightmap file as a bare :class:`World` (no rocks, no plants).
 
@@ -230,6 +231,17 @@ def import_heightmap(
         South-west corner of the world, metres.
     world_id : str, optional
         Default: the file's stem.
+    crop_to : float, optional
+        Crop the east and north edges so that the map is a whole number of ``crop_to``-metre
+        cells (a whole multiple of ``resolution``), ready for annotation at that cell size.
+
+    Examples
+    --------
+    >>> import matplotlib.cbook
+    >>> dem = matplotlib.cbook.get_sample_data("jacksboro_fault_dem.npz", asfileobj=False)
+    >>> w = import_heightmap(dem, resolution=100.0, crop_to=400.0)
+    >>> w.shape, w.world_id
+    ((316, 296), 'jacksboro_fault_dem')
     """
     path = Path(path)
     resolution = check_cell_size(resolution, "resolution")
@@ -239,6 +251,16 @@ def import_heightmap(
     elevation, spacing = read_heightmap(path, pixel_size, vertical_scale)
     try:
         grid = resample(elevation, spacing, resolution)
+        if crop_to is not None:
+            k = round(check_cell_size(crop_to, "crop_to") / resolution)
+            if k < 1 or abs(k * resolution - crop_to) > 1e-9 * crop_to:
+                raise InputError(
+                    f"crop_to {crop_to} m must be a whole multiple of the resolution {resolution} m"
+                )
+            rows, cols = (grid.shape[0] // k) * k, (grid.shape[1] // k) * k
+            if rows == 0 or cols == 0:
+                raise InputError(f"crop_to {crop_to} m is larger than the map")
+            grid = grid[:rows, :cols]
         return World(
             elevation=grid,
             resolution=resolution,
