@@ -232,7 +232,7 @@ def _plane_fit(z: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray,
     w = z - z.mean(axis=-1, keepdims=True)
     gx = (w * u).sum(axis=-1) / np.sum(u * u)
     gy = (w * v).sum(axis=-1) / np.sum(v * v)
-    normal = np.stack([-gx, -gy, np.ones_like(gx)], axis=-1)
+    normal = np.stack([0.0 - gx, 0.0 - gy, np.ones_like(gx)], axis=-1)  # no -0.0
     normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
     residual = w - gx[..., None] * u - gy[..., None] * v
     return normal, np.sqrt(np.mean(residual**2, axis=-1)) * normal[..., 2]
