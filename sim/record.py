@@ -260,7 +260,7 @@ def terrain_grid(world: World, max_side: int = 200) -> tuple[np.ndarray, np.ndar
 
 
 def _sample_image(image: np.ndarray, world: World, xy: np.ndarray) -> np.ndarray:
-    """Pixels of a south-up ``(h, w, 3)`` image covering the world, at ``(..., 2)`` points."""
+    """Pixels at ``(..., 2)`` points (m) of an ``(h, w, 3)`` image covering the world, row 0 south."""
     h, w = image.shape[:2]
     width, height = world.size_m
     col = np.clip(((xy[..., 0] - world.origin[0]) * w / width).astype(np.int64), 0, w - 1)
@@ -352,7 +352,7 @@ class _Recorder:
         self.rec.log(path, *entities, static=True)
 
     def terrain(self, aerial: np.ndarray | None) -> tuple[int, float]:
-        """Log the terrain mesh and the aerial image; return the image's rows and pixel size (m).
+        """Log the terrain mesh and the north-up aerial image; return its rows and pixel (m).
 
         Without an aerial image, the elevation coloured by height stands in for it.
         """
@@ -360,11 +360,12 @@ class _Recorder:
         if aerial is None:
             import matplotlib
 
-            z = self.world.elevation
+            z = self.world.elevation[::-1]
             u = (z - z.min()) / max(float(np.ptp(z)), 1e-9)
             aerial = (matplotlib.colormaps[self.config.height_colormap](u)[..., :3] * 255).round()
             aerial = aerial.astype(np.uint8)
-        colors = _sample_image(aerial, self.world, v[..., :2].astype(np.float64))
+        aerial = np.ascontiguousarray(aerial[..., :3])
+        colors = _sample_image(aerial[::-1], self.world, v[..., :2].astype(np.float64))
         mesh = rr.Mesh3D(
             vertex_positions=v.reshape(-1, 3),
             triangle_indices=self.triangles,
@@ -372,9 +373,7 @@ class _Recorder:
             vertex_colors=colors.reshape(-1, 3),
         )
         self.log_static("world/terrain", mesh)
-        self.log_static(
-            "maps/aerial/image", rr.Image(np.ascontiguousarray(np.flipud(aerial[..., :3])))
-        )
+        self.log_static("maps/aerial/image", rr.Image(aerial))
         return aerial.shape[0], self.world.size_m[1] / aerial.shape[0]
 
     def obstacles(self) -> None:
@@ -608,8 +607,9 @@ def record_run(
     world : World
         The map: terrain mesh, rocks and vegetation.
     aerial : (h, w, 3) uint8, optional
-        An aerial image covering the world, row 0 at the southern edge (as every grid of the
-        project); colours the terrain. Without it the terrain is coloured by height.
+        An aerial image covering the world, north up (row 0 at the northern edge), as
+        :func:`learch.aerial.render_aerial` returns it; colours the terrain. Without it the
+        terrain is coloured by height.
     cost_maps : dict of str to (R, C) float, optional
         Cost maps on the grid of ``cell_size`` metres whose south-west corner is the world's
         origin; non-finite or <= 0 costs are impassable.

@@ -274,7 +274,7 @@ def render_report(metrics: Mapping[str, Any], run_dir: str | os.PathLike = ".") 
         ("Figures", figure_lines(metrics, run_dir)),
         ("Recording", recording_lines(metrics, run_dir)),
     ]
-    lines = [f"# roughnav run `{run_dir.resolve().name}`", ""]
+    lines = ["# roughnav run report", ""]
     for title, body in parts:
         lines += [f"## {title}", "", *body, ""]
     return "\n".join(lines)
