@@ -239,11 +239,14 @@ def _ravines(rng: np.random.Generator, n: int, res: float, cfg: TerrainConfig) -
     region = fractal_noise(rng, n, res, (60.0, 300.0), 4.0)
     if cfg.ravine_depth == 0.0 or cfg.ravine_fraction == 0.0:
         return np.zeros((n, n))
+    # |path| / |grad path| approximates the distance (m) to the ravine's centre line, so the
+    # walls get the same profile, and the same slope, everywhere along it.
     gy, gx = np.gradient(path, res)
-    typical_gradient = float(np.median(np.hypot(gx, gy)))
-    # The wall slope of depth * (1 - smoothstep(|path| / w)) peaks at 1.5 depth |grad| / w.
-    width = 1.5 * cfg.ravine_depth * typical_gradient / np.tan(np.radians(cfg.ravine_wall_deg))
-    profile = 1.0 - _smoothstep(np.abs(path) / width)
+    gradient = np.hypot(gx, gy)
+    distance = np.abs(path) / np.maximum(gradient, 0.2 * np.median(gradient))
+    # The slope of depth * (1 - smoothstep(distance / width)) peaks at 1.5 depth / width.
+    width = 1.5 * cfg.ravine_depth / np.tan(np.radians(cfg.ravine_wall_deg))
+    profile = 1.0 - _smoothstep(distance / width)
     threshold = np.quantile(region, 1.0 - cfg.ravine_fraction)
     mask = _smoothstep((region - threshold) / 0.5 + 0.5)
     return -cfg.ravine_depth * profile * mask
