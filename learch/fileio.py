@@ -28,6 +28,8 @@ META_KEY = "__meta__"
 def atomic_write(path: str | os.PathLike, mode: str = "wb") -> Iterator[io.IOBase]:
     """Open a temporary file beside ``path``; rename it onto ``path`` only if the block succeeds.
 
+    The file gets the permissions a plain ``open`` would give it (``0o666`` less the umask).
+
     Raises
     ------
     InputError
@@ -46,11 +48,18 @@ def atomic_write(path: str | os.PathLike, mode: str = "wb") -> Iterator[io.IOBas
             yield handle
             handle.flush()
             os.fsync(handle.fileno())
+            os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_text(path: str | os.PathLike, text: str) -> None:
