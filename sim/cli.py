@@ -39,9 +39,16 @@ def _version() -> str:
         return "unknown"
 
 
+class OneLineErrorParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose usage errors are one line on stderr, then exit status 2."""
+
+    def error(self, message: str):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser, with every command module that is present registered."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineErrorParser(
         prog="roughnav",
         description=(
             "Learn rough-terrain cost functions from demonstrations (LEARCH over CGA features) "

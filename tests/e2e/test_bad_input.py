@@ -1,0 +1,167 @@
+"""The CLI's bad-input contract, driven as a subprocess.
+
+Every case must exit with status 2, print exactly one line that names the problem, show no
+traceback, and leave nothing behind in the output folder.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from learch.fileio import save_npz
+from learch.world import load_world, save_world
+
+ENV = {**os.environ, "MUJOCO_GL": "egl"}
+
+
+def roughnav(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "sim.cli", *args],
+        cwd=cwd,
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def assert_bad_input(result: subprocess.CompletedProcess, *words: str) -> None:
+    assert result.returncode == 2, (result.returncode, result.stderr)
+    assert "Traceback" not in result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, result.stderr
+    for word in words:
+        assert word.lower() in lines[0].lower(), (word, lines[0])
+
+
+def assert_only(folder: Path, names: set[str]) -> None:
+    assert {p.name for p in folder.iterdir()} == names
+
+
+@pytest.fixture(scope="module")
+def world_file(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("worlds")
+    out = folder / "w.npz"
+    done = roughnav(
+        "world", "generate", "--seed", "3", "--size", "48", "--out", str(out), cwd=folder
+    )
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+def test_missing_file(tmp_path):
+    result = roughnav("world", "show", "nope.npz", "--out", "x.png", cwd=tmp_path)
+    assert_bad_input(result, "nope.npz", "does not exist")
+    assert_only(tmp_path, set())
+
+
+def test_truncated_npz(tmp_path, world_file):
+    (tmp_path / "cut.npz").write_bytes(world_file.read_bytes()[:200])
+    result = roughnav("world", "show", "cut.npz", "--out", "x.png", cwd=tmp_path)
+    assert_bad_input(result, "cut.npz")
+    assert_only(tmp_path, {"cut.npz"})
+
+
+def test_corrupt_npz(tmp_path):
+    (tmp_path / "junk.npz").write_bytes(b"this is not a zip archive at all" * 10)
+    result = roughnav("world", "show", "junk.npz", "--out", "x.png", cwd=tmp_path)
+    assert_bad_input(result, "junk.npz")
+    assert_only(tmp_path, {"junk.npz"})
+
+
+def test_wrong_format_version(tmp_path):
+    save_npz(
+        tmp_path / "v9.npz",
+        {"elevation": np.zeros((8, 8))},
+        {"format": "roughnav.world", "version": 9, "resolution": 0.5},
+    )
+    result = roughnav("world", "show", "v9.npz", "--out", "x.png", cwd=tmp_path)
+    assert_bad_input(result, "v9.npz", "version")
+    assert_only(tmp_path, {"v9.npz"})
+
+
+def test_nan_in_elevation(tmp_path, world_file):
+    arrays_world = load_world(world_file)
+    elevation = arrays_world.elevation.copy()
+    elevation[3, 4] = np.nan
+    save_npz(
+        tmp_path / "nan.npz",
+        {"elevation": elevation},
+        {"format": "roughnav.world", "version": 1, "resolution": 0.5},
+    )
+    result = roughnav("world", "show", "nan.npz", "--out", "x.png", cwd=tmp_path)
+    assert_bad_input(result, "nan.npz", "elevation")
+    assert_only(tmp_path, {"nan.npz"})
+
+
+def test_unwritable_output_folder(tmp_path, world_file):
+    (tmp_path / "afile").write_text("not a folder")
+    result = roughnav("world", "show", str(world_file), "--out", "afile/sub/x.png", cwd=tmp_path)
+    assert_bad_input(result, "afile")
+    assert_only(tmp_path, {"afile"})
+
+
+def test_empty_demonstration_file(tmp_path, world_file):
+    (tmp_path / "empty.geojson").write_text("")
+    result = roughnav(
+        "simulate",
+        "--world",
+        str(world_file),
+        "--path",
+        "empty.geojson",
+        "--out",
+        "run",
+        cwd=tmp_path,
+    )
+    assert_bad_input(result, "empty.geojson")
+    assert_only(tmp_path, {"empty.geojson"})
+
+
+def test_demonstrations_outside_the_map(tmp_path, world_file):
+    world = load_world(world_file)
+    x1, y1 = world.bounds[2:]
+    track = {
+        "type": "FeatureCollection",
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {"world_id": world.world_id},
+                "geometry": {
+                    "type": "LineString",
+                    "coordinates": [[5.0, 5.0], [x1 + 30.0, y1 + 30.0]],
+                },
+            }
+        ],
+    }
+    (tmp_path / "out.geojson").write_text(json.dumps(track))
+    result = roughnav(
+        "simulate",
+        "--world",
+        str(world_file),
+        "--path",
+        "out.geojson",
+        "--out",
+        "run",
+        cwd=tmp_path,
+    )
+    assert_bad_input(result, "out.geojson")
+    assert_only(tmp_path, {"out.geojson"})
+
+
+def test_world_file_is_never_overwritten_by_a_failed_run(tmp_path, world_file):
+    target = tmp_path / "w.npz"
+    save_world(load_world(world_file), target)
+    before = target.read_bytes()
+    result = roughnav(
+        "world", "generate", "--seed", "1", "--size", "-5", "--out", str(target), cwd=tmp_path
+    )
+    assert_bad_input(result, "size")
+    assert target.read_bytes() == before
+    assert_only(tmp_path, {"w.npz"})
