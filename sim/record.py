@@ -260,7 +260,7 @@ def terrain_grid(world: World, max_side: int = 200) -> tuple[np.ndarray, np.ndar
 
 
 def _sample_image(image: np.ndarray, world: World, xy: np.ndarray) -> np.ndarray:
-    """Pixels at ``(..., 2)`` points (m) of an ``(h, w, 3)`` image covering the world, row 0 south."""
+    """Pixels at ``(..., 2)`` points (m) of an ``(h, w, 3)`` image of the world, row 0 south."""
     h, w = image.shape[:2]
     width, height = world.size_m
     col = np.clip(((xy[..., 0] - world.origin[0]) * w / width).astype(np.int64), 0, w - 1)
@@ -393,7 +393,10 @@ class _Recorder:
             alpha = (80 + 150 * w.plant_density).astype(np.uint8)
             colors = np.column_stack([np.tile([40, 140, 50], (len(alpha), 1)), alpha])
             plants = rr.Ellipsoids3D(
-                centers=centers, half_sizes=halves, colors=colors.astype(np.uint8)
+                centers=centers,
+                half_sizes=halves,
+                colors=colors.astype(np.uint8),
+                fill_mode="MajorWireframe",
             )
             self.log_static("world/vegetation", plants)
 
@@ -667,6 +670,15 @@ def record_run(
                 f"aerial must be an (h, w, 3) uint8 image, got {aerial.shape} {aerial.dtype}"
             )
 
+    for what, names, to_part in (
+        ("cost_maps", list(cost_maps), entity_part),
+        ("paths", list(paths), _key_path),
+        ("rollouts", list(rollouts), entity_part),
+    ):
+        parts = [to_part(n) for n in names]
+        clash = sorted({n for n, p in zip(names, parts, strict=True) if parts.count(p) > 1})
+        if clash:
+            raise InputError(f"{what}: the names {clash} map to the same entity path")
     colors = planner_colors([*(_path_planner(k) for k in paths), *rollouts])
     rec = rr.RecordingStream(app_id)
     stream = rec.binary_stream()

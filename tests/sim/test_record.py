@@ -340,6 +340,7 @@ def test_recordings_are_reentrant(tmp_path):
             r"rollouts\['a'\]\[0\].trace lacks",
         ),
         ({"aerial": np.zeros((4, 4), np.uint8)}, "aerial"),
+        ({"paths": {"a b": [DEMO], "a_b": [DEMO]}}, r"paths: the names \['a b', 'a_b'\]"),
     ],
 )
 def test_bad_inputs_name_the_field_and_write_nothing(tmp_path, kwargs, match):
