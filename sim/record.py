@@ -687,6 +687,7 @@ def record_run(
         rec.set_log_tick_enabled(False)
         rec.send_blueprint(default_blueprint(list(cost_maps)))
         recorder = _Recorder(rec, world, config)
+        recorder.log_static("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP)  # x east, y north
         recorder.obstacles()
         aerial_rows, aerial_px = recorder.terrain(aerial)
         scales = {n: recorder.cost_map(n, c, cell_size) for n, c in cost_maps.items()}

@@ -145,6 +145,7 @@ def test_recording_passes_rerun_verify(recorded):
 
 
 EXPECTED_ENTITIES = {
+    "/world",
     "/world/terrain",
     "/world/rocks",
     "/world/vegetation",
@@ -181,6 +182,13 @@ def test_entity_paths_read_back_with_rerun_stats_and_chunk_reader(recorded):
     assert from_cli >= EXPECTED_ENTITIES
     schema_paths = set(rr.chunk.RrdReader(path).store().schema().entity_paths())
     assert schema_paths >= EXPECTED_ENTITIES
+
+
+def test_world_is_z_up(recorded):
+    table = recorded[3]["/world"]
+    name = next(c for c in table.column_names if c.startswith("ViewCoordinates:"))
+    z_up = [int(d) for d in rr.ViewCoordinates.RIGHT_HAND_Z_UP.coordinates]  # right, forward, up
+    assert table.column(name).to_pylist()[0] == [z_up]
 
 
 def test_robot_pose_is_the_trace_with_xyzw_quaternions(recorded):
