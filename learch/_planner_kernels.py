@@ -32,14 +32,18 @@ STATUS_NO_PATH = 1
 
 
 @njit(cache=True, nogil=True)
-def min_passable(cost: np.ndarray) -> float:
-    """Smallest finite, positive entry of ``cost`` (``inf`` when there is none)."""
+def min_passable(cost, loss, has_loss, margin, eps):
+    """Smallest (augmented) cost of a passable cell, ``inf`` when there is none."""
     flat = cost.ravel()
+    flat_loss = loss.ravel()
     best = np.inf
     for i in range(flat.size):
         v = flat[i]
-        if v > 0.0 and v < best:
-            best = v
+        if v > 0.0 and v < np.inf:
+            if has_loss:
+                v = max(v - margin * flat_loss[i], eps)
+            if v < best:
+                best = v
     return best
 
 
@@ -155,7 +159,9 @@ def _search(
 
 
 @njit(cache=True, nogil=True)
-def plan_batch(cost, loss, loss_per_query, has_loss, margin, eps, starts, goals, cell_size, h_w):
+def plan_batch(
+    cost, loss, loss_per_query, has_loss, margin, eps, starts, goals, cell_size, heuristic
+):
     """Plan ``len(starts)`` queries on one cost grid, reusing one workspace.
 
     Parameters
@@ -167,7 +173,9 @@ def plan_batch(cost, loss, loss_per_query, has_loss, margin, eps, starts, goals,
         Augmented cost ``max(cost - margin * loss, eps)`` on passable cells when ``has_loss``.
     starts, goals : (N,) int64 flat node indices
     cell_size : float
-    h_w : (N,) float64 per-query heuristic weight (``min cost * cell_size``; 0 = Dijkstra)
+    heuristic : bool
+        A* with the octile distance times the least passable (augmented) cost times
+        ``cell_size``, else Dijkstra.
 
     Returns
     -------
@@ -189,10 +197,14 @@ def plan_batch(cost, loss, loss_per_query, has_loss, margin, eps, starts, goals,
     offsets = np.zeros(nq + 1, dtype=np.int64)
     nodes = np.empty(max(64, 4 * (cost.shape[0] + cols)), dtype=np.int64)
     used = 0
+    h_w = 0.0
     for q in range(nq):
         li = q if loss_per_query else 0
+        if heuristic and (q == 0 or loss_per_query):
+            lowest = min_passable(cost, loss[li], has_loss, margin, eps)
+            h_w = lowest * cell_size if lowest < np.inf else 0.0
         total = _search(
-            cost, loss[li], has_loss, margin, eps, starts[q], goals[q], cell_size, h_w[q],
+            cost, loss[li], has_loss, margin, eps, starts[q], goals[q], cell_size, h_w,
             dist, pos, came, hk, hn,
         )  # fmt: skip
         if total == np.inf:

@@ -137,27 +137,41 @@ def _check_endpoints(cost: np.ndarray, cells: np.ndarray, name: str) -> np.ndarr
     return r * cols + c
 
 
-def _h_weight(cost: np.ndarray, heuristic: bool, has_loss: bool, eps: float, h: float) -> float:
-    if not heuristic:
-        return 0.0
-    # Under a loss every passable cell may fall to ε; the plain minimum is the bound otherwise.
-    lowest = eps if has_loss else _k.min_passable(cost)
-    return float(lowest * h) if np.isfinite(lowest) else 0.0
+def _endpoint(cost: np.ndarray, cell, name: str) -> np.ndarray:
+    """The flat node index, as a (1,) int64 array, of one checked ``(row, col)`` cell."""
+    try:
+        r, c = cell
+        ri, ci = int(r), int(c)
+        ok = bool(ri == r and ci == c)
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise InputError(f"{name} must be one (row, col) cell of integers, got {cell!r}")
+    rows, cols = cost.shape
+    if not (0 <= ri < rows and 0 <= ci < cols):
+        raise InputError(
+            f"{name} {(ri, ci)} lies outside the grid: rows must be in [0, {rows - 1}] and "
+            f"cols in [0, {cols - 1}]"
+        )
+    value = float(cost[ri, ci])
+    if not (0.0 < value < np.inf):
+        raise InputError(
+            f"{name} {(ri, ci)} is on an impassable cell (cost {value!r}); costs must be finite "
+            "and > 0"
+        )
+    return np.array([ri * cols + ci], dtype=np.int64)
 
 
-def _run(cost, loss, per_query, has_loss, margin, eps, s, g, h, h_w):
+def _run(cost, loss, per_query, has_loss, margin, eps, s, g, h, heuristic):
     totals, status, nodes, offsets = _k.plan_batch(
-        cost, loss, per_query, has_loss, margin, eps, s, g, h, h_w
+        cost, loss, per_query, has_loss, margin, eps, s, g, h, heuristic
     )
-    cols = cost.shape[1]
-    out = []
-    for q in range(len(s)):
-        if status[q] != _k.STATUS_OK:
-            out.append(None)
-            continue
-        flat = nodes[offsets[q] : offsets[q + 1]]
-        out.append((np.stack([flat // cols, flat % cols], axis=1), float(totals[q])))
-    return out
+    rc = np.empty((len(nodes), 2), dtype=np.int64)
+    np.divmod(nodes, cost.shape[1], out=(rc[:, 0], rc[:, 1]))
+    return [
+        (rc[offsets[q] : offsets[q + 1]], float(totals[q])) if status[q] == _k.STATUS_OK else None
+        for q in range(len(s))
+    ]
 
 
 def plan(
@@ -216,19 +230,16 @@ def plan(
     h = float(cell_size)
     if not np.isfinite(h) or h <= 0:
         raise InputError(f"cell_size must be a finite number > 0 m, got {cell_size!r}")
-    s = _check_endpoints(cost, _as_cells(start, "start"), "start")
-    g = _check_endpoints(cost, _as_cells(goal, "goal"), "goal")
-    if len(s) != 1 or len(g) != 1:
-        raise InputError("start and goal must each be one (row, col) cell; use plan_many")
+    s = _endpoint(cost, start, "start")
+    g = _endpoint(cost, goal, "goal")
     has_loss = loss is not None
     margin, eps = _check_margin_eps(margin, eps, cost) if has_loss else (0.0, 1.0)
     loss3 = _as_loss(loss, cost, None) if has_loss else _NO_LOSS
-    h_w = np.array([_h_weight(cost, heuristic, has_loss, eps, h)])
-    (result,) = _run(cost, loss3, False, has_loss, margin, eps, s, g, h, h_w)
+    (result,) = _run(cost, loss3, False, has_loss, margin, eps, s, g, h, bool(heuristic))
     if result is None:
         raise NoPathError(
-            f"no path of passable cells joins start {tuple(np.asarray(start).tolist())} and goal "
-            f"{tuple(np.asarray(goal).tolist())} on the {cost.shape[0]}x{cost.shape[1]} cost grid"
+            f"no path of passable cells joins start {divmod(int(s[0]), cost.shape[1])} and goal "
+            f"{divmod(int(g[0]), cost.shape[1])} on the {cost.shape[0]}x{cost.shape[1]} cost grid"
         )
     return result
 
@@ -296,13 +307,14 @@ def plan_many(
     margin, eps = _check_margin_eps(margin, eps, cost) if has_loss else (0.0, 1.0)
     loss3 = _as_loss(loss, cost, n) if has_loss else _NO_LOSS
     per_query = has_loss and np.ndim(loss) == 3
-    h_w = np.full(n, _h_weight(cost, heuristic, has_loss, eps, h))
     if n == 0:
         return []
 
     def chunk(lo: int, hi: int) -> list:
         part = loss3[lo:hi] if per_query else loss3
-        return _run(cost, part, per_query, has_loss, margin, eps, s[lo:hi], g[lo:hi], h, h_w[lo:hi])
+        return _run(
+            cost, part, per_query, has_loss, margin, eps, s[lo:hi], g[lo:hi], h, bool(heuristic)
+        )
 
     workers = min(int(workers), n)
     if workers == 1:
