@@ -187,7 +187,7 @@ def test_entity_paths_read_back_with_rerun_stats_and_chunk_reader(recorded):
 def test_world_is_z_up(recorded):
     table = recorded[3]["/world"]
     name = next(c for c in table.column_names if c.startswith("ViewCoordinates:"))
-    z_up = [int(d) for d in rr.ViewCoordinates.RIGHT_HAND_Z_UP.coordinates]  # right, forward, up
+    z_up = [d.value for d in rr.ViewCoordinates.RIGHT_HAND_Z_UP.coordinates]  # right, forward, up
     assert table.column(name).to_pylist()[0] == [z_up]
 
 
