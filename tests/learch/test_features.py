@@ -90,9 +90,10 @@ def test_known_spheres_come_back_through_sphere_params(center, radius):
     ent = feature_entities(f, "geometric")
     vc, vr = cga.sphere_params(ent["vegetation"])
     rc, rr = cga.sphere_params(ent["rubble"])
-    np.testing.assert_allclose(vr, radius, atol=1e-9)
+    # Compare rho^2, which the entity holds; sqrt turns a 1e-16 rounding into 1e-8 near 0.
+    np.testing.assert_allclose(np.sign(vr) * vr**2, radius**2, atol=1e-12)
     np.testing.assert_allclose(vc, c, atol=1e-12)
-    np.testing.assert_allclose(rr, radius / 2, atol=1e-9)
+    np.testing.assert_allclose(np.sign(rr) * rr**2, radius**2 / 4, atol=1e-12)
     np.testing.assert_allclose(rc, -c, atol=1e-12)
     # The raw coefficients are the paper's s = c + 1/2 (|c|^2 - r^2) e_inf + e0.
     np.testing.assert_allclose(f[0, 0, 4:7], center, atol=1e-12)
