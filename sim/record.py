@@ -13,7 +13,7 @@ Entity layout (``docs/recording.md`` has the full table):
   ``body`` box and a ``verdict`` label shown from the moment the verdict is decided;
 - ``world/driven/<planner>/<i>``: the driven trace, growing over time (``LineStrips3D``);
 - ``maps/<map>/image`` and ``maps/<map>/paths/<key>``: each cost map as a north-up image with the
-  paths over it; ``legends/<map>``: its colour bar; ``maps/aerial`` the aerial image;
+  paths over it; ``legends/<map>``: its colour bar; ``maps/aerial/image``: the aerial image;
 - ``scalars/{speed,tilt_deg,wheel_torque,energy}/<planner>/<i>`` and ``logs/<planner>/<i>``.
 
 Every rollout starts at 0 s on the one timeline ``sim_time`` in its own entity subtree, so that
@@ -67,6 +67,7 @@ VERDICT_COLORS = {
     "unstable": (255, 0, 200),
     "error": (128, 128, 128),
 }
+"""Colour of each rollout verdict, in the verdict log and the marker over the robot."""
 IMPASSABLE_COLOR = (200, 20, 20)
 """Colour of the impassable cells (infinite, NaN or <= 0 cost) in cost images and layers."""
 
@@ -111,6 +112,13 @@ class RecordConfig:
             value = getattr(self, name)
             if not math.isfinite(value) or value <= 0:
                 raise InputError(f"{name} must be a finite number > 0, got {value!r}")
+        import matplotlib
+
+        for name in ("cost_colormap", "height_colormap"):
+            if getattr(self, name) not in matplotlib.colormaps:
+                raise InputError(
+                    f"{name} must name a matplotlib colormap, got {getattr(self, name)!r}"
+                )
 
 
 def entity_part(name: str) -> str:

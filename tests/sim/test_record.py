@@ -357,6 +357,21 @@ def test_bad_inputs_name_the_field_and_write_nothing(tmp_path, kwargs, match):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("max_terrain_side", 1),
+        ("trail_keyframes", 2.5),
+        ("path_lift_m", -0.1),
+        ("pose_rate_hz", 0.0),
+        ("cost_colormap", "no-such-map"),
+    ],
+)
+def test_record_config_validates_its_fields(field, value):
+    with pytest.raises(InputError, match=field):
+        RecordConfig(**{field: value})
+
+
 def test_missing_folder_is_an_input_error(tmp_path):
     with pytest.raises(InputError, match="does not exist"):
         record_run(tmp_path / "nowhere" / "run.rrd", make_world(side_m=20.0))
