@@ -21,8 +21,8 @@ is its south-west corner, (0, 0) unless given.
 Resampling and slopes
 ---------------------
 The source is resampled bilinearly onto the world's sample grid; when the target is coarser, it
-is first box-filtered over the ratio of the spacings, so that the coarse samples are averages,
-not aliased picks. Slopes are gradients, height over horizontal distance, so the horizontal
+is first filtered with a centred box of about the ratio of the spacings (the next odd number
+of samples), so that the coarse samples are averages, not aliased picks. Slopes are gradients, height over horizontal distance, so the horizontal
 scale matters:
 
 - Declaring a spacing ``s'`` for a source whose true spacing is ``s`` multiplies every gradient
@@ -196,10 +196,11 @@ def resample(elevation: np.ndarray, spacing: tuple[float, float], resolution: fl
             f"resolution {resolution} m makes {rows} x {cols} samples, more than {MAX_SAMPLES}; "
             "choose a coarser resolution"
         )
-    box = (max(1, round(resolution / dy)), max(1, round(resolution / dx)))
-    source = (
-        ndimage.uniform_filter(elevation, size=box, mode="nearest") if box != (1, 1) else elevation
-    )
+    # A centred (odd) box of about the spacing ratio, so that a plane stays where it is.
+    box = tuple(2 * int(resolution / (2 * d)) + 1 for d in (dy, dx))
+    source = elevation
+    if box != (1, 1):
+        source = ndimage.uniform_filter(elevation, size=box, mode="nearest")
     fr = (np.arange(rows) + 0.5) * resolution / dy - 0.5
     fc = (np.arange(cols) + 0.5) * resolution / dx - 0.5
     grid = np.meshgrid(fr, fc, indexing="ij")
