@@ -1,0 +1,526 @@
+"""Drive one path headless in MuJoCo and judge it: reached, stuck, flipped, timeout, ...
+
+:func:`drive` builds (or takes) the scene of a world, sets the robot down at the path's start
+facing along it, lets it settle, then runs pure pursuit (:mod:`sim.control`) at
+``control_period`` until one verdict of :data:`VERDICTS` holds. The checks run in this order
+at every control step:
+
+1. ``unstable``: MuJoCo raised a warning (it resets the state on a bad acceleration) or the state
+   is not finite;
+2. ``flipped``: the chassis' up axis is more than ``tilt_limit`` from vertical;
+3. ``left_map``: the robot's centre is within ``map_margin`` of the height field's edge;
+4. ``reached``: the robot is within ``goal_tolerance`` of the goal, having followed the path to
+   within ``3 * goal_tolerance`` of its end;
+5. ``stuck``: the progress along the path grew by less than ``stuck_progress`` in the last
+   ``stuck_time`` seconds;
+6. ``timeout``: the time limit is spent.
+
+``error`` is the seventh verdict, given only by :func:`drive_batch` to a rollout whose worker
+raised or died.
+
+Vegetation acts through the force law of :class:`sim.scene.VegetationDrag`, applied to the
+chassis through ``xfrc_applied`` at ground level under its centre of mass (like a rolling
+resistance, so it does not pitch the robot). The force is refreshed at every control step where
+that is numerically stable and at every physics step where the vegetation is stiffer.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import logging
+import math
+import os
+from collections.abc import Sequence
+from concurrent.futures import BrokenExecutor, Executor, ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from learch.errors import InputError
+from learch.world import World
+from sim import constants as C
+from sim.control import PurePursuit, PursuitConfig, check_path, smooth_path
+from sim.robot import RobotIds, pose_on_ground, tilt_of, yaw_of
+from sim.scene import VegetationDrag, build_scene, terrain_extent, vegetation_resistance
+
+VERDICTS = ("reached", "stuck", "flipped", "timeout", "left_map", "unstable", "error")
+"""Every verdict a :class:`Rollout` can carry."""
+
+TRACE_KEYS = ("t", "pos", "quat_wxyz", "speed", "tilt", "wheel_torque", "energy", "distance")
+"""Keys of :attr:`Rollout.trace`."""
+
+logger = logging.getLogger(__name__)
+
+_TRACE_WIDTH = {"pos": 3, "quat_wxyz": 4, "wheel_torque": 4}
+
+
+@dataclass(frozen=True)
+class DriveConfig:
+    """Thresholds and rates of a rollout. Times in seconds, lengths in metres, angles in rad."""
+
+    control: PursuitConfig = field(default_factory=PursuitConfig)
+    """The path follower."""
+    vegetation: VegetationDrag = field(default_factory=VegetationDrag)
+    """The vegetation force law."""
+    goal_tolerance: float = 1.0
+    """``reached`` once the robot's centre is this close to the goal, metres."""
+    stuck_time: float = 10.0
+    """Window over which progress is judged, seconds."""
+    stuck_progress: float = 1.0
+    """``stuck`` if the progress along the path grew less than this in ``stuck_time``, metres."""
+    tilt_limit: float = math.radians(60.0)
+    """``flipped`` beyond this angle between the chassis' up axis and vertical, rad. The robot
+    tips over statically at about 45-48 deg; 60 deg leaves no doubt."""
+    time_limit: float | None = None
+    """``timeout`` after this long, seconds; None for 30 s plus three times the path's length
+    at cruise speed."""
+    map_margin: float = 0.5
+    """``left_map`` within this distance of the height field's edge, metres."""
+    settle_time: float = 0.5
+    """Time given to the robot to settle on its wheels before the clock starts, seconds."""
+    control_period: float = 0.02
+    """Period of the controller and of the verdict checks, seconds."""
+    record_period: float = 0.1
+    """Period of the trace samples, seconds."""
+    loose_rocks: float = 0.0
+    """Fraction of rocks that are loose when :func:`drive` builds the scene itself."""
+
+    def __post_init__(self) -> None:
+        for name in (
+            "goal_tolerance",
+            "stuck_time",
+            "stuck_progress",
+            "tilt_limit",
+            "control_period",
+            "record_period",
+        ):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise InputError(f"DriveConfig.{name} must be a finite number > 0, got {value!r}")
+        for name in ("map_margin", "settle_time"):
+            if not getattr(self, name) >= 0:
+                raise InputError(f"DriveConfig.{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.time_limit is not None and not self.time_limit > 0:
+            raise InputError(f"DriveConfig.time_limit must be > 0 s or None, got {self.time_limit}")
+        if not 0.0 <= self.loose_rocks <= 1.0:
+            raise InputError(f"DriveConfig.loose_rocks must lie in [0, 1], got {self.loose_rocks}")
+
+    def limit_for(self, length: float) -> float:
+        """The time limit (s) of a path of ``length`` metres."""
+        if self.time_limit is not None:
+            return float(self.time_limit)
+        return 30.0 + 3.0 * length / self.control.cruise_speed
+
+
+@dataclass(frozen=True, eq=False)
+class Rollout:
+    """The outcome of driving one path.
+
+    ``trace`` maps each of :data:`TRACE_KEYS` to an array sampled every ``record_period``:
+    ``t (N,)`` s, ``pos (N, 3)`` m, ``quat_wxyz (N, 4)``, ``speed (N,)`` m/s (horizontal),
+    ``tilt (N,)`` rad, ``wheel_torque (N, 4)`` N m (in :data:`sim.constants.WHEELS` order),
+    ``energy (N,)`` J (cumulative actuator work, the integral of sum |torque * wheel speed|) and
+    ``distance (N,)`` m (cumulative horizontal distance driven). The last sample is the moment
+    the verdict was decided.
+    """
+
+    verdict: str
+    """One of :data:`VERDICTS`."""
+    time_s: float
+    """Simulated time until the verdict, seconds."""
+    distance_m: float
+    """Horizontal distance driven, metres."""
+    energy_j: float
+    """Actuator work, joules."""
+    message: str = ""
+    """Why the verdict was given, in words."""
+    trace: dict[str, np.ndarray] = field(default_factory=dict)
+    """Samples over time; see the class docstring."""
+
+    def to_json(self) -> dict:
+        """A JSON-safe dict of everything but the trace."""
+        return {
+            "verdict": self.verdict,
+            "time_s": float(self.time_s),
+            "distance_m": float(self.distance_m),
+            "energy_j": float(self.energy_j),
+            "message": self.message,
+        }
+
+
+def empty_trace() -> dict[str, np.ndarray]:
+    """A trace with no samples (arrays of length 0 with the right widths)."""
+    return {k: np.zeros((0, _TRACE_WIDTH[k]) if k in _TRACE_WIDTH else 0) for k in TRACE_KEYS}
+
+
+def _check_inside(world: World, xy: np.ndarray, margin: float) -> None:
+    xmin, ymin, xmax, ymax = terrain_extent(world)
+    out = (
+        (xy[:, 0] < xmin + margin)
+        | (xy[:, 0] > xmax - margin)
+        | (xy[:, 1] < ymin + margin)
+        | (xy[:, 1] > ymax - margin)
+    )
+    if out.any():
+        i = int(np.flatnonzero(out)[0])
+        raise InputError(
+            f"path_xy point {i} {xy[i].tolist()} lies outside the drivable map "
+            f"x in [{xmin + margin}, {xmax - margin}], y in [{ymin + margin}, {ymax - margin}] m"
+        )
+
+
+def _start_pose(world: World, path) -> tuple[np.ndarray, np.ndarray]:
+    x, y = path.xyz[0, :2]
+    k = min(round(1.0 / path.spacing), len(path.s) - 1)
+    dx, dy = path.xyz[k, :2] - path.xyz[0, :2]
+    yaw = math.atan2(dy, dx) if k > 0 else 0.0
+    e = 0.3
+    zx = world.height_at(np.array([[x + e, y], [x - e, y]]))
+    zy = world.height_at(np.array([[x, y + e], [x, y - e]]))
+    normal = np.array([-(zx[0] - zx[1]) / (2 * e), -(zy[0] - zy[1]) / (2 * e), 1.0])
+    ground = np.array([x, y, float(world.height_at(np.array([x, y])))])
+    return pose_on_ground(normal / np.linalg.norm(normal), ground, yaw)
+
+
+def drive(
+    world: World,
+    path_xy: np.ndarray,
+    config: DriveConfig | None = None,
+    seed: int = 0,
+    scene: mujoco.MjModel | None = None,
+) -> Rollout:
+    """Drive ``path_xy`` on ``world`` and return the verdict and the trace.
+
+    Parameters
+    ----------
+    world : learch.world.World
+    path_xy : (K, 2) float64, metres
+        The path, K >= 2, every point inside the map.
+    config : DriveConfig, optional
+    seed : int
+        Seed of the scene (which rocks are loose) when ``scene`` is None. The physics itself is
+        deterministic: the same inputs give the same rollout.
+    scene : mujoco.MjModel, optional
+        A model from :func:`sim.scene.build_scene` of the same world, to reuse across rollouts.
+        It is not modified.
+
+    Returns
+    -------
+    Rollout
+
+    Raises
+    ------
+    InputError
+        If the path is malformed or leaves the map, or ``scene`` holds no robot.
+    """
+    config = DriveConfig() if config is None else config
+    if not isinstance(config, DriveConfig):
+        raise InputError(f"config must be a DriveConfig, got {type(config).__name__}")
+    xy = check_path(path_xy)
+    _check_inside(world, xy, config.map_margin)
+    model = (
+        build_scene(world, loose_rocks=config.loose_rocks, seed=seed, visuals=False)
+        if scene is None
+        else scene
+    )
+    try:
+        ids = RobotIds.of(model)
+    except KeyError as exc:
+        raise InputError(f"scene holds no robot named as in sim.constants ({exc})") from None
+    path = smooth_path(xy, world, config.control)
+    return _Run(model, ids, world, path, config).run()
+
+
+class _Run:
+    """The state of one rollout; :meth:`run` steps it to a verdict."""
+
+    def __init__(self, model, ids: RobotIds, world: World, path, config: DriveConfig) -> None:
+        self.m, self.ids, self.world, self.path, self.cfg = model, ids, world, path, config
+        self.d = mujoco.MjData(model)
+        self.pursuit = PurePursuit(path, config.control)
+        self.field = vegetation_resistance(world, config.vegetation)
+        self.dt = float(model.opt.timestep)
+        self.n_sub = max(round(config.control_period / self.dt), 1)
+        self.mass = float(model.body_subtreemass[ids.base_body])
+        drag = config.vegetation
+        # Refreshing the drag once per control step is stable while its stiffness, times the
+        # control period, stays well under the robot's mass; above that it is refreshed at
+        # every physics step.
+        self.slow_refresh = (
+            self.mass / (2.0 * self.n_sub * self.dt) / max(drag.stiffness(1.0), 1e-12)
+        )
+        xmin, ymin, xmax, ymax = terrain_extent(world)
+        mg = config.map_margin
+        self.box = (xmin + mg, ymin + mg, xmax - mg, ymax - mg)
+        self.limit = config.limit_for(path.length)
+        w = ids.wheel_qvel
+        self.wheels = slice(w[0], w[0] + 4) if w == tuple(range(w[0], w[0] + 4)) else list(w)
+        a = ids.actuators
+        self.acts = slice(a[0], a[0] + 4) if a == tuple(range(a[0], a[0] + 4)) else list(a)
+
+    def _place(self) -> None:
+        pos, quat = _start_pose(self.world, self.path)
+        q = self.ids.qpos
+        self.d.qpos[q : q + 3] = pos
+        self.d.qpos[q + 3 : q + 7] = quat
+        mujoco.mj_forward(self.m, self.d)
+        settle = round(self.cfg.settle_time / self.dt)
+        if settle:
+            mujoco.mj_step(self.m, self.d, nstep=settle)
+        self.d.time = 0.0
+
+    def _drag(self, resistance: float) -> None:
+        """Set the vegetation force on the chassis for the current velocity."""
+        d, b, v0 = self.d, self.ids.base_body, self.ids.qvel
+        vx, vy, vz = d.qvel[v0], d.qvel[v0 + 1], d.qvel[v0 + 2]
+        speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+        if speed < 1e-9:
+            d.xfrc_applied[b] = 0.0
+            return
+        f = -self.cfg.vegetation.force(resistance, speed) / speed
+        fx, fy, fz = f * vx, f * vy, f * vz
+        # Lever arm from the centre of mass to the ground point below it (along the body's -z).
+        up = d.xmat[b]
+        rx, ry, rz = -C.BASE_HEIGHT * up[2], -C.BASE_HEIGHT * up[5], -C.BASE_HEIGHT * up[8]
+        com = d.xipos[b]
+        rx += d.xpos[b][0] - com[0]
+        ry += d.xpos[b][1] - com[1]
+        rz += d.xpos[b][2] - com[2]
+        d.xfrc_applied[b] = (fx, fy, fz, ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx)
+
+    def run(self) -> Rollout:
+        cfg, m, d, ids = self.cfg, self.m, self.d, self.ids
+        self._place()
+        n_rec = int(self.limit / cfg.record_period) + 3
+        rec = {
+            k: np.zeros((n_rec, _TRACE_WIDTH[k]) if k in _TRACE_WIDTH else n_rec)
+            for k in TRACE_KEYS
+        }
+        q, v = ids.qpos, ids.qvel
+        rows, cols = self.field.shape
+        x0, y0 = self.world.origin
+        res = self.world.resolution
+        goal_x, goal_y = (float(g) for g in self.path.goal)
+        near_end = self.path.length - 3.0 * cfg.goal_tolerance
+        ctrl_period = self.n_sub * self.dt
+        rec_every = max(round(cfg.record_period / ctrl_period), 1)
+        energy = distance = 0.0
+        best, best_t = self.pursuit.progress, 0.0
+        last_x, last_y = float(d.qpos[q]), float(d.qpos[q + 1])
+        n = step = 0
+        drag_on = False
+        verdict, message = "timeout", f"time limit of {self.limit:.1f} s spent"
+        while True:
+            t = step * ctrl_period
+            x, y, z = float(d.qpos[q]), float(d.qpos[q + 1]), float(d.qpos[q + 2])
+            quat = d.qpos[q + 3 : q + 7]
+            vx, vy = float(d.qvel[v]), float(d.qvel[v + 1])
+            speed = math.hypot(vx, vy)
+            tilt = tilt_of(quat)
+            distance += math.hypot(x - last_x, y - last_y)
+            last_x, last_y = x, y
+            if step % rec_every == 0 and n < n_rec - 1:
+                self._record(rec, n, t, quat, speed, tilt, energy, distance)
+                n += 1
+            # --- verdicts ------------------------------------------------------------------
+            if d.warning.number.any() or not (math.isfinite(x + y + z) and math.isfinite(speed)):
+                names = [mujoco.mjtWarning(i).name for i, k in enumerate(d.warning.number) if k > 0]
+                verdict, message = "unstable", f"MuJoCo: {', '.join(names) or 'non-finite state'}"
+                break
+            if tilt > cfg.tilt_limit:
+                verdict = "flipped"
+                message = (
+                    f"tilt {math.degrees(tilt):.0f} deg over {math.degrees(cfg.tilt_limit):.0f}"
+                )
+                break
+            if not (self.box[0] <= x <= self.box[2] and self.box[1] <= y <= self.box[3]):
+                verdict, message = "left_map", f"left the map at ({x:.1f}, {y:.1f}) m"
+                break
+            yaw = yaw_of(quat)
+            wl, wr = self.pursuit.command(x, y, yaw, speed)
+            progress = self.pursuit.progress
+            to_goal = math.hypot(goal_x - x, goal_y - y)
+            if to_goal <= cfg.goal_tolerance and progress >= near_end:
+                verdict, message = "reached", f"{to_goal:.2f} m from the goal"
+                break
+            if progress >= best + cfg.stuck_progress:
+                best, best_t = progress, t
+            elif t - best_t >= cfg.stuck_time:
+                verdict = "stuck"
+                message = (
+                    f"less than {cfg.stuck_progress} m of progress in {cfg.stuck_time} s "
+                    f"at {progress:.1f} of {self.path.length:.1f} m"
+                )
+                break
+            if t >= self.limit:
+                break
+            # --- actuate and step ----------------------------------------------------------
+            d.ctrl[ids.actuators[0]] = wl
+            d.ctrl[ids.actuators[1]] = wr
+            d.ctrl[ids.actuators[2]] = wl
+            d.ctrl[ids.actuators[3]] = wr
+            r = min(max(int((y - y0) / res), 0), rows - 1)
+            c = min(max(int((x - x0) / res), 0), cols - 1)
+            resistance = float(self.field[r, c])
+            if resistance <= 0.0:
+                if drag_on:
+                    d.xfrc_applied[ids.base_body] = 0.0
+                    drag_on = False
+                mujoco.mj_step(m, d, nstep=self.n_sub)
+            elif resistance <= self.slow_refresh:
+                self._drag(resistance)
+                drag_on = True
+                mujoco.mj_step(m, d, nstep=self.n_sub)
+            else:
+                drag_on = True
+                for _ in range(self.n_sub):
+                    self._drag(resistance)
+                    mujoco.mj_step(m, d)
+            power = np.abs(d.actuator_force[self.acts] * d.qvel[self.wheels]).sum()
+            energy += float(power) * ctrl_period
+            step += 1
+        t = step * ctrl_period
+        if n == 0 or rec["t"][n - 1] != t:
+            n = min(n, n_rec - 1)
+            self._record(rec, n, t, d.qpos[q + 3 : q + 7], speed, tilt, energy, distance)
+            n += 1
+        trace = {k: a[:n].copy() for k, a in rec.items()}
+        return Rollout(verdict, t, distance, energy, message, trace)
+
+    def _record(self, rec, n, t, quat, speed, tilt, energy, distance) -> None:
+        q, d = self.ids.qpos, self.d
+        rec["t"][n] = t
+        rec["pos"][n] = d.qpos[q : q + 3]
+        rec["quat_wxyz"][n] = quat
+        rec["speed"][n] = speed
+        rec["tilt"][n] = tilt
+        rec["wheel_torque"][n] = d.actuator_force[self.acts]
+        rec["energy"][n] = energy
+        rec["distance"][n] = distance
+
+
+def error_rollout(message: str) -> Rollout:
+    """The ``error`` verdict of a rollout whose worker failed, with an empty trace."""
+    return Rollout("error", 0.0, 0.0, 0.0, message, empty_trace())
+
+
+# --- batches ---------------------------------------------------------------------------------
+
+_SCENES: dict[tuple, mujoco.MjModel] = {}
+"""Per-process cache of the last scene built by a batch worker, keyed by world and scene seed."""
+
+
+def world_key(world: World) -> str:
+    """A digest of everything in ``world`` that shapes its scene (hex string)."""
+    h = hashlib.blake2b(digest_size=16)
+    h.update(repr((world.resolution, world.origin, world.world_id)).encode())
+    for f in dataclasses.fields(world):
+        value = getattr(world, f.name)
+        if isinstance(value, np.ndarray):
+            h.update(f.name.encode())
+            h.update(np.ascontiguousarray(value).tobytes())
+    return h.hexdigest()
+
+
+def _drive_task(world: World, key: str, path: np.ndarray, config: DriveConfig, seed: int):
+    """One rollout of a batch, in a worker: reuse the worker's scene of this world if any."""
+    cache = (key, config.loose_rocks, seed)
+    scene = _SCENES.get(cache)
+    if scene is None:
+        _SCENES.clear()
+        scene = _SCENES[cache] = build_scene(
+            world, loose_rocks=config.loose_rocks, seed=seed, visuals=False
+        )
+    return drive(world, path, config, seed, scene=scene)
+
+
+def _failure(exc: BaseException) -> Rollout:
+    return error_rollout(f"worker failed: {type(exc).__name__}: {exc}")
+
+
+def drive_batch(
+    world: World,
+    paths: Sequence[np.ndarray],
+    config: DriveConfig | None = None,
+    executor: Executor | None = None,
+    seed: int = 0,
+) -> list[Rollout]:
+    """Drive every path of ``paths`` on ``world``, in parallel; one :class:`Rollout` each, in order.
+
+    Parameters
+    ----------
+    world : learch.world.World
+    paths : sequence of (K, 2) float64 arrays, metres
+    config : DriveConfig, optional
+        Shared by every rollout.
+    executor : concurrent.futures.Executor, optional
+        Where the rollouts run: any executor (a process pool, Dask's ``Client.get_executor()``,
+        a thread pool, ...). None runs a process pool over all cores, shut down on return.
+    seed : int
+        Scene seed, the same for every rollout, so that ``drive_batch(w, ps)[i]`` equals
+        ``drive(w, ps[i])``.
+
+    Returns
+    -------
+    list of Rollout
+        A rollout whose worker raised gets the ``error`` verdict and the exception as its
+        message. When a worker process dies, which breaks a process pool and every rollout
+        pending on it, each broken rollout is run again alone in a fresh process; one that
+        kills that process too gets ``error``. The batch itself never fails on a worker.
+
+    Raises
+    ------
+    InputError
+        If a path is malformed or leaves the map (checked before anything runs).
+    """
+    config = DriveConfig() if config is None else config
+    if not isinstance(config, DriveConfig):
+        raise InputError(f"config must be a DriveConfig, got {type(config).__name__}")
+    checked = []
+    for i, p in enumerate(paths):
+        xy = check_path(p, f"paths[{i}]")
+        try:
+            _check_inside(world, xy, config.map_margin)
+        except InputError as exc:
+            raise InputError(f"paths[{i}]: {exc}") from None
+        checked.append(xy)
+    if not checked:
+        return []
+    key = world_key(world)
+    own = executor is None
+    if own:
+        executor = ProcessPoolExecutor(max_workers=min(len(checked), os.cpu_count() or 1))
+    context = getattr(executor, "_mp_context", None)
+    results: list[Rollout | None] = [None] * len(checked)
+    broken: list[int] = []
+    try:
+        futures = []
+        for xy in checked:
+            try:
+                futures.append(executor.submit(_drive_task, world, key, xy, config, seed))
+            except BrokenExecutor:
+                futures.append(None)
+        for i, future in enumerate(futures):
+            try:
+                if future is None:
+                    raise BrokenExecutor("executor broken before submission")
+                results[i] = future.result()
+            except BrokenExecutor:
+                broken.append(i)
+            except Exception as exc:
+                results[i] = _failure(exc)
+    finally:
+        if own:
+            executor.shutdown(wait=True, cancel_futures=True)
+    for i in broken:
+        logger.warning("rollout %d: its worker process died; running it again alone", i)
+        with ProcessPoolExecutor(max_workers=1, mp_context=context) as alone:
+            try:
+                results[i] = alone.submit(
+                    _drive_task, world, key, checked[i], config, seed
+                ).result()
+            except Exception as exc:
+                results[i] = _failure(exc)
+    return results

@@ -1,0 +1,408 @@
+"""World -> MuJoCo scene: a height field, convex rubble meshes, vegetation proxies and the robot.
+
+The model, built through :class:`mujoco.MjSpec`:
+
+- **Terrain.** One height field whose vertices sit exactly on the world's elevation samples:
+  sample ``(r, c)`` is the centre of its square, ``(x0 + (c + ½)h, y0 + (r + ½)h)``, so the field
+  spans ``(W - 1) h`` by ``(H - 1) h`` and is inset by ``h / 2`` from the world's bounds. The data
+  are normalised to [0, 1], the elevation range goes in ``size[2]`` and the geom sits at the
+  minimum height (otherwise MuJoCo silently misses contacts).
+- **Rubble.** Each rock is the convex hull (trimesh) of random points seeded by its
+  ``rock_seed``, scaled to its radius and height. It stands at its world position with its top
+  ``rock_height`` above the ground and its base sunk to below the lowest ground of its footprint.
+  A fraction ``loose_rocks`` of them become free bodies of granite density.
+- **Vegetation.** Plants are non-colliding visuals (a stem and a canopy each, geom group
+  :data:`sim.constants.VISUAL_GROUP`). Their resistance to motion is a force field, see
+  :class:`VegetationDrag`, which :func:`sim.rollout.drive` applies to the chassis through
+  ``xfrc_applied``. Colliding stems would block the robot like posts, and jointed stems cost
+  about 5x in speed; the force field costs nothing measurable.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import trimesh
+from scipy import ndimage
+
+from learch.errors import InputError
+from learch.fileio import atomic_write, write_text
+from learch.world import World
+from sim import constants as C
+from sim.robot import attach_robot
+
+TERRAIN_BASE = 1.0
+"""Thickness of the height field below its lowest point, metres."""
+MIN_RELIEF = 1e-3
+"""Smallest elevation range given to MuJoCo (a flat world still needs ``size[2] > 0``), metres."""
+ROCK_DENSITY = 2600.0
+"""Density of loose rocks, kg/m^3 (granite)."""
+FRICTION = (0.8, 0.005, 0.0001)
+"""Sliding, torsional and rolling friction of the ground and the rocks."""
+_ROCK_POINTS = 24
+
+
+@dataclass(frozen=True)
+class VegetationDrag:
+    """The vegetation proxy: a resistance field and the force law it exerts on the robot.
+
+    Every plant adds, over its canopy disc, ``density * force_per_m * min(height, height_cap)``
+    newtons of resistance ``R``; grass adds ``grass * grass_force``. The field is averaged over
+    the robot's footprint and capped at ``max_force``. Moving at speed ``v`` through resistance
+    ``R`` costs a force opposed to the motion of
+
+        ``R * ((1 - a) * min(v / speed_scale, 1) + a * v / reference_speed)``,
+
+    with ``a = viscous_fraction``: a stem-bending part that holds even at a crawl (regularised
+    Coulomb friction) and a part that grows with speed. The robot's wheels push at most about
+    360 N, so with the defaults dense vegetation a metre or more tall (``R`` of 1000 N and more)
+    stops it, a shrub of density 0.5 and 1 m tall (500 N) halves its speed, and sparse grass
+    (tens of newtons) barely slows it.
+    """
+
+    force_per_m: float = 1000.0
+    """Resistance of fully dense vegetation per metre of plant height, N/m."""
+    height_cap: float = 1.2
+    """Plant height above which the robot meets no more foliage, metres."""
+    grass_force: float = 40.0
+    """Resistance of grass of density 1, N."""
+    viscous_fraction: float = 0.5
+    """Share ``a`` of the resistance that grows linearly with speed, in [0, 1]."""
+    speed_scale: float = 0.1
+    """Speed below which the static part fades out linearly, m/s."""
+    reference_speed: float = 1.0
+    """Speed at which the resistance equals ``R``, m/s."""
+    footprint: float = 0.8
+    """Diameter of the square the field is averaged over (about the robot's width), metres."""
+    max_force: float = 3000.0
+    """Cap of ``R``, N: far beyond what the robot can push, and low enough for the force to be
+    integrated stably at the physics timestep."""
+
+    def __post_init__(self) -> None:
+        for name in ("force_per_m", "height_cap", "grass_force"):
+            if not getattr(self, name) >= 0:
+                raise InputError(f"VegetationDrag.{name} must be >= 0, got {getattr(self, name)}")
+        if not 0 <= self.viscous_fraction <= 1:
+            raise InputError(
+                f"VegetationDrag.viscous_fraction must lie in [0, 1], got {self.viscous_fraction}"
+            )
+        for name in ("speed_scale", "reference_speed", "footprint", "max_force"):
+            if not getattr(self, name) > 0:
+                raise InputError(f"VegetationDrag.{name} must be > 0, got {getattr(self, name)}")
+
+    def force(self, resistance: float, speed: float) -> float:
+        """Magnitude (N) of the drag at ``speed`` (m/s, >= 0) through ``resistance`` (N).
+
+        Examples
+        --------
+        >>> VegetationDrag().force(100.0, 1.0), VegetationDrag().force(100.0, 0.05)
+        (100.0, 27.5)
+        """
+        a = self.viscous_fraction
+        return resistance * (
+            (1.0 - a) * min(speed / self.speed_scale, 1.0) + a * speed / self.reference_speed
+        )
+
+    def stiffness(self, resistance: float) -> float:
+        """Largest d(force)/d(speed) of the law at ``resistance`` (N), in N s/m."""
+        a = self.viscous_fraction
+        return resistance * ((1.0 - a) / self.speed_scale + a / self.reference_speed)
+
+
+def vegetation_resistance(world: World, drag: VegetationDrag | None = None) -> np.ndarray:
+    """The vegetation resistance field on the world's elevation grid.
+
+    Returns
+    -------
+    (H, W) float64, newtons
+        ``R`` of :class:`VegetationDrag` at each elevation sample, averaged over the robot's
+        footprint.
+
+    Examples
+    --------
+    >>> w = World(np.zeros((8, 8)), plant_xy=[[2.0, 2.0]], plant_radius=[1.0],
+    ...           plant_height=[0.5], plant_density=[0.5])
+    >>> r = vegetation_resistance(w, VegetationDrag(footprint=0.1))
+    >>> float(r[3, 3]), float(r[0, 7])
+    (250.0, 0.0)
+    """
+    drag = VegetationDrag() if drag is None else drag
+    h = world.resolution
+    field = world.grass * drag.grass_force
+    rows, cols = world.shape
+    x0, y0 = world.origin
+    strength = (
+        world.plant_density * drag.force_per_m * np.minimum(world.plant_height, drag.height_cap)
+    )
+    for (px, py), radius, s in zip(world.plant_xy, world.plant_radius, strength, strict=True):
+        # Samples whose centres (x0 + (c + 1/2) h) fall within the disc's bounding box.
+        c0 = max(math.ceil((px - radius - x0) / h - 0.5), 0)
+        c1 = min(math.floor((px + radius - x0) / h - 0.5) + 1, cols)
+        r0 = max(math.ceil((py - radius - y0) / h - 0.5), 0)
+        r1 = min(math.floor((py + radius - y0) / h - 0.5) + 1, rows)
+        if c0 >= c1 or r0 >= r1:
+            continue
+        xs = x0 + (np.arange(c0, c1) + 0.5) * h
+        ys = y0 + (np.arange(r0, r1) + 0.5) * h
+        inside = (xs[None, :] - px) ** 2 + (ys[:, None] - py) ** 2 <= radius**2
+        field[r0:r1, c0:c1] += s * inside
+    size = round(drag.footprint / h)
+    if size > 1:
+        field = ndimage.uniform_filter(field, size=size, mode="nearest")
+    return np.minimum(field, drag.max_force)
+
+
+def rock_mesh(radius: float, height: float, seed: int, sink: float = 0.0) -> trimesh.Trimesh:
+    """A convex rock: the hull of seeded random points scaled to ``radius`` and ``height``.
+
+    Parameters
+    ----------
+    radius : float, metres
+        Horizontal half-extent: the farthest vertex lies exactly this far from the z axis.
+    height : float, metres
+        Height of the top above the rock's origin (the ground).
+    seed : int
+        Seed of the points; the same seed gives the same rock.
+    sink : float, metres
+        Depth of the base below the origin, to bury the rock on uneven ground.
+
+    Returns
+    -------
+    trimesh.Trimesh
+        A watertight convex mesh in the rock's frame (z up, origin on the ground).
+
+    Examples
+    --------
+    >>> m = rock_mesh(0.5, 0.4, seed=3, sink=0.1)
+    >>> m.is_convex, m.is_watertight, m.bounds[:, 2].round(6).tolist()
+    (True, True, [-0.1, 0.4])
+    """
+    rng = np.random.default_rng(int(seed))
+    az = rng.uniform(0.0, 2.0 * math.pi, _ROCK_POINTS)
+    el = rng.uniform(0.05, 0.5 * math.pi, _ROCK_POINTS)
+    r = rng.uniform(0.7, 1.0, _ROCK_POINTS)
+    top = np.column_stack(
+        [r * np.cos(el) * np.cos(az), r * np.cos(el) * np.sin(az), r * np.sin(el)]
+    )
+    top[:, :2] *= radius / np.hypot(top[:, 0], top[:, 1]).max()
+    top[:, 2] *= height / top[:, 2].max()
+    ring_az = np.linspace(0.0, 2.0 * math.pi, 8, endpoint=False) + rng.uniform(0, 0.7)
+    ring_r = radius * rng.uniform(0.75, 0.95, 8)
+    base = np.column_stack([ring_r * np.cos(ring_az), ring_r * np.sin(ring_az), np.full(8, -sink)])
+    return trimesh.convex.convex_hull(np.vstack([top, base]))
+
+
+def scene_spec(
+    world: World, *, loose_rocks: float = 0.0, seed: int = 0, visuals: bool = True
+) -> mujoco.MjSpec:
+    """The scene of ``world`` as an uncompiled :class:`mujoco.MjSpec` (see :func:`build_scene`)."""
+    if not isinstance(world, World):
+        raise InputError(f"world must be a learch.world.World, got {type(world).__name__}")
+    loose_rocks = float(loose_rocks)
+    if not 0.0 <= loose_rocks <= 1.0:
+        raise InputError(f"loose_rocks must be a fraction in [0, 1], got {loose_rocks!r}")
+    spec = mujoco.MjSpec()
+    spec.modelname = f"roughnav_{world.world_id}"
+    attach_robot(spec)
+    _add_terrain(spec, world)
+    loose = np.random.default_rng(seed).random(len(world.rock_radius)) < loose_rocks
+    _add_rocks(spec, world, loose)
+    if visuals:
+        _add_plants(spec, world)
+    xmin, ymin, xmax, ymax = world.bounds
+    spec.stat.center = [(xmin + xmax) / 2, (ymin + ymax) / 2, float(world.elevation.mean())]
+    spec.stat.extent = max(xmax - xmin, ymax - ymin) / 2
+    spec.worldbody.add_light(
+        name="sun",
+        pos=[0, 0, 50],
+        dir=[0.3, 0.2, -1],
+        type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+        castshadow=False,
+    )
+    return spec
+
+
+def build_scene(
+    world: World, *, loose_rocks: float = 0.0, seed: int = 0, visuals: bool = True
+) -> mujoco.MjModel:
+    """Compile the MuJoCo scene of ``world`` with the robot attached (see the module docstring).
+
+    Parameters
+    ----------
+    world : learch.world.World
+        The ground truth: elevation, rocks, plants and grass.
+    loose_rocks : float in [0, 1]
+        Fraction of the rocks, drawn with ``seed``, that are free bodies instead of fixed ones.
+    seed : int
+        Seed of the choice of loose rocks.
+    visuals : bool
+        Add the non-colliding plant visuals. They do not change the physics.
+
+    Returns
+    -------
+    mujoco.MjModel
+        Names as in :mod:`sim.constants`; the robot's free joint is at the origin until placed.
+
+    Examples
+    --------
+    >>> m = build_scene(World(np.zeros((4, 6)), resolution=0.5, origin=(10.0, 0.0)))
+    >>> m.geom(C.TERRAIN_GEOM).pos.tolist(), m.hfield_size[0].tolist()
+    ([11.5, 1.0, 0.0], [1.25, 0.75, 0.001, 1.0])
+    """
+    return scene_spec(world, loose_rocks=loose_rocks, seed=seed, visuals=visuals).compile()
+
+
+def terrain_extent(world: World) -> tuple[float, float, float, float]:
+    """(xmin, ymin, xmax, ymax) of the height field: the world's sample centres, metres."""
+    xmin, ymin, xmax, ymax = world.bounds
+    half = world.resolution / 2
+    return (xmin + half, ymin + half, xmax - half, ymax - half)
+
+
+def _add_terrain(spec: mujoco.MjSpec, world: World) -> None:
+    z = world.elevation
+    zmin = float(z.min())
+    relief = max(float(z.max()) - zmin, MIN_RELIEF)
+    rows, cols = world.shape
+    xmin, ymin, xmax, ymax = terrain_extent(world)
+    spec.add_hfield(
+        name=C.TERRAIN_HFIELD,
+        size=[(xmax - xmin) / 2, (ymax - ymin) / 2, relief, TERRAIN_BASE],
+        nrow=rows,
+        ncol=cols,
+        userdata=((z - zmin) / relief).astype(np.float32).ravel(),
+    )
+    spec.worldbody.add_geom(
+        name=C.TERRAIN_GEOM,
+        type=mujoco.mjtGeom.mjGEOM_HFIELD,
+        hfieldname=C.TERRAIN_HFIELD,
+        pos=[(xmin + xmax) / 2, (ymin + ymax) / 2, zmin],
+        contype=C.STATIC_CONTYPE,
+        conaffinity=C.STATIC_CONAFFINITY,
+        friction=list(FRICTION),
+        rgba=[0.55, 0.47, 0.36, 1],
+    )
+
+
+def _add_rocks(spec: mujoco.MjSpec, world: World, loose: np.ndarray) -> None:
+    ring = np.linspace(0.0, 2.0 * math.pi, 8, endpoint=False)
+    for i, (xy, radius, height, seed) in enumerate(
+        zip(world.rock_xy, world.rock_radius, world.rock_height, world.rock_seed, strict=True)
+    ):
+        around = xy + radius * np.column_stack([np.cos(ring), np.sin(ring)])
+        ground = float(world.height_at(xy))
+        low, high = world.height_at(around).min(), world.height_at(around).max()
+        name = C.rock_name(i)
+        sink = 0.0 if loose[i] else ground - low + 0.03
+        mesh = rock_mesh(radius, height, seed, sink=sink)
+        spec.add_mesh(
+            name=name,
+            uservert=mesh.vertices.astype(np.float32).ravel(),
+            userface=mesh.faces.astype(np.int32).ravel(),
+        )
+        geom = dict(
+            name=name,
+            type=mujoco.mjtGeom.mjGEOM_MESH,
+            meshname=name,
+            friction=list(FRICTION),
+            rgba=[0.5, 0.5, 0.52, 1],
+        )
+        if loose[i]:
+            body = spec.worldbody.add_body(name=name, pos=[*xy, max(ground, high) + 0.02])
+            body.add_freejoint()
+            body.add_geom(
+                **geom,
+                density=ROCK_DENSITY,
+                contype=C.SOLID_CONTYPE,
+                conaffinity=C.SOLID_CONAFFINITY,
+            )
+        else:
+            spec.worldbody.add_geom(
+                **geom,
+                pos=[*xy, ground],
+                contype=C.STATIC_CONTYPE,
+                conaffinity=C.STATIC_CONAFFINITY,
+            )
+
+
+def _add_plants(spec: mujoco.MjSpec, world: World) -> None:
+    ground = world.height_at(world.plant_xy) if len(world.plant_xy) else np.zeros(0)
+    for i, (xy, radius, height, density, z) in enumerate(
+        zip(
+            world.plant_xy,
+            world.plant_radius,
+            world.plant_height,
+            world.plant_density,
+            ground,
+            strict=True,
+        )
+    ):
+        half = min(radius, height / 2)
+        stem = height - half
+        green = [0.2, 0.45 + 0.2 * (1 - density), 0.15, 0.35 + 0.5 * density]
+        visual = dict(contype=0, conaffinity=0, group=C.VISUAL_GROUP, density=0)
+        if stem > 0.05:
+            spec.worldbody.add_geom(
+                name=C.plant_name(i, "stem"),
+                type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                size=[0.03 + 0.05 * radius, stem / 2, 0],
+                pos=[*xy, z + stem / 2],
+                rgba=[0.4, 0.3, 0.2, 1],
+                **visual,
+            )
+        spec.worldbody.add_geom(
+            name=C.plant_name(i, "canopy"),
+            type=mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+            size=[radius, radius, half],
+            pos=[*xy, z + height - half],
+            rgba=green,
+            **visual,
+        )
+
+
+def export_scene(
+    world: World, folder: str | Path, *, loose_rocks: float = 0.0, seed: int = 0
+) -> Path:
+    """Write the scene as ``folder/scene.xml`` plus its assets, for ``python -m mujoco.viewer``.
+
+    The height field goes to ``terrain.bin`` in MuJoCo's binary format (int32 nrow, int32 ncol,
+    then float32 data, row 0 at -y, already normalised to [0, 1]); each rock mesh goes to
+    ``meshes/rock_XXXX.stl``. Every file is written atomically. The exported model compiles to
+    the same physics as :func:`build_scene`'s.
+
+    Returns
+    -------
+    pathlib.Path
+        The path of ``scene.xml``.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(f"{folder}: export folder does not exist")
+    spec = scene_spec(world, loose_rocks=loose_rocks, seed=seed, visuals=True)
+    (folder / "meshes").mkdir(exist_ok=True)
+    for mesh in spec.meshes:
+        vertices = np.asarray(mesh.uservert, dtype=np.float64).reshape(-1, 3)
+        faces = np.asarray(mesh.userface, dtype=np.int64).reshape(-1, 3)
+        with atomic_write(folder / "meshes" / f"{mesh.name}.stl") as handle:
+            handle.write(trimesh.Trimesh(vertices, faces, process=False).export(file_type="stl"))
+        mesh.file = f"meshes/{mesh.name}.stl"
+        mesh.uservert = []
+        mesh.userface = []
+    hfield = spec.hfield(C.TERRAIN_HFIELD)
+    data = np.asarray(hfield.userdata, dtype="<f4")
+    with atomic_write(folder / "terrain.bin") as handle:
+        handle.write(struct.pack("<ii", hfield.nrow, hfield.ncol))
+        handle.write(data.tobytes())
+    hfield.file = "terrain.bin"
+    hfield.userdata = []
+    hfield.nrow = hfield.ncol = 0
+    spec.modelfiledir = str(folder.resolve())
+    spec.compile()
+    path = folder / "scene.xml"
+    write_text(path, spec.to_xml())
+    return path
