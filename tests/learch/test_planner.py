@@ -192,3 +192,23 @@ def test_visitation_times_cost_is_path_cost():
     vis = visitation(cells, cost.shape, 4.0)
     assert (vis * cost).sum() == pytest.approx(total, rel=1e-12)
     assert np.count_nonzero(vis) == len(cells)
+
+
+def test_kernels_are_gil_free_and_cached_on_disk():
+    from learch import _planner_kernels as kernels
+
+    for fn in (kernels.plan_batch, kernels.min_passable, kernels._search):
+        assert fn.targetoptions["nogil"] is True
+        assert type(fn._cache).__name__ == "FunctionCache", "compiled code is cached (cache=True)"
+
+
+def test_astar_heuristic_under_loss_stays_optimal():
+    rng = np.random.default_rng(11)
+    cost = rng.uniform(1.0, 4.0, size=(25, 25))
+    loss = rng.random((25, 25))
+    for margin in (0.0, 0.5, 3.0):
+        a = plan(cost, (0, 0), (24, 20), 2.0, loss=loss, margin=margin)[1]
+        d = plan(cost, (0, 0), (24, 20), 2.0, loss=loss, margin=margin, heuristic=False)[1]
+        augmented = np.maximum(cost - margin * loss, default_eps(cost))
+        assert a == pytest.approx(d, rel=1e-12)
+        assert a == pytest.approx(_mcp_cost(augmented, (0, 0), (24, 20), 2.0), rel=1e-9)
