@@ -32,7 +32,7 @@ from learch.fileio import write_text
 from learch.metrics import METRICS, summarize
 
 VERDICTS = ("reached", "stuck", "flipped", "timeout", "left_map", "unstable", "error")
-"""Rollout verdicts in the order tables list them (``docs/architecture.md``)."""
+"""Rollout verdicts in the order tables list them: those of :mod:`sim.rollout` (a test checks)."""
 
 METRIC_TITLES = {
     "precision": "precision",

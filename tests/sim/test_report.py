@@ -217,3 +217,9 @@ def test_format_number_special_values():
         "n/a",
         "-inf",
     ]
+
+
+def test_verdict_columns_are_the_rollout_verdicts():
+    from sim.rollout import VERDICTS as ROLLOUT_VERDICTS
+
+    assert VERDICTS == ROLLOUT_VERDICTS
