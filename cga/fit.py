@@ -91,10 +91,11 @@ def fit_sphere(points: np.ndarray) -> np.ndarray:
     )
     b = np.matmul(np.swapaxes(w, -1, -2), w)
     b += (_RIDGE * np.trace(b, axis1=-2, axis2=-1))[..., None, None] * np.eye(5)
+    ridge = _RIDGE * np.trace(b, axis1=-2, axis2=-1)
+    b += ridge[..., None, None] * np.eye(5)
     l_inv = np.linalg.inv(np.linalg.cholesky(b))
-    c = l_inv @ _G @ np.swapaxes(l_inv, -1, -2)
-    _, vectors = np.linalg.eigh(c)
-    s = np.einsum("...ji,...j->...i", l_inv, vectors[..., -1])  # s = L⁻ᵀ y
+    _, y = np.linalg.eigh(l_inv @ _G @ np.swapaxes(l_inv, -1, -2))
+    s = np.einsum("...ji,...j->...i", l_inv, y[..., -1])  # s = L⁻ᵀ y, sᵀ G s = μ > 0
     v, s_inf, s_0 = s[..., :3], s[..., 3], s[..., 4]
     # Undo y = (x - centroid) / scale: see docs/cga.md, "Fits".
     v_x = scale[..., None] * v + s_0[..., None] * centroid

@@ -1,0 +1,130 @@
+import numpy as np
+import pytest
+import scipy.linalg
+
+import cga
+
+G = np.eye(5)
+G[3:, 3:] = [[0.0, -1.0], [-1.0, 0.0]]
+
+
+def random_planes(rng, shape, k):
+    n = rng.standard_normal((*shape, 3))
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    n *= np.where(n[..., 2:] < 0, -1.0, 1.0)  # fit_plane orients normals to +z
+    d = rng.uniform(-5, 5, shape)
+    u = rng.uniform(-3, 3, (*shape, k, 3))
+    u -= np.einsum("...ki,...i->...k", u, n)[..., None] * n[..., None, :]
+    return n, d, u + (d[..., None] * n)[..., None, :]
+
+
+def cap_points(rng, shape, k, center, radius, half_angle):
+    """Uniform points on a spherical cap around +z of polar half-angle ``half_angle``."""
+    cos_t = rng.uniform(np.cos(half_angle), 1.0, (*shape, k))
+    phi = rng.uniform(0, 2 * np.pi, (*shape, k))
+    sin_t = np.sqrt(1 - cos_t**2)
+    unit = np.stack([sin_t * np.cos(phi), sin_t * np.sin(phi), cos_t], -1)
+    return center + radius * unit
+
+
+def test_planes_exact_from_noiseless_points_batched():
+    rng = np.random.default_rng(11)
+    n, d, pts = random_planes(rng, (6, 5), 16)
+    p = cga.fit_plane(pts)
+    assert p.shape == (6, 5, 32)
+    got_n, got_d = cga.plane_params(p)
+    np.testing.assert_allclose(got_n, n, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(got_d, d, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(cga.gp(p, p)[..., 0], 1.0, atol=1e-14)  # π² = 1
+
+
+def test_plane_fit_of_three_points_is_plane_through():
+    rng = np.random.default_rng(3)
+    p = rng.standard_normal((3, 3))
+    n1, d1 = cga.plane_params(cga.fit_plane(p))
+    n2, d2 = cga.plane_params(cga.plane_through(*p))
+    sign = np.sign(n1 @ n2)
+    np.testing.assert_allclose(n1, sign * n2, atol=1e-13)
+    assert d1 == pytest.approx(sign * d2, abs=1e-13)
+
+
+def test_plane_fit_small_case_and_orientation():
+    pts = np.array([[0, 0, -1.0], [2, 0, -1.0], [0, 2, -1.0], [2, 2, -1.0], [1, 1, -1.0]])
+    p = cga.fit_plane(pts)
+    np.testing.assert_allclose(p[1:6], [0, 0, 1, -1, -1], atol=1e-15)
+    vertical = np.array([[0, 0, 0.0], [0, 0, 1.0], [0, 1, 0.0], [0, 1, 1.0]])
+    np.testing.assert_allclose(cga.plane_params(cga.fit_plane(vertical))[0], [1, 0, 0], atol=1e-15)
+
+
+def test_spheres_exact_from_noiseless_points():
+    rng = np.random.default_rng(5)
+    # |c| stays within a few radii: s∞ = ½(|c|² - ρ²) s0 loses digits of ρ when |c| >> ρ.
+    center = rng.uniform(-5, 5, (40, 1, 3))
+    radius = rng.uniform(0.5, 10, (40, 1))
+    pts = cap_points(rng, (40,), 16, center, radius[..., None], np.pi / 4)
+    s = cga.fit_sphere(pts)
+    c, r = cga.sphere_params(s)
+    np.testing.assert_allclose(c, center[:, 0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(r, radius[:, 0], rtol=1e-9)
+    np.testing.assert_allclose(cga.gp(s, s)[..., 0], 1.0, atol=1e-12)
+    assert np.all(s[..., 5] - s[..., 4] > 0)  # s0 > 0: the inside is positive
+    X = cga.up(center[:, 0])
+    assert np.all(cga.lc(X, s)[..., 0] > 0)
+
+
+def test_spheres_from_noisy_90_degree_cap_within_the_noise():
+    rng = np.random.default_rng(17)
+    center, radius, sigma = np.array([1.0, -2.0, 0.5]), 2.0, 0.01
+    # A 90° cap (polar half-angle 45°), 1000 points with 1 cm noise, 50 draws.
+    pts = cap_points(rng, (50,), 1000, center, radius, np.pi / 4)
+    pts += rng.normal(0, sigma, pts.shape)
+    c, r = cga.sphere_params(cga.fit_sphere(pts))
+    assert np.abs(r - radius).max() < sigma
+    assert np.linalg.norm(c - center, axis=-1).max() < sigma
+    assert np.median(np.abs(r - radius)) < 0.3 * sigma
+    # The fit explains the data down to the noise: geometric residuals have RMS ≈ sigma.
+    resid = np.linalg.norm(pts - c[:, None, :], axis=-1) - r[:, None]
+    assert np.sqrt(np.mean(resid**2)) == pytest.approx(sigma, rel=0.05)
+
+
+def test_sphere_fit_matches_scipy_generalised_eigensolver():
+    rng = np.random.default_rng(23)
+    pts = cap_points(rng, (8,), 16, np.array([0.3, 0.1, 4.0]), 1.5, np.pi / 3)
+    pts += rng.normal(0, 0.05, pts.shape)
+    ours = cga.fit_sphere(pts)
+    for i in range(len(pts)):
+        x = pts[i]
+        w = np.column_stack([x, -np.ones(len(x)), -0.5 * np.sum(x * x, axis=1)])
+        lam, vec = scipy.linalg.eig(w.T @ w, G)
+        lam = lam.real
+        quad = np.einsum("ij,ik,kj->j", vec.real, G, vec.real)
+        j = np.argmin(np.where((quad > 0) & (lam > -1e-12), lam, np.inf))
+        s = vec[:, j].real / np.sqrt(quad[j])
+        s *= np.sign(s[4])
+        want = np.array([s[0], s[1], s[2], s[3] - 0.5 * s[4], s[3] + 0.5 * s[4]])
+        np.testing.assert_allclose(ours[i, 1:6], want, rtol=1e-7, atol=1e-9)
+
+
+def test_sphere_fit_of_planar_points_tends_to_the_plane():
+    rng = np.random.default_rng(29)
+    n, d, pts = random_planes(rng, (4,), 16)
+    s = cga.fit_sphere(pts)
+    np.testing.assert_allclose(s[..., 5] - s[..., 4], 0.0, atol=1e-9)  # s0 ≈ 0
+    got_n, got_d = cga.plane_params(s)
+    sign = np.sign(np.einsum("...i,...i->...", got_n, n))
+    np.testing.assert_allclose(got_n * sign[:, None], n, atol=1e-9)
+    np.testing.assert_allclose(got_d * sign, d, atol=1e-8)
+
+
+@pytest.mark.parametrize(("func", "minimum"), [(cga.fit_plane, 3), (cga.fit_sphere, 4)])
+def test_fits_reject_bad_input_naming_argument(func, minimum):
+    with pytest.raises(ValueError, match=r"^points must have shape \(\.\.\., K, 3\)"):
+        func(np.zeros((5, 2)))
+    with pytest.raises(ValueError, match=r"^points must have shape"):
+        func(np.zeros(3))
+    with pytest.raises(ValueError, match=f"^points must hold K >= {minimum} points"):
+        func(np.zeros((2, minimum - 1, 3)))
+    bad = np.zeros((minimum, 3))
+    bad[1, 2] = np.nan
+    with pytest.raises(ValueError, match=r"^points must be finite"):
+        func(bad)
