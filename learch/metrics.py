@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -375,3 +376,114 @@ def evaluate_paths(
         },
         "summary": {m: summarize(vals, seed=seed, n_boot=n_boot) for m, vals in table.items()},
     }
+
+
+@dataclass(frozen=True, eq=False)
+class ModelEvaluation:
+    """What :func:`evaluate_model` measured for one cost model over held-out demonstrations."""
+
+    metrics: dict
+    """The JSON-safe table of :func:`evaluate_paths` over the demonstrations that got a path,
+    with a ``"world_id"`` and a ``"demo_index"`` list added to ``per_trajectory``."""
+    examples: list[np.ndarray]
+    """One ``(M_i, 2)`` int64 example path per demonstration, in input order."""
+    planned: list[np.ndarray | None]
+    """One ``(K_i, 2)`` int64 planned path per demonstration; None where there was no path."""
+    cost_maps: dict[str, np.ndarray]
+    """World id to the model's ``(R, C)`` cost map."""
+    true_costs: dict[str, np.ndarray]
+    """World id to the hidden ``(R, C)`` true cost, at the model's cell size."""
+
+    @property
+    def no_path(self) -> int:
+        """Number of demonstrations the model found no path for (left out of ``metrics``)."""
+        return sum(p is None for p in self.planned)
+
+
+def evaluate_model(
+    model,
+    worlds: Sequence,
+    demos: Sequence,
+    *,
+    seed: int = 0,
+    n_boot: int = 2000,
+    workers: int | None = None,
+) -> ModelEvaluation:
+    """Plan every held-out demonstration with a cost model and score the paths.
+
+    For each world the model's features are computed from the world's annotations
+    (:func:`learch.annotate.annotate`, :func:`learch.features.compute_features`) at the model's
+    cell size, and each demonstration is re-planned between its first and last cell on the
+    model's cost map (:func:`learch.planner.plan_many`). Demonstrations that get no path are
+    counted in :attr:`ModelEvaluation.no_path` and left out of the metrics.
+
+    Parameters
+    ----------
+    model : learch.train.CostModel
+        Anything with ``feature_space``, ``cell_size`` and ``cost(features) -> (R, C)``.
+    worlds : sequence of learch.world.World
+        The held-out worlds; their ``world_id`` values must be distinct.
+    demos : sequence of learch.demos.Demo
+        Held-out demonstrations; each must name one of ``worlds`` and lie on its grid.
+    seed, n_boot :
+        Bootstrap settings of :func:`summarize`.
+    workers : int, optional
+        Planner threads (:func:`learch.planner.plan_many`).
+
+    Raises
+    ------
+    InputError
+        A demonstration of a world not given, or one that leaves its world's grid.
+    """
+    from learch.annotate import annotate
+    from learch.features import compute_features
+    from learch.planner import plan_many, polyline_to_cells
+    from learch.truecost import true_cost
+
+    by_id = {}
+    for w in worlds:
+        if w.world_id in by_id:
+            raise InputError(f"worlds: world_id {w.world_id!r} is given twice")
+        by_id[w.world_id] = w
+    if not demos:
+        raise InputError("demos: no demonstrations to evaluate")
+    for i, d in enumerate(demos):
+        if d.world_id not in by_id:
+            raise InputError(
+                f"demos[{i}] belongs to world {d.world_id!r}, but the worlds given are "
+                f"{sorted(by_id)}"
+            )
+    h = check_cell_size(model.cell_size, "model.cell_size")
+    examples: list[np.ndarray | None] = [None] * len(demos)
+    planned: list[np.ndarray | None] = [None] * len(demos)
+    cost_maps: dict[str, np.ndarray] = {}
+    true_costs: dict[str, np.ndarray] = {}
+    for wid, world in by_id.items():
+        index = [i for i, d in enumerate(demos) if d.world_id == wid]
+        if not index:
+            continue
+        cost = np.asarray(model.cost(compute_features(annotate(world, h), model.feature_space)))
+        cost_maps[wid] = cost
+        true_costs[wid] = np.asarray(true_cost(world, h), dtype=np.float64)
+        for i in index:
+            try:
+                examples[i] = polyline_to_cells(demos[i].xy, h, world.origin, cost.shape)
+            except InputError as exc:
+                raise InputError(f"demos[{i}] on world {wid!r}: {exc}") from None
+        ends = np.array([[examples[i][0], examples[i][-1]] for i in index])
+        results = plan_many(cost, ends[:, 0], ends[:, 1], h, workers=workers, on_no_path="none")
+        for i, result in zip(index, results, strict=True):
+            planned[i] = None if result is None else result[0]
+    got = [i for i, p in enumerate(planned) if p is not None]
+    metrics = evaluate_paths(
+        [planned[i] for i in got],
+        [examples[i] for i in got],
+        h,
+        true_costs=[true_costs[demos[i].world_id] for i in got],
+        seed=seed,
+        n_boot=n_boot,
+    )
+    metrics["per_trajectory"]["world_id"] = [demos[i].world_id for i in got]
+    metrics["per_trajectory"]["demo_index"] = got
+    metrics["no_path"] = len(demos) - len(got)
+    return ModelEvaluation(metrics, examples, planned, cost_maps, true_costs)

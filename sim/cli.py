@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "sim.commands.world",
     "sim.commands.demos",
     "sim.commands.learn",
+    "sim.commands.evaluate",
     "sim.commands.simulate",
     "sim.commands.review",
     "sim.commands.demo",
