@@ -9,6 +9,10 @@
      "figures": {name: path relative to the run folder},
      "recording": "run.rrd"}
 
+``figures`` may also be a list of relative paths, named by their file stems. Without a
+``config`` field, the top-level fields other than :data:`RESULT_FIELDS` make the configuration
+table.
+
 :func:`summarize_rollouts` builds its ``traversal`` part; :func:`write_report` renders the whole
 of it as ``report.md``.
 
@@ -45,6 +49,9 @@ METRIC_TITLES = {
 """Row titles of the learning metrics of :data:`learch.metrics.METRICS`; others keep their key."""
 
 REPORT_NAME = "report.md"
+
+RESULT_FIELDS = ("learning", "traversal", "figures", "recording", "per_trajectory")
+"""Fields of ``metrics.json`` that are results, not configuration."""
 
 
 def summarize_rollouts(
@@ -169,7 +176,10 @@ def _flatten(config: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any
 
 def configuration_lines(metrics: Mapping[str, Any]) -> list[str]:
     """The configuration as a two-column table of dotted keys and JSON values."""
-    config = _section(metrics, "config")
+    if "config" in metrics:
+        config = _section(metrics, "config")
+    else:  # a metrics.json without a config block: its other settings stand in
+        config = {k: v for k, v in metrics.items() if k not in RESULT_FIELDS}
     if not config:
         return ["No configuration was recorded."]
     rows = [
@@ -227,7 +237,12 @@ def traversal_lines(metrics: Mapping[str, Any]) -> list[str]:
 
 def figure_lines(metrics: Mapping[str, Any], run_dir: Path) -> list[str]:
     """Links to, and inline images of, the figures of ``metrics`` and any other PNG present."""
-    figures = {str(k): str(v) for k, v in _section(metrics, "figures").items()}
+    raw = metrics.get("figures") or {}
+    if isinstance(raw, list | tuple):  # a plain list of relative paths, named by their stems
+        raw = {Path(str(v)).stem: v for v in raw}
+    if not isinstance(raw, Mapping):
+        raise InputError(f"metrics field 'figures' must be an object or a list, got {raw!r}")
+    figures = {str(k): str(v) for k, v in raw.items()}
     listed = {Path(v).as_posix() for v in figures.values()}
     for png in sorted(run_dir.rglob("*.png")):
         rel = png.relative_to(run_dir).as_posix()

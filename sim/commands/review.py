@@ -26,7 +26,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "review",
         help="open a run's recording in rerun, or print its summary",
-        description=__doc__.splitlines()[0],
+        description=(
+            "Open RUN/run.rrd in the rerun viewer where a display exists; otherwise print how "
+            "to open it and the learning and traversal tables of RUN/metrics.json."
+        ),
     )
     parser.add_argument("run", type=Path, metavar="RUN", help="a run folder")
     parser.add_argument(

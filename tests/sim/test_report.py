@@ -223,3 +223,24 @@ def test_verdict_columns_are_the_rollout_verdicts():
     from sim.rollout import VERDICTS as ROLLOUT_VERDICTS
 
     assert VERDICTS == ROLLOUT_VERDICTS
+
+
+def test_figure_lists_and_top_level_settings_are_accepted(run_dir):
+    metrics = {
+        "format": "roughnav.evaluation",
+        "bootstrap": {"seed": 0, "n_boot": 500},
+        "learning": make_metrics()["learning"],
+        "per_trajectory": {"hybrid": {"precision": [0.5] * 12}},
+        "figures": ["figures/cost_maps.png"],
+    }
+    by_name, order = sections(render_report(metrics, run_dir))
+    assert order == SECTIONS
+    _, rows = table(by_name["Configuration"])
+    assert dict(rows) == {
+        "`bootstrap.n_boot`": "500",
+        "`bootstrap.seed`": "0",
+        "`format`": "roughnav.evaluation",
+    }
+    assert "![cost_maps](figures/cost_maps.png)" in by_name["Figures"]
+    with pytest.raises(InputError, match="'figures'"):
+        render_report({"figures": 3}, run_dir)
