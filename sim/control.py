@@ -230,13 +230,17 @@ class PurePursuit:
         self.config = PursuitConfig() if config is None else config
         self._x = np.ascontiguousarray(path.xyz[:, 0])
         self._y = np.ascontiguousarray(path.xyz[:, 1])
+        self._xl, self._yl = self._x.tolist(), self._y.tolist()
+        self._speed = path.speed.tolist()
+        self._s = path.s.tolist()
         self._window = max(math.ceil(3.0 / path.spacing), 2)
+        self._calls = 0
         self.index = 0
 
     @property
     def progress(self) -> float:
         """Arc length of the closest path point, metres."""
-        return float(self.path.s[self.index])
+        return self._s[self.index]
 
     def command(self, x: float, y: float, yaw: float, speed: float) -> tuple[float, float]:
         """Left and right wheel speeds (rad/s) for the robot at ``(x, y)`` (m) heading ``yaw``.
@@ -244,15 +248,12 @@ class PurePursuit:
         ``speed`` (m/s) is the robot's current ground speed; it stretches the lookahead.
         """
         cfg = self.config
-        lo = max(self.index - self._window // 4, 0)
-        hi = min(self.index + self._window, len(self._x))
-        d2 = (self._x[lo:hi] - x) ** 2 + (self._y[lo:hi] - y) ** 2
-        self.index = lo + int(np.argmin(d2))
+        self._closest(x, y)
         lookahead = cfg.lookahead + cfg.lookahead_time * max(speed, 0.0)
-        target = min(self.index + round(lookahead / self.path.spacing), len(self._x) - 1)
-        dx, dy = self._x[target] - x, self._y[target] - y
+        target = min(self.index + round(lookahead / self.path.spacing), len(self._xl) - 1)
+        dx, dy = self._xl[target] - x, self._yl[target] - y
         distance = math.hypot(dx, dy)
-        v = float(self.path.speed[self.index])
+        v = self._speed[self.index]
         if distance < 1e-6:
             return diff_drive(0.0, 0.0, cfg)
         alpha = math.atan2(dy, dx) - yaw
@@ -263,3 +264,27 @@ class PurePursuit:
         curvature = 2.0 * math.sin(alpha) / max(distance, cfg.lookahead)
         v = min(v, math.sqrt(cfg.lateral_accel / max(abs(curvature), 1e-9)))
         return diff_drive(v, v * curvature, cfg)
+
+    def _closest(self, x: float, y: float) -> None:
+        """Move :attr:`index` to the path point closest to ``(x, y)``.
+
+        Every tenth call searches a window around the last index; the others walk downhill in
+        distance from it, which costs a few comparisons per control step.
+        """
+        if self._calls % 10 == 0:
+            lo = max(self.index - self._window // 4, 0)
+            hi = min(self.index + self._window, len(self._x))
+            d2 = (self._x[lo:hi] - x) ** 2 + (self._y[lo:hi] - y) ** 2
+            self.index = lo + int(np.argmin(d2))
+        else:
+            xs, ys, i, last = self._xl, self._yl, self.index, len(self._xl) - 1
+            best = (xs[i] - x) ** 2 + (ys[i] - y) ** 2
+            step = 1
+            for step in (1, -1):
+                while 0 <= i + step <= last:
+                    d2 = (xs[i + step] - x) ** 2 + (ys[i + step] - y) ** 2
+                    if d2 > best:
+                        break
+                    i, best = i + step, d2
+            self.index = i
+        self._calls += 1

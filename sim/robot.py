@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from learch.errors import InputError
 from sim import constants as C
 
 
@@ -52,21 +53,26 @@ class RobotIds:
     qvel: int
     """Address of the free joint in ``qvel`` (world linear velocity, local angular velocity)."""
     wheel_qvel: tuple[int, int, int, int]
-    """Addresses of the wheel joints in ``qvel``, in :data:`sim.constants.WHEELS` order."""
+    """Addresses of the wheel joints in ``qvel``, consecutive, in :data:`sim.constants.WHEELS`
+    order."""
     actuators: tuple[int, int, int, int]
-    """Actuator ids of the wheels (ctrl in rad/s), in :data:`sim.constants.WHEELS` order."""
+    """Actuator ids of the wheels (ctrl in rad/s), consecutive, in ``WHEELS`` order."""
 
     @classmethod
     def of(cls, model: mujoco.MjModel) -> RobotIds:
         """Look every id up in ``model`` by its name from :mod:`sim.constants`."""
         root = model.joint(C.ROOT_JOINT)
-        wheels = [model.joint(name) for name in C.WHEEL_JOINTS]
+        wheel_qvel = tuple(int(model.joint(name).dofadr[0]) for name in C.WHEEL_JOINTS)
+        actuators = tuple(int(model.actuator(name).id) for name in C.WHEEL_ACTUATORS)
+        for name, ids in (("wheel joints", wheel_qvel), ("wheel actuators", actuators)):
+            if ids != tuple(range(ids[0], ids[0] + 4)):
+                raise InputError(f"the robot's {name} must be consecutive, in WHEELS order: {ids}")
         return cls(
             base_body=int(model.body(C.BASE_BODY).id),
             qpos=int(root.qposadr[0]),
             qvel=int(root.dofadr[0]),
-            wheel_qvel=tuple(int(j.dofadr[0]) for j in wheels),
-            actuators=tuple(int(model.actuator(name).id) for name in C.WHEEL_ACTUATORS),
+            wheel_qvel=wheel_qvel,
+            actuators=actuators,
         )
 
 

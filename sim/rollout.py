@@ -42,7 +42,7 @@ from learch.errors import InputError
 from learch.world import World
 from sim import constants as C
 from sim.control import PurePursuit, PursuitConfig, check_path, smooth_path
-from sim.robot import RobotIds, pose_on_ground, tilt_of, yaw_of
+from sim.robot import RobotIds, pose_on_ground
 from sim.scene import VegetationDrag, build_scene, terrain_extent, vegetation_resistance
 
 VERDICTS = ("reached", "stuck", "flipped", "timeout", "left_map", "unstable", "error")
@@ -255,10 +255,8 @@ class _Run:
         mg = config.map_margin
         self.box = (xmin + mg, ymin + mg, xmax - mg, ymax - mg)
         self.limit = config.limit_for(path.length)
-        w = ids.wheel_qvel
-        self.wheels = slice(w[0], w[0] + 4) if w == tuple(range(w[0], w[0] + 4)) else list(w)
-        a = ids.actuators
-        self.acts = slice(a[0], a[0] + 4) if a == tuple(range(a[0], a[0] + 4)) else list(a)
+        self.wheels = slice(ids.wheel_qvel[0], ids.wheel_qvel[0] + 4)
+        self.acts = slice(ids.actuators[0], ids.actuators[0] + 4)
 
     def _place(self) -> None:
         pos, quat = _start_pose(self.world, self.path)
@@ -298,7 +296,13 @@ class _Run:
             k: np.zeros((n_rec, _TRACE_WIDTH[k]) if k in _TRACE_WIDTH else n_rec)
             for k in TRACE_KEYS
         }
-        q, v = ids.qpos, ids.qvel
+        # Views into MjData, read with tolist(): far cheaper than element indexing.
+        qpos = d.qpos[ids.qpos : ids.qpos + 7]
+        qvel = d.qvel[ids.qvel : ids.qvel + 3]
+        torque, wheel_speed = d.actuator_force[self.acts], d.qvel[self.wheels]
+        ctrl = d.ctrl
+        a_fl, a_fr, a_rl, a_rr = ids.actuators
+        field = self.field.tolist()
         rows, cols = self.field.shape
         x0, y0 = self.world.origin
         res = self.world.resolution
@@ -306,27 +310,32 @@ class _Run:
         near_end = self.path.length - 3.0 * cfg.goal_tolerance
         ctrl_period = self.n_sub * self.dt
         rec_every = max(round(cfg.record_period / ctrl_period), 1)
+        xmin, ymin, xmax, ymax = self.box
         energy = distance = 0.0
         best, best_t = self.pursuit.progress, 0.0
-        last_x, last_y = float(d.qpos[q]), float(d.qpos[q + 1])
+        last_x, last_y = qpos[0], qpos[1]
         n = step = 0
         drag_on = False
         verdict, message = "timeout", f"time limit of {self.limit:.1f} s spent"
         while True:
             t = step * ctrl_period
-            x, y, z = float(d.qpos[q]), float(d.qpos[q + 1]), float(d.qpos[q + 2])
-            quat = d.qpos[q + 3 : q + 7]
-            vx, vy = float(d.qvel[v]), float(d.qvel[v + 1])
+            x, y, z, qw, qx, qy, qz = qpos.tolist()
+            vx, vy, _ = qvel.tolist()
             speed = math.hypot(vx, vy)
-            tilt = tilt_of(quat)
+            tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))
             distance += math.hypot(x - last_x, y - last_y)
             last_x, last_y = x, y
             if step % rec_every == 0 and n < n_rec - 1:
-                self._record(rec, n, t, quat, speed, tilt, energy, distance)
+                self._record(rec, n, t, speed, tilt, energy, distance)
                 n += 1
+                warned = d.warning.number.any()
+            else:
+                warned = False
             # --- verdicts ------------------------------------------------------------------
-            if d.warning.number.any() or not (math.isfinite(x + y + z) and math.isfinite(speed)):
-                names = [mujoco.mjtWarning(i).name for i, k in enumerate(d.warning.number) if k > 0]
+            # MuJoCo resets the state (time included) on a bad acceleration: a clock that went
+            # back is caught at once, other warnings at the next trace sample.
+            if warned or d.time < t - 0.5 * self.dt or not math.isfinite(x + y + z + speed):
+                names = [mujoco.mjtWarning(i).name for i, k in enumerate(d.warning.number) if k]
                 verdict, message = "unstable", f"MuJoCo: {', '.join(names) or 'non-finite state'}"
                 break
             if tilt > cfg.tilt_limit:
@@ -335,10 +344,10 @@ class _Run:
                     f"tilt {math.degrees(tilt):.0f} deg over {math.degrees(cfg.tilt_limit):.0f}"
                 )
                 break
-            if not (self.box[0] <= x <= self.box[2] and self.box[1] <= y <= self.box[3]):
+            if not (xmin <= x <= xmax and ymin <= y <= ymax):
                 verdict, message = "left_map", f"left the map at ({x:.1f}, {y:.1f}) m"
                 break
-            yaw = yaw_of(quat)
+            yaw = math.atan2(2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qy * qy + qz * qz))
             wl, wr = self.pursuit.command(x, y, yaw, speed)
             progress = self.pursuit.progress
             to_goal = math.hypot(goal_x - x, goal_y - y)
@@ -357,13 +366,11 @@ class _Run:
             if t >= self.limit:
                 break
             # --- actuate and step ----------------------------------------------------------
-            d.ctrl[ids.actuators[0]] = wl
-            d.ctrl[ids.actuators[1]] = wr
-            d.ctrl[ids.actuators[2]] = wl
-            d.ctrl[ids.actuators[3]] = wr
+            ctrl[a_fl] = ctrl[a_rl] = wl
+            ctrl[a_fr] = ctrl[a_rr] = wr
             r = min(max(int((y - y0) / res), 0), rows - 1)
             c = min(max(int((x - x0) / res), 0), cols - 1)
-            resistance = float(self.field[r, c])
+            resistance = field[r][c]
             if resistance <= 0.0:
                 if drag_on:
                     d.xfrc_applied[ids.base_body] = 0.0
@@ -378,22 +385,23 @@ class _Run:
                 for _ in range(self.n_sub):
                     self._drag(resistance)
                     mujoco.mj_step(m, d)
-            power = np.abs(d.actuator_force[self.acts] * d.qvel[self.wheels]).sum()
-            energy += float(power) * ctrl_period
+            f0, f1, f2, f3 = torque.tolist()
+            w0, w1, w2, w3 = wheel_speed.tolist()
+            energy += (abs(f0 * w0) + abs(f1 * w1) + abs(f2 * w2) + abs(f3 * w3)) * ctrl_period
             step += 1
         t = step * ctrl_period
         if n == 0 or rec["t"][n - 1] != t:
             n = min(n, n_rec - 1)
-            self._record(rec, n, t, d.qpos[q + 3 : q + 7], speed, tilt, energy, distance)
+            self._record(rec, n, t, speed, tilt, energy, distance)
             n += 1
         trace = {k: a[:n].copy() for k, a in rec.items()}
         return Rollout(verdict, t, distance, energy, message, trace)
 
-    def _record(self, rec, n, t, quat, speed, tilt, energy, distance) -> None:
+    def _record(self, rec, n, t, speed, tilt, energy, distance) -> None:
         q, d = self.ids.qpos, self.d
         rec["t"][n] = t
         rec["pos"][n] = d.qpos[q : q + 3]
-        rec["quat_wxyz"][n] = quat
+        rec["quat_wxyz"][n] = d.qpos[q + 3 : q + 7]
         rec["speed"][n] = speed
         rec["tilt"][n] = tilt
         rec["wheel_torque"][n] = d.actuator_force[self.acts]
