@@ -93,9 +93,14 @@ def _sift_down(heap_key, heap_node, pos, size, key, node):
 
 @njit(cache=True, nogil=True)
 def _search(
-    cost, loss, has_loss, margin, eps, start, goal, cell_size, h_weight, dist, pos, came, hk, hn
-):
-    """One Dijkstra (``h_weight == 0``) or A* query; returns the goal's cost (inf: no path)."""
+    cost, loss, has_loss, margin, eps, cut_corners, start, goal, cell_size, h_weight,
+    dist, pos, came, hk, hn,
+):  # fmt: skip
+    """One Dijkstra (``h_weight == 0``) or A* query; returns the goal's cost (inf: no path).
+
+    Without ``cut_corners`` a diagonal step is taken only when both cells beside it (the two
+    straight neighbours it passes between) are passable.
+    """
     rows, cols = cost.shape
     flat_cost = cost.ravel()
     flat_loss = loss.ravel()
@@ -138,6 +143,11 @@ def _search(
             cv = flat_cost[v]
             if not (cv > 0.0 and cv < np.inf):
                 continue
+            if not cut_corners and DROW[k] != 0 and DCOL[k] != 0:
+                side_a = flat_cost[vr * cols + uc]
+                side_b = flat_cost[ur * cols + vc]
+                if not (side_a > 0.0 and side_a < np.inf and side_b > 0.0 and side_b < np.inf):
+                    continue
             if has_loss:
                 cv = max(cv - margin * flat_loss[v], eps)
             nd = du + step_len[k] * (cu + cv)
@@ -160,8 +170,9 @@ def _search(
 
 @njit(cache=True, nogil=True)
 def plan_batch(
-    cost, loss, loss_per_query, has_loss, margin, eps, starts, goals, cell_size, heuristic
-):
+    cost, loss, loss_per_query, has_loss, margin, eps, cut_corners, starts, goals, cell_size,
+    heuristic,
+):  # fmt: skip
     """Plan ``len(starts)`` queries on one cost grid, reusing one workspace.
 
     Parameters
@@ -171,6 +182,8 @@ def plan_batch(
     loss_per_query, has_loss : bool
     margin, eps : float
         Augmented cost ``max(cost - margin * loss, eps)`` on passable cells when ``has_loss``.
+    cut_corners : bool
+        Allow diagonal steps past an impassable straight neighbour.
     starts, goals : (N,) int64 flat node indices
     cell_size : float
     heuristic : bool
@@ -204,7 +217,7 @@ def plan_batch(
             lowest = min_passable(cost, loss[li], has_loss, margin, eps)
             h_w = lowest * cell_size if lowest < np.inf else 0.0
         total = _search(
-            cost, loss[li], has_loss, margin, eps, starts[q], goals[q], cell_size, h_w,
+            cost, loss[li], has_loss, margin, eps, cut_corners, starts[q], goals[q], cell_size, h_w,
             dist, pos, came, hk, hn,
         )  # fmt: skip
         if total == np.inf:

@@ -126,7 +126,9 @@ def _sample_pairs(
     passable: np.ndarray, n: int, h: float, min_sep: float, rng: np.random.Generator, wid: str
 ) -> tuple[np.ndarray, np.ndarray]:
     """``n`` start/goal cells on one connected traversable region, ``>= min_sep`` m apart."""
-    labels, _ = ndimage.label(passable, structure=np.ones((3, 3), dtype=bool))
+    # The planner takes a diagonal step only beside two passable cells, so its connected
+    # regions are the 4-connected ones.
+    labels, _ = ndimage.label(passable)
     flat = labels.ravel()
     cells = np.flatnonzero(flat)
     if cells.size < 2:

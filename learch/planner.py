@@ -11,6 +11,9 @@ Conventions
 - **Impassable cells**: a cost that is not finite (``inf``, ``nan``) or that is ``<= 0`` marks a
   cell the planner never enters. A start or goal on such a cell, or outside the grid, is an
   :class:`~learch.errors.InputError`.
+- **Diagonal steps** go only between passable cells whose two shared straight neighbours are
+  passable too, so a path never slips through the corner between two impassable cells (a robot
+  would drive over them). ``cut_corners=True`` drops that rule, as ``MCP_Geometric`` does.
 - **No path**: when no chain of passable cells joins start and goal, :func:`plan` raises
   :class:`~learch.errors.NoPathError`; it never returns a partial path.
 - **Loss-augmented planning** (FORMULATION.md §2): with a loss field ``L`` and a margin ``λ`` the
@@ -162,9 +165,9 @@ def _endpoint(cost: np.ndarray, cell, name: str) -> np.ndarray:
     return np.array([ri * cols + ci], dtype=np.int64)
 
 
-def _run(cost, loss, per_query, has_loss, margin, eps, s, g, h, heuristic):
+def _run(cost, loss, per_query, has_loss, margin, eps, cut, s, g, h, heuristic):
     totals, status, nodes, offsets = _k.plan_batch(
-        cost, loss, per_query, has_loss, margin, eps, s, g, h, heuristic
+        cost, loss, per_query, has_loss, margin, eps, cut, s, g, h, heuristic
     )
     rc = np.empty((len(nodes), 2), dtype=np.int64)
     np.divmod(nodes, cost.shape[1], out=(rc[:, 0], rc[:, 1]))
@@ -184,6 +187,7 @@ def plan(
     margin: float = 1.0,
     eps: float | None = None,
     heuristic: bool = True,
+    cut_corners: bool = False,
 ) -> tuple[np.ndarray, float]:
     """The cheapest 8-connected path from ``start`` to ``goal`` on a cost grid.
 
@@ -204,6 +208,9 @@ def plan(
         Lower clamp of the augmented cost, > 0; default :func:`default_eps` of ``cost``.
     heuristic : bool
         A* with the octile heuristic (True) or plain Dijkstra (False); same optimal cost.
+    cut_corners : bool
+        Allow a diagonal step past an impassable straight neighbour (MCP_Geometric's rule).
+        By default a diagonal step needs both cells it passes between to be passable.
 
     Returns
     -------
@@ -223,6 +230,9 @@ def plan(
     --------
     >>> cost = np.array([[1.0, 1.0, 1.0], [np.inf, np.inf, 1.0], [1.0, 1.0, 1.0]])
     >>> cells, total = plan(cost, (0, 0), (2, 0))
+    >>> cells.tolist(), total
+    ([[0, 0], [0, 1], [0, 2], [1, 2], [2, 2], [2, 1], [2, 0]], 6.0)
+    >>> cells, total = plan(cost, (0, 0), (2, 0), cut_corners=True)
     >>> cells.tolist(), round(total, 6)
     ([[0, 0], [0, 1], [1, 2], [2, 1], [2, 0]], 4.828427)
     """
@@ -235,7 +245,9 @@ def plan(
     has_loss = loss is not None
     margin, eps = _check_margin_eps(margin, eps, cost) if has_loss else (0.0, 1.0)
     loss3 = _as_loss(loss, cost, None) if has_loss else _NO_LOSS
-    (result,) = _run(cost, loss3, False, has_loss, margin, eps, s, g, h, bool(heuristic))
+    (result,) = _run(
+        cost, loss3, False, has_loss, margin, eps, bool(cut_corners), s, g, h, bool(heuristic)
+    )
     if result is None:
         raise NoPathError(
             f"no path of passable cells joins start {divmod(int(s[0]), cost.shape[1])} and goal "
@@ -254,6 +266,7 @@ def plan_many(
     margin: float = 1.0,
     eps: float | None = None,
     heuristic: bool = True,
+    cut_corners: bool = False,
     workers: int | None = None,
     on_no_path: Literal["raise", "none"] = "raise",
 ) -> list[tuple[np.ndarray, float] | None]:
@@ -265,7 +278,7 @@ def plan_many(
         As in :func:`plan`.
     starts, goals : (N, 2) int
         ``(row, col)`` of each query's end cells.
-    cell_size, margin, eps, heuristic
+    cell_size, margin, eps, heuristic, cut_corners
         As in :func:`plan`; ``eps`` defaults to :func:`default_eps` of ``cost``.
     loss : (R, C) or (N, R, C) float, optional
         One loss field for all queries, or one per query.
@@ -312,8 +325,19 @@ def plan_many(
 
     def chunk(lo: int, hi: int) -> list:
         part = loss3[lo:hi] if per_query else loss3
+        cut = bool(cut_corners)
         return _run(
-            cost, part, per_query, has_loss, margin, eps, s[lo:hi], g[lo:hi], h, bool(heuristic)
+            cost,
+            part,
+            per_query,
+            has_loss,
+            margin,
+            eps,
+            cut,
+            s[lo:hi],
+            g[lo:hi],
+            h,
+            bool(heuristic),
         )
 
     workers = min(int(workers), n)

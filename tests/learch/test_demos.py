@@ -40,13 +40,12 @@ def test_noise_free_demos_are_optimal_under_the_true_cost(world, cost):
         assert np.all(np.isfinite(cost[cells[:, 0], cells[:, 1]]))
         sep = 4.0 * np.hypot(*np.subtract(demo.goal, demo.start))
         assert sep >= 40.0
+        optimum = plan(cost, demo.start, demo.goal, 4.0, heuristic=False)[1]
+        assert path_cost(cost, cells, 4.0) == pytest.approx(optimum, rel=1e-12)
+        # MCP_Geometric may cut corners past impassable cells: a lower bound only.
         mcp = np.where(np.isfinite(cost), cost * 4.0, np.inf)
         cum, _ = MCP_Geometric(mcp).find_costs([demo.start], [demo.goal])
-        optimum = cum[demo.goal]
-        assert path_cost(cost, cells, 4.0) == pytest.approx(optimum, rel=1e-9)
-        assert plan(cost, demo.start, demo.goal, 4.0, heuristic=False)[1] == pytest.approx(
-            optimum, rel=1e-9
-        )
+        assert cum[demo.goal] <= optimum * (1 + 1e-12)
 
 
 def test_same_seed_same_demos(world):

@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
 from skimage.graph import MCP_Geometric
 
 from learch.errors import InputError, NoPathError
@@ -21,6 +23,37 @@ def _mcp_cost(cost, start, goal, cell_size=1.0):
     return cum[tuple(goal)]
 
 
+def _csgraph_cost(cost, start, goal, cell_size=1.0):
+    """scipy's Dijkstra on the explicit 8-connected graph without corner cutting."""
+    rows, cols = cost.shape
+    ok = np.isfinite(cost) & (cost > 0)
+    idx = np.arange(rows * cols).reshape(rows, cols)
+    src, dst, w = [], [], []
+    for dr, dc in [(0, 1), (1, 0), (1, 1), (1, -1)]:
+        r0, r1 = max(0, -dr), rows - max(0, dr)
+        c0, c1 = max(0, -dc), cols - max(0, dc)
+        a = (slice(r0, r1), slice(c0, c1))
+        b = (slice(r0 + dr, r1 + dr), slice(c0 + dc, c1 + dc))
+        edge = ok[a] & ok[b]
+        if dr and dc:  # both cells beside a diagonal step must be passable
+            edge &= ok[r0 + dr : r1 + dr, c0:c1] & ok[r0:r1, c0 + dc : c1 + dc]
+        length = cell_size * (np.sqrt(2.0) if dr and dc else 1.0)
+        src.append(idx[a][edge])
+        dst.append(idx[b][edge])
+        w.append(length * 0.5 * (cost[a][edge] + cost[b][edge]))
+    src, dst, w = np.concatenate(src), np.concatenate(dst), np.concatenate(w)
+    graph = coo_matrix((w, (src, dst)), shape=(rows * cols,) * 2).tocsr()
+    dist = dijkstra(graph, directed=False, indices=start[0] * cols + start[1])
+    return dist[goal[0] * cols + goal[1]]
+
+
+def _assert_no_corner_cut(cells, cost):
+    ok = np.isfinite(cost) & (cost > 0)
+    a, b = cells[:-1], cells[1:]
+    diag = np.all(a != b, axis=1)
+    assert np.all(ok[b[diag, 0], a[diag, 1]] & ok[a[diag, 0], b[diag, 1]]), "a corner was cut"
+
+
 def _assert_valid_path(cells, cost, start, goal):
     assert cells.dtype == np.int64 and cells.shape[1] == 2
     assert tuple(cells[0]) == tuple(start) and tuple(cells[-1]) == tuple(goal)
@@ -32,9 +65,21 @@ def _assert_valid_path(cells, cost, start, goal):
 
 @pytest.mark.parametrize("heuristic", [False, True])
 def test_wall_3x3_exact(heuristic):
+    # No diagonal past the wall's end cell (1, 1): around by straight steps only.
     cells, total = plan(WALL, (0, 0), (2, 0), heuristic=heuristic)
+    assert cells.tolist() == [[0, 0], [0, 1], [0, 2], [1, 2], [2, 2], [2, 1], [2, 0]]
+    assert total == 6.0
+    cells, total = plan(WALL, (0, 0), (2, 0), heuristic=heuristic, cut_corners=True)
     assert cells.tolist() == [[0, 0], [0, 1], [1, 2], [2, 1], [2, 0]]
     assert total == pytest.approx(2.0 + 2.0 * SQ2, rel=1e-15)
+
+
+def test_diagonal_gap_between_impassable_cells():
+    cost = np.array([[1.0, np.inf], [np.inf, 1.0]])
+    with pytest.raises(NoPathError):
+        plan(cost, (0, 0), (1, 1))
+    cells, total = plan(cost, (0, 0), (1, 1), cut_corners=True)
+    assert cells.tolist() == [[0, 0], [1, 1]] and total == pytest.approx(SQ2)
 
 
 def test_exact_small_cases():
@@ -82,15 +127,19 @@ def test_impassable_never_entered(shape, seed):
     if len(open_cells) < 2:
         return
     start, goal = (tuple(int(v) for v in open_cells[i]) for i in rng.choice(len(open_cells), 2))
-    expected = _mcp_cost(cost, start, goal)
-    for heuristic in (False, True):
-        if np.isinf(expected):
-            with pytest.raises(NoPathError, match="no path"):
-                plan(cost, start, goal, heuristic=heuristic)
-            continue
-        cells, total = plan(cost, start, goal, heuristic=heuristic)
-        _assert_valid_path(cells, cost, start, goal)
-        assert total == pytest.approx(expected, rel=1e-9)
+    for cut_corners, oracle in ((False, _csgraph_cost), (True, _mcp_cost)):
+        expected = oracle(cost, start, goal)
+        for heuristic in (False, True):
+            kwargs = {"heuristic": heuristic, "cut_corners": cut_corners}
+            if np.isinf(expected):
+                with pytest.raises(NoPathError, match="no path"):
+                    plan(cost, start, goal, **kwargs)
+                continue
+            cells, total = plan(cost, start, goal, **kwargs)
+            _assert_valid_path(cells, cost, start, goal)
+            if not cut_corners:
+                _assert_no_corner_cut(cells, cost)
+            assert total == pytest.approx(expected, rel=1e-9)
 
 
 def test_no_path_and_bad_endpoints():
