@@ -88,7 +88,7 @@ class SmoothPath:
     speed: np.ndarray
     """(K,) float64, m/s: the planned speed at each point."""
     spacing: float
-    """Arc length between consecutive points, metres."""
+    """Arc length between consecutive points (at most the configured spacing), metres."""
 
     @property
     def length(self) -> float:
@@ -120,7 +120,7 @@ def _resample(xy: np.ndarray, spacing: float) -> np.ndarray:
     xy, s = xy[keep], np.concatenate([[0.0], np.cumsum(seg[seg > 1e-9])])
     if s[-1] <= 0:
         return xy[[0, 0]]
-    n = max(math.ceil(s[-1] / spacing), 1) + 1
+    n = max(math.ceil(s[-1] / spacing - 1e-9), 1) + 1
     t = np.linspace(0.0, s[-1], n)
     return np.column_stack([np.interp(t, s, xy[:, 0]), np.interp(t, s, xy[:, 1])])
 
@@ -149,10 +149,11 @@ def smooth_path(
     (10.0, [10.0, 0.0, 0.0], 1.0, 0.0)
     """
     config = PursuitConfig() if config is None else config
-    xy = _resample(check_path(path_xy), config.spacing)
+    raw = check_path(path_xy)
+    xy = _resample(raw, config.spacing)
     if len(xy) > 2 and config.smoothing > 0:
         sigma = config.smoothing / config.spacing
-        pad = math.ceil(3 * sigma)
+        pad = math.ceil(4 * sigma) + 1  # gaussian_filter1d truncates at 4 sigma
         # Reflect through the end points, so that the smoothed path keeps them and its end
         # directions.
         head = 2 * xy[0] - xy[1 : pad + 1][::-1]
@@ -162,6 +163,7 @@ def smooth_path(
             len(head) : len(head) + len(xy)
         ]
         xy = _resample(xy, config.spacing)
+        xy[0], xy[-1] = raw[0], raw[-1]
     seg = np.hypot(*np.diff(xy, axis=0).T)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     z = world.height_at(xy) if world is not None else np.zeros(len(xy))
@@ -176,8 +178,9 @@ def smooth_path(
     ds = np.diff(s, append=s[-1])
     for i in range(len(speed) - 2, -1, -1):
         speed[i] = min(speed[i], math.sqrt(speed[i + 1] ** 2 + 2.0 * config.decel * ds[i]))
+    spacing = float(s[-1] / (len(s) - 1)) if s[-1] > 0 else config.spacing
     return SmoothPath(
-        xyz=np.column_stack([xy, z]), s=s, curvature=curvature, speed=speed, spacing=config.spacing
+        xyz=np.column_stack([xy, z]), s=s, curvature=curvature, speed=speed, spacing=spacing
     )
 
 
@@ -268,12 +271,12 @@ class PurePursuit:
     def _closest(self, x: float, y: float) -> None:
         """Move :attr:`index` to the path point closest to ``(x, y)``.
 
-        Every tenth call searches a window around the last index; the others walk downhill in
-        distance from it, which costs a few comparisons per control step.
+        The first call searches the whole path, every tenth call a window around the last
+        index; the others walk downhill in distance from it, which costs a few comparisons.
         """
         if self._calls % 10 == 0:
-            lo = max(self.index - self._window // 4, 0)
-            hi = min(self.index + self._window, len(self._x))
+            lo = 0 if self._calls == 0 else max(self.index - self._window // 4, 0)
+            hi = len(self._x) if self._calls == 0 else min(self.index + self._window, len(self._x))
             d2 = (self._x[lo:hi] - x) ** 2 + (self._y[lo:hi] - y) ** 2
             self.index = lo + int(np.argmin(d2))
         else:
