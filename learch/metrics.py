@@ -411,16 +411,16 @@ def evaluate_model(
 ) -> ModelEvaluation:
     """Plan every held-out demonstration with a cost model and score the paths.
 
-    For each world the model's features are computed from the world's annotations
-    (:func:`learch.annotate.annotate`, :func:`learch.features.compute_features`) at the model's
-    cell size, and each demonstration is re-planned between its first and last cell on the
-    model's cost map (:func:`learch.planner.plan_many`). Demonstrations that get no path are
+    For each world the model's cost map comes from ``model.world_cost(world)`` (for a
+    :class:`learch.costmodel.CostModel`: the world's annotations and features at the model's
+    cell size), and each demonstration is re-planned between the first and the last cell of its
+    rasterised track (:func:`learch.planner.plan_many`). Demonstrations that get no path are
     counted in :attr:`ModelEvaluation.no_path` and left out of the metrics.
 
     Parameters
     ----------
-    model : learch.train.CostModel
-        Anything with ``feature_space``, ``cell_size`` and ``cost(features) -> (R, C)``.
+    model : learch.costmodel.CostModel
+        Or any baseline with ``cell_size`` (m) and ``world_cost(world) -> (R, C)``.
     worlds : sequence of learch.world.World
         The held-out worlds; their ``world_id`` values must be distinct.
     demos : sequence of learch.demos.Demo
@@ -435,8 +435,6 @@ def evaluate_model(
     InputError
         A demonstration of a world not given, or one that leaves its world's grid.
     """
-    from learch.annotate import annotate
-    from learch.features import compute_features
     from learch.planner import plan_many, polyline_to_cells
     from learch.truecost import true_cost
 
@@ -462,7 +460,7 @@ def evaluate_model(
         index = [i for i, d in enumerate(demos) if d.world_id == wid]
         if not index:
             continue
-        cost = np.asarray(model.cost(compute_features(annotate(world, h), model.feature_space)))
+        cost = np.asarray(model.world_cost(world), dtype=np.float64)
         cost_maps[wid] = cost
         true_costs[wid] = np.asarray(true_cost(world, h), dtype=np.float64)
         for i in index:

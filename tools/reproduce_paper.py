@@ -1,0 +1,376 @@
+"""Reproduce the paper's comparison of geometric against hybrid features (its Fig. 1-3).
+
+For every feature space (hybrid, geometric5, geometric) and every LEARCH rule (paper,
+exponentiated), train on demonstrations over training worlds and re-plan held-out
+demonstrations on held-out worlds; then write the Fig. 1-3 equivalents and a results table.
+
+The synthetic expert plans exact optima of the hidden true cost (no demonstration noise), so the
+only question is how well each feature space lets LEARCH recover that cost. Two baselines bound
+the table: the shortest path (a constant cost) and the true cost itself (the expert's own
+planner; below 1 only through ties between equally cheap paths). A supervised diagnostic adds
+how well each feature space can represent the true cost at all: an MLP fitted (by
+Levenberg-Marquardt, as inside LEARCH) straight to log true cost on the training worlds' cells,
+scored by R² on the held-out worlds' cells.
+
+Usage::
+
+    python tools/reproduce_paper.py            # the paper's scale; writes docs/results.md
+    python tools/reproduce_paper.py --quick    # a small smoke run into runs/reproduce-quick/
+
+The full run writes its models and ``metrics.json`` to ``runs/reproduce/`` and its figures to
+``docs/figures/``; it replaces only the generated block of ``docs/results.md`` (between the
+``<!-- reproduce:begin -->`` and ``<!-- reproduce:end -->`` markers).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from learch.aerial import render_aerial
+from learch.annotate import annotate
+from learch.demos import generate_demos
+from learch.features import FEATURE_SPACES, Normalizer, compute_features, n_features
+from learch.figures import (
+    cost_difference_figure,
+    cost_maps_figure,
+    grid_extent,
+    precision_figure,
+    training_curves_figure,
+)
+from learch.fileio import write_json, write_text
+from learch.generate import generate_world
+from learch.metrics import evaluate_model
+from learch.planner import cells_to_polyline
+from learch.regressors import MLPConfig, make_regressor
+from learch.train import FeatureMap, TrainConfig, train
+from learch.truecost import true_cost
+
+log = logging.getLogger("reproduce_paper")
+
+ROOT = Path(__file__).resolve().parents[1]
+RULES = ("paper", "exponentiated")
+BEGIN, END = "<!-- reproduce:begin -->", "<!-- reproduce:end -->"
+
+
+@dataclass(frozen=True)
+class Setup:
+    """Scale of one reproduction run."""
+
+    size_m: float = 200.0
+    """Edge of each square world, metres (the paper's 200 m)."""
+    cell_size: float = 4.0
+    """Cell edge, metres (the paper's 4 m: a 50 x 50 grid)."""
+    kind: str = "mixed"
+    """World preset of :func:`learch.generate.generate_world`."""
+    train_worlds: int = 4
+    """Number of training worlds (seeds 0, 1, ...)."""
+    test_worlds: int = 4
+    """Number of held-out worlds (seeds 1000, 1001, ...)."""
+    train_demos: int = 100
+    """Training demonstrations, spread evenly over the training worlds."""
+    test_demos: int = 100
+    """Held-out demonstrations, spread evenly over the held-out worlds."""
+    iterations: int = 50
+    """Cap on LEARCH iterations (early stopping may end sooner)."""
+    min_separation_m: float = 100.0
+    """Least straight-line distance between a demonstration's start and goal, metres."""
+    seed: int = 0
+    """Seeds the demonstrations, the training and the bootstrap."""
+
+
+QUICK = Setup(
+    size_m=100.0, train_worlds=2, test_worlds=2, train_demos=16, test_demos=16, iterations=4,
+    min_separation_m=40.0,
+)  # fmt: skip
+
+
+class ConstantCost:
+    """Baseline: cost 1 everywhere, so the planner returns a shortest path."""
+
+    name = "shortest path"
+
+    def __init__(self, cell_size: float) -> None:
+        self.cell_size = cell_size
+
+    def world_cost(self, world) -> np.ndarray:
+        return np.ones_like(true_cost(world, self.cell_size))
+
+
+class TrueCost:
+    """Baseline: the expert's own hidden cost (impassable cells included)."""
+
+    name = "true cost"
+
+    def __init__(self, cell_size: float) -> None:
+        self.cell_size = cell_size
+
+    def world_cost(self, world) -> np.ndarray:
+        return true_cost(world, self.cell_size)
+
+
+def _spread(n: int, parts: int) -> list[int]:
+    return [n // parts + (i < n % parts) for i in range(parts)]
+
+
+def make_data(setup: Setup):
+    """Training and held-out worlds with their demonstrations."""
+    sets = {}
+    for split, n_worlds, n_demos, base in (
+        ("train", setup.train_worlds, setup.train_demos, 0),
+        ("test", setup.test_worlds, setup.test_demos, 1000),
+    ):
+        worlds = [generate_world(base + i, setup.size_m, setup.kind) for i in range(n_worlds)]
+        demos = []
+        for i, (w, n) in enumerate(zip(worlds, _spread(n_demos, n_worlds), strict=True)):
+            demos += generate_demos(
+                w, n, seed=setup.seed * 7919 + base + i, cell_size=setup.cell_size,
+                min_separation_m=setup.min_separation_m,
+            )  # fmt: skip
+        sets[split] = (worlds, demos)
+    return sets
+
+
+def supervised_r2(setup: Setup, train_worlds, test_worlds, space: str) -> dict:
+    """How well ``space`` can represent log true cost: held-out R² of a direct LM fit."""
+
+    def cells(worlds):
+        xs, ys = [], []
+        for w in worlds:
+            f = compute_features(annotate(w, setup.cell_size), space).reshape(-1, n_features(space))
+            c = true_cost(w, setup.cell_size).ravel()
+            keep = np.isfinite(c)
+            xs.append(f[keep])
+            ys.append(np.log(c[keep]))
+        return np.concatenate(xs), np.concatenate(ys)
+
+    x_tr, y_tr = cells(train_worlds)
+    x_te, y_te = cells(test_worlds)
+    norm = Normalizer.fit([x_tr[None]], space)
+    out = {}
+    for kind, config in (("linear", None), ("mlp-lm", MLPConfig(hidden=(5,)))):
+        reg = make_regressor(kind, n_features(space), config=config, seed=setup.seed)
+        reg.fit(norm.apply(x_tr), y_tr, np.ones_like(y_tr))
+        pred = reg.predict(norm.apply(x_te))
+        out[kind] = float(1.0 - np.sum((y_te - pred) ** 2) / np.sum((y_te - y_te.mean()) ** 2))
+    return out
+
+
+def run(setup: Setup, out: Path, figures: Path, workers: int | None) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    figures.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    data = make_data(setup)
+    (train_worlds, train_demos), (test_worlds, test_demos) = data["train"], data["test"]
+    log.info(
+        "data: %d + %d worlds, %d + %d demonstrations (%.1f s)", len(train_worlds),
+        len(test_worlds), len(train_demos), len(test_demos), time.perf_counter() - t0,
+    )  # fmt: skip
+    models, evaluations, rows = {}, {}, {}
+    for rule in RULES:
+        for space in FEATURE_SPACES:
+            name = f"{space}-{rule}"
+            maps = [FeatureMap.from_world(w, space, setup.cell_size) for w in train_worlds]
+            config = TrainConfig(
+                features=space, rule=rule, iterations=setup.iterations, seed=setup.seed,
+                workers=workers,
+            )  # fmt: skip
+            t = time.perf_counter()
+            model = train(maps, train_demos, config)
+            seconds = time.perf_counter() - t
+            model.save(out / "models" / name)
+            models[name] = model
+            evaluations[name] = evaluate_model(
+                model, test_worlds, test_demos, seed=setup.seed, workers=workers
+            )
+            rows[name] = {
+                "feature_space": space,
+                "rule": rule,
+                "train_seconds": seconds,
+                "iterations": len(model.history),
+                "terms": model.n_terms,
+                "stop_reason": model.training.get("stop_reason"),
+            }
+            log.info("%s: %d iterations in %.1f s", name, len(model.history), seconds)
+    for baseline in (ConstantCost(setup.cell_size), TrueCost(setup.cell_size)):
+        evaluations[baseline.name] = evaluate_model(
+            baseline, test_worlds, test_demos, seed=setup.seed, workers=workers
+        )
+        rows[baseline.name] = {"feature_space": "-", "rule": "-"}
+    diagnostic = {
+        space: supervised_r2(setup, train_worlds, test_worlds, space) for space in FEATURE_SPACES
+    }
+    written = draw(setup, figures, models, evaluations, test_worlds, test_demos)
+    result = {
+        "setup": dataclasses.asdict(setup),
+        "models": rows,
+        "learning": {n: ev.metrics["summary"] for n, ev in evaluations.items()},
+        "no_path": {n: ev.no_path for n, ev in evaluations.items()},
+        "per_trajectory": {n: ev.metrics["per_trajectory"] for n, ev in evaluations.items()},
+        "supervised_r2": diagnostic,
+        "figures": written,
+        "seconds": time.perf_counter() - t0,
+    }
+    write_json(out / "metrics.json", result)
+    return result
+
+
+def draw(setup, figures: Path, models, evaluations, worlds, demos) -> list[str]:
+    """Fig. 1-3 and the training curves, one set per rule."""
+    world = worlds[0]
+    first = next(i for i, d in enumerate(demos) if d.world_id == world.world_id)
+    wid, h = world.world_id, setup.cell_size
+    aerial = render_aerial(world, north_up=False)
+    truth = evaluations["true cost"].cost_maps[wid]
+    extent = grid_extent(truth.shape, h, world.origin)
+    written = []
+    for rule in RULES:
+        hy, geo = evaluations[f"hybrid-{rule}"], evaluations[f"geometric-{rule}"]
+        paths = {"example": cells_to_polyline(hy.examples[first], h, world.origin)}
+        for label, ev in (("hybrid", hy), ("geometric", geo)):
+            if ev.planned[first] is not None:
+                paths[f"{label} planned"] = cells_to_polyline(ev.planned[first], h, world.origin)
+        cost_maps_figure(
+            figures / f"fig1_cost_maps_{rule}.png",
+            {
+                "hybrid learned cost": hy.cost_maps[wid],
+                "geometric learned cost": geo.cost_maps[wid],
+                "true cost (hidden)": truth,
+            },
+            extent,
+            aerial=aerial,
+            paths=paths,
+            title=f"held-out world {wid}, rule {rule!r}, demonstration {first}",
+        )
+        cost_difference_figure(
+            figures / f"fig2_cost_difference_{rule}.png",
+            geo.cost_maps[wid],
+            hy.cost_maps[wid],
+            extent,
+            labels=(f"geometric ({rule})", f"hybrid ({rule})"),
+        )
+        precision_figure(
+            figures / f"fig3_precision_{rule}.png",
+            {s: _aligned(evaluations[f"{s}-{rule}"], len(demos)) for s in FEATURE_SPACES},
+        )
+        training_curves_figure(
+            figures / f"training_curves_{rule}.png",
+            {s: models[f"{s}-{rule}"].history for s in FEATURE_SPACES},
+        )
+        written += [
+            f"fig1_cost_maps_{rule}.png",
+            f"fig2_cost_difference_{rule}.png",
+            f"fig3_precision_{rule}.png",
+            f"training_curves_{rule}.png",
+        ]
+    return written
+
+
+def _aligned(ev, n: int) -> dict[str, list]:
+    table = ev.metrics["per_trajectory"]
+    out = {}
+    for key in ("mismatch", "precision", "precision_within_one"):
+        column = [None] * n
+        for i, v in zip(table["demo_index"], table[key], strict=True):
+            column[i] = v
+        out[key] = column
+    return out
+
+
+def _ci(summary: dict, digits: int = 2) -> str:
+    med, (lo, hi) = summary["median"], summary["ci95"]
+
+    def f(v):
+        return "inf" if v is None else f"{v:.{digits}f}"
+
+    return f"{f(med)} [{f(lo)}, {f(hi)}]"
+
+
+def table(result: dict) -> str:
+    """The results table in Markdown."""
+    head = (
+        "| model | rule | iterations (kept) | train s | precision | within one | mismatch "
+        "| mismatch / \\|example\\| | MHD (m) | cost ratio | no path |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|\n"
+    )
+    lines = []
+    for name, row in result["models"].items():
+        s = result["learning"][name]
+        it = f"{row['iterations']} ({row['terms']})" if "iterations" in row else "-"
+        secs = f"{row['train_seconds']:.1f}" if "train_seconds" in row else "-"
+        label = row["feature_space"] if row["feature_space"] != "-" else name
+        lines.append(
+            f"| {label} | {row['rule']} | {it} | {secs} | {_ci(s['precision'])} "
+            f"| {_ci(s['precision_within_one'])} | {_ci(s['mismatch'], 0)} "
+            f"| {_ci(s['relative_mismatch'])} | {_ci(s['modified_hausdorff_m'], 1)} "
+            f"| {_ci(s['cost_ratio'], 3)} | {result['no_path'][name]} |"
+        )
+    r2 = ["| feature space | linear R² | MLP (5 tanh, LM) R² |", "|---|---|---|"]
+    for space, v in result["supervised_r2"].items():
+        r2.append(f"| {space} | {v['linear']:.3f} | {v['mlp-lm']:.3f} |")
+    return head + "\n".join(lines) + "\n\n" + "\n".join(r2) + "\n"
+
+
+def generated_block(result: dict, command: str, figures_rel: str) -> str:
+    s = result["setup"]
+    figs = "\n".join(f"![{f}]({figures_rel}/{f})" for f in result["figures"])
+    return (
+        f"{BEGIN}\n"
+        f"Measured with `{command}` in {result['seconds']:.0f} s: "
+        f"{s['train_worlds']} training and {s['test_worlds']} held-out `{s['kind']}` worlds of "
+        f"{s['size_m']:g} m on {s['cell_size']:g} m cells, {s['train_demos']} training and "
+        f"{s['test_demos']} held-out demonstrations (exact optima of the true cost), at most "
+        f"{s['iterations']} LEARCH iterations, seed {s['seed']}. Medians over the held-out "
+        f"demonstrations with bootstrap 95 % intervals; a cost ratio of `inf` means a planned "
+        f"path crossed a cell that is impassable under the true cost.\n\n"
+        f"{table(result)}\n{figs}\n{END}\n"
+    )
+
+
+def write_results(path: Path, block: str) -> None:
+    """Replace the generated block of ``path`` (or create the file around it)."""
+    text = path.read_text() if path.exists() else "# Results\n\n"
+    if BEGIN in text and END in text:
+        head, rest = text.split(BEGIN, 1)
+        tail = rest.split(END, 1)[1].lstrip("\n")
+        text = head + block + ("\n" + tail if tail else "")
+    else:
+        text = text.rstrip("\n") + "\n\n" + block
+    write_text(path, text)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="a small smoke run")
+    parser.add_argument("--out", type=Path, default=None, help="run folder (models, metrics)")
+    parser.add_argument("--workers", type=int, default=None, help="planner threads")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    setup = dataclasses.replace(QUICK if args.quick else Setup(), seed=args.seed)
+    if args.quick:
+        out = args.out or ROOT / "runs" / "reproduce-quick"
+        figures, results = out / "figures", out / "results.md"
+    else:
+        out = args.out or ROOT / "runs" / "reproduce"
+        figures, results = ROOT / "docs" / "figures", ROOT / "docs" / "results.md"
+    result = run(setup, out, figures, args.workers)
+    command = "python tools/reproduce_paper.py" + (" --quick" if args.quick else "")
+    if args.seed:
+        command += f" --seed {args.seed}"
+    rel = Path(*(figures.relative_to(results.parent).parts)).as_posix()
+    write_results(results, generated_block(result, command, rel))
+    print(table(result))
+    print(f"wrote {results}, figures in {figures}, models and metrics.json in {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
