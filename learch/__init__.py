@@ -32,6 +32,19 @@ _EXPORTS = {
     "save_geojson": "learch.demos",
     "load_geojson": "learch.demos",
     "load_csv": "learch.demos",
+    "WORLD_KINDS": "learch.generate",
+    "generate_world": "learch.generate",
+    "import_heightmap": "learch.dem",
+    "render_aerial": "learch.aerial",
+    "CellStats": "learch.cells",
+    "cell_stats": "learch.cells",
+    "Annotations": "learch.annotate",
+    "AnnotatorNoise": "learch.annotate",
+    "FEATURE_SPACES": "learch.features",
+    "Normalizer": "learch.features",
+    "compute_features": "learch.features",
+    "feature_names": "learch.features",
+    "n_features": "learch.features",
 }
 
 __all__ = sorted(_EXPORTS)
