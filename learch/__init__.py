@@ -45,6 +45,15 @@ _EXPORTS = {
     "compute_features": "learch.features",
     "feature_names": "learch.features",
     "n_features": "learch.features",
+    "precision": "learch.metrics",
+    "precision_within_one": "learch.metrics",
+    "mismatch": "learch.metrics",
+    "relative_mismatch": "learch.metrics",
+    "modified_hausdorff": "learch.metrics",
+    "cost_ratio": "learch.metrics",
+    "summarize": "learch.metrics",
+    "evaluate_paths": "learch.metrics",
+    "evaluate_model": "learch.metrics",
 }
 
 __all__ = sorted(_EXPORTS)
