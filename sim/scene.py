@@ -100,7 +100,8 @@ class VegetationDrag:
 
         Examples
         --------
-        >>> VegetationDrag().force(100.0, 1.0), VegetationDrag().force(100.0, 0.05)
+        >>> drag = VegetationDrag()
+        >>> round(drag.force(100.0, 1.0), 9), round(drag.force(100.0, 0.05), 9)
         (100.0, 27.5)
         """
         a = self.viscous_fraction

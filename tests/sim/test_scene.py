@@ -1,0 +1,273 @@
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from learch.errors import InputError
+from learch.world import World
+from sim import constants as C
+from sim.robot import RobotIds, pose_on_ground
+from sim.scene import (
+    VegetationDrag,
+    build_scene,
+    export_scene,
+    rock_mesh,
+    terrain_extent,
+    vegetation_resistance,
+)
+
+N = 60  # 30 m at 0.5 m
+
+
+def _incline(deg: float) -> World:
+    x = (np.arange(N) + 0.5) * 0.5
+    return World(np.tile(math.tan(math.radians(deg)) * np.clip(x - 10.0, 0, None), (N, 1)))
+
+
+def _rocks(n: int = 12, height: float = 0.8) -> World:
+    ys = np.linspace(6.0, 24.0, n)
+    return World(
+        np.zeros((N, N)),
+        rock_xy=np.column_stack([np.full(n, 15.0), ys]),
+        rock_radius=np.full(n, 0.6),
+        rock_height=np.full(n, height),
+        rock_seed=np.arange(n),
+    )
+
+
+def _vegetation() -> World:
+    xs, ys = np.meshgrid(np.arange(10.0, 20.0, 1.5), np.arange(10.0, 20.0, 1.5))
+    k = xs.size
+    return World(
+        np.zeros((N, N)),
+        plant_xy=np.column_stack([xs.ravel(), ys.ravel()]),
+        plant_radius=np.full(k, 0.7),
+        plant_height=np.full(k, 2.0),
+        plant_density=np.full(k, 0.9),
+        grass=np.full((N, N), 0.3),
+    )
+
+
+def _hills() -> World:
+    rows, cols = np.mgrid[0:N, 0:N] * 0.5
+    return World(3.0 * np.sin(cols / 4.0) * np.cos(rows / 5.0) + 10.0, origin=(-7.0, 3.0))
+
+
+def _generated(kind: str):
+    from learch.generate import generate_world
+
+    return lambda: generate_world(3, size_m=30.0, kind=kind)
+
+
+SCENES = {
+    "flat": lambda: World(np.zeros((N, N))),
+    "incline_10": lambda: _incline(10.0),
+    "incline_45": lambda: _incline(45.0),
+    "rock_wall": _rocks,
+    "vegetation": _vegetation,
+    "hills": _hills,
+    **{
+        f"generated_{k}": _generated(k) for k in ("flat", "slopes", "rubble", "vegetation", "mixed")
+    },
+}
+
+
+def _place(model, data, world, xy=(15.0, 15.0)):
+    ids = RobotIds.of(model)
+    ground = np.array([*xy, float(world.height_at(np.array(xy)))])
+    pos, quat = pose_on_ground(np.array([0.0, 0.0, 1.0]), ground, 0.0, clearance=0.05)
+    data.qpos[ids.qpos : ids.qpos + 3] = pos
+    data.qpos[ids.qpos + 3 : ids.qpos + 7] = quat
+    return ids
+
+
+@pytest.mark.parametrize("kind", sorted(SCENES))
+@pytest.mark.parametrize("loose", [0.0, 0.5])
+def test_every_scene_compiles_steps_and_stays_finite(kind, loose):
+    world = SCENES[kind]()
+    model = build_scene(world, loose_rocks=loose, seed=1)
+    data = mujoco.MjData(model)
+    ids = _place(model, data, world)
+    data.ctrl[list(ids.actuators)] = 3.0
+    mujoco.mj_step(model, data, nstep=300)
+    assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
+    assert not data.warning.number.any()
+    # The robot stands on the ground (not fallen through it, not flying).
+    base = data.qpos[ids.qpos : ids.qpos + 3]
+    ground = float(world.height_at(base[:2]))
+    assert ground - 0.1 < base[2] < ground + 1.5
+
+
+def test_hfield_normalisation_and_placement():
+    world = _hills()
+    model = build_scene(world)
+    z = world.elevation
+    hf = model.hfield(C.TERRAIN_HFIELD)
+    data = model.hfield_data.reshape(hf.nrow[0], hf.ncol[0])
+    assert data.min() == 0.0 and data.max() == pytest.approx(1.0)
+    relief = z.max() - z.min()
+    np.testing.assert_allclose(hf.size, [14.75, 14.75, relief, 1.0])
+    geom = model.geom(C.TERRAIN_GEOM)
+    np.testing.assert_allclose(geom.pos, [-7.0 + 15.0, 3.0 + 15.0, z.min()])
+    np.testing.assert_allclose(data * relief + z.min(), z, atol=1e-5 * relief)
+    np.testing.assert_allclose(terrain_extent(world), (-6.75, 3.25, 22.75, 32.75))
+
+
+def _ray_down(model, data, xy):
+    geomid = np.zeros(1, np.int32)
+    top = 100.0
+    dist = mujoco.mj_ray(
+        model, data, np.array([*xy, top]), np.array([0.0, 0.0, -1.0]), None, 1, -1, geomid
+    )
+    assert geomid[0] == model.geom(C.TERRAIN_GEOM).id
+    return top - dist
+
+
+def test_ray_cast_onto_the_hfield_returns_the_world_elevation():
+    world = _hills()
+    model = build_scene(world)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    rng = np.random.default_rng(0)
+    z, h = world.elevation, world.resolution
+    # At sample centres, the hfield's vertices: exact up to float32 storage.
+    rc = rng.integers(0, N, (50, 2))
+    xy = np.column_stack(
+        [world.origin[0] + (rc[:, 1] + 0.5) * h, world.origin[1] + (rc[:, 0] + 0.5) * h]
+    )
+    hits = np.array([_ray_down(model, data, p) for p in xy])
+    np.testing.assert_allclose(hits, z[rc[:, 0], rc[:, 1]], atol=1e-5 * np.ptp(z) + 1e-9)
+    # At random points: MuJoCo's triangles and the world's bilinear surface differ by at most a
+    # quarter of the cell's twist |z00 - z01 - z10 + z11|; a half-cell misalignment would cost
+    # the slope times h / 2, far more on these hills.
+    xmin, ymin, xmax, ymax = terrain_extent(world)
+    xy = rng.uniform([xmin, ymin], [xmax, ymax], (300, 2))
+    hits = np.array([_ray_down(model, data, p) for p in xy])
+    c = np.minimum(((xy[:, 0] - world.origin[0]) / h - 0.5).astype(int), N - 2)
+    r = np.minimum(((xy[:, 1] - world.origin[1]) / h - 0.5).astype(int), N - 2)
+    twist = np.abs(z[r, c] - z[r, c + 1] - z[r + 1, c] + z[r + 1, c + 1])
+    err = np.abs(hits - world.height_at(xy))
+    assert np.all(err <= twist / 4 + 1e-4), err.max()
+    assert np.max(twist / 4) < 0.03 < np.max(np.abs(np.gradient(z, h)[1])) * h / 2
+
+
+def test_rock_mesh_is_convex_seeded_and_scaled():
+    a, b, c = rock_mesh(0.5, 0.3, 7), rock_mesh(0.5, 0.3, 7), rock_mesh(0.5, 0.3, 8)
+    np.testing.assert_array_equal(a.vertices, b.vertices)
+    assert (
+        not np.array_equal(a.vertices, c.vertices) if a.vertices.shape == c.vertices.shape else True
+    )
+    for m in (a, c):
+        assert m.is_convex and m.is_watertight
+        assert np.hypot(m.vertices[:, 0], m.vertices[:, 1]).max() == pytest.approx(0.5)
+        assert m.vertices[:, 2].max() == pytest.approx(0.3)
+        assert m.vertices[:, 2].min() == pytest.approx(0.0)
+
+
+def test_rocks_stand_on_the_ground_at_their_height():
+    world = _incline(10.0).replace(
+        rock_xy=[[8.0, 10.0], [20.0, 20.0]],
+        rock_radius=[0.4, 0.9],
+        rock_height=[0.3, 1.1],
+        rock_seed=[1, 2],
+    )
+    model = build_scene(world)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    for i in range(2):
+        g = model.geom(C.rock_name(i))
+        mesh = model.mesh(C.rock_name(i))
+        v = model.mesh_vert[mesh.vertadr[0] : mesh.vertadr[0] + mesh.vertnum[0]]
+        world_v = data.geom_xpos[g.id] + v @ data.geom_xmat[g.id].reshape(3, 3).T
+        ground = float(world.height_at(world.rock_xy[i]))
+        assert world_v[:, 2].max() == pytest.approx(ground + world.rock_height[i], abs=1e-5)
+        # The base is buried below the lowest ground of the footprint: no gap under the rock.
+        low = world.height_at(world_v[:, :2]).min()
+        assert world_v[:, 2].min() < low
+        assert model.geom_contype[g.id] == C.STATIC_CONTYPE
+
+
+def test_loose_rocks_are_free_bodies_that_come_to_rest_on_the_ground():
+    world = _rocks(10, 0.4)
+    assert model_free_joints(build_scene(world, loose_rocks=0.0)) == 1
+    model = build_scene(world, loose_rocks=1.0)
+    assert model_free_joints(model) == 11
+    data = mujoco.MjData(model)
+    mujoco.mj_step(model, data, nstep=400)
+    for i in range(10):
+        body = model.body(C.rock_name(i)).id
+        assert abs(data.xpos[body, 2]) < 0.5
+        assert np.linalg.norm(data.cvel[body]) < 0.05
+    some = build_scene(world, loose_rocks=0.5, seed=3)
+    assert 1 < model_free_joints(some) < 11
+    assert model_free_joints(build_scene(world, loose_rocks=0.5, seed=3)) == model_free_joints(some)
+
+
+def model_free_joints(model) -> int:
+    return int(np.sum(model.jnt_type == mujoco.mjtJoint.mjJNT_FREE))
+
+
+def test_vegetation_field_adds_plants_and_grass_and_caps_height():
+    drag = VegetationDrag(footprint=0.1)
+    world = World(
+        np.zeros((10, 10)),
+        plant_xy=[[2.0, 2.0], [2.25, 1.9]],
+        plant_radius=[1.0, 0.3],
+        plant_height=[3.0, 0.5],
+        plant_density=[0.5, 1.0],
+        grass=np.full((10, 10), 0.25),
+    )
+    field = vegetation_resistance(world, drag)
+    # Sample (3, 4) is centred at (2.25, 1.75): inside both discs.
+    assert field[3, 4] == pytest.approx(0.5 * 1000 * 1.2 + 1.0 * 1000 * 0.5 + 0.25 * 40)
+    assert field[3, 2] == pytest.approx(0.5 * 1000 * 1.2 + 10.0)  # (1.25, 1.75): the big one
+    assert field[9, 9] == pytest.approx(10.0)  # grass only
+    assert vegetation_resistance(World(np.zeros((4, 4)))).max() == 0.0
+
+
+def test_vegetation_visuals_do_not_collide():
+    model = build_scene(_vegetation())
+    canopy = model.geom(C.plant_name(0, "canopy"))
+    assert canopy.contype[0] == 0 and canopy.conaffinity[0] == 0
+    assert canopy.group[0] == C.VISUAL_GROUP
+    assert build_scene(_vegetation(), visuals=False).ngeom < model.ngeom
+
+
+def test_export_opens_as_the_same_scene(tmp_path):
+    world = _hills().replace(
+        rock_xy=[[0.0, 8.0], [3.0, 12.0]],
+        rock_radius=[0.5, 0.7],
+        rock_height=[0.4, 0.9],
+        rock_seed=[4, 5],
+    )
+    path = export_scene(world, tmp_path, loose_rocks=0.5, seed=2)
+    assert path == tmp_path / "scene.xml"
+    assert (tmp_path / "terrain.bin").is_file() and len(
+        list((tmp_path / "meshes").glob("*.stl"))
+    ) == 2
+    exported = mujoco.MjModel.from_xml_path(str(path))
+    built = build_scene(world, loose_rocks=0.5, seed=2)
+    np.testing.assert_allclose(exported.hfield_data, built.hfield_data, atol=1e-6)
+    np.testing.assert_allclose(exported.hfield_size, built.hfield_size, rtol=1e-5)
+    assert exported.nbody == built.nbody and exported.nu == built.nu
+    for name in (C.TERRAIN_GEOM, C.rock_name(0), C.rock_name(1), C.CHASSIS_GEOM):
+        np.testing.assert_allclose(exported.geom(name).pos, built.geom(name).pos, atol=1e-5)
+    for i in range(built.nmesh):
+        a, b = (
+            m.mesh_vert[m.mesh_vertadr[i] : m.mesh_vertadr[i] + m.mesh_vertnum[i]]
+            for m in (exported, built)
+        )
+        a, b = (v[np.lexsort(np.round(v, 4).T)] for v in (a, b))
+        np.testing.assert_allclose(a, b, atol=1e-5)
+
+
+def test_bad_arguments_are_rejected(tmp_path):
+    with pytest.raises(InputError, match="loose_rocks"):
+        build_scene(World(np.zeros((4, 4))), loose_rocks=1.5)
+    with pytest.raises(InputError, match="World"):
+        build_scene(np.zeros((4, 4)))
+    with pytest.raises(InputError, match="does not exist"):
+        export_scene(World(np.zeros((4, 4))), tmp_path / "missing")
+    with pytest.raises(InputError, match="viscous_fraction"):
+        VegetationDrag(viscous_fraction=2.0)
