@@ -155,9 +155,7 @@ def test_ray_cast_onto_the_hfield_returns_the_world_elevation():
 def test_rock_mesh_is_convex_seeded_and_scaled():
     a, b, c = rock_mesh(0.5, 0.3, 7), rock_mesh(0.5, 0.3, 7), rock_mesh(0.5, 0.3, 8)
     np.testing.assert_array_equal(a.vertices, b.vertices)
-    assert (
-        not np.array_equal(a.vertices, c.vertices) if a.vertices.shape == c.vertices.shape else True
-    )
+    assert a.volume != pytest.approx(c.volume, rel=1e-3)  # another seed, another rock
     for m in (a, c):
         assert m.is_convex and m.is_watertight
         assert np.hypot(m.vertices[:, 0], m.vertices[:, 1]).max() == pytest.approx(0.5)
