@@ -47,6 +47,17 @@ def min_passable(cost, loss, has_loss, margin, eps):
     return best
 
 
+@njit(cache=True, nogil=True)
+def all_passable(cost: np.ndarray) -> bool:
+    """Whether every cell is passable (then no diagonal step can pass an impassable cell)."""
+    flat = cost.ravel()
+    for i in range(flat.size):
+        v = flat[i]
+        if not (v > 0.0 and v < np.inf):
+            return False
+    return True
+
+
 @njit(cache=True, nogil=True, inline="always")
 def _sift_up(heap_key, heap_node, pos, k, key, node):
     while k > 0:
@@ -211,6 +222,8 @@ def plan_batch(
     nodes = np.empty(max(64, 4 * (cost.shape[0] + cols)), dtype=np.int64)
     used = 0
     h_w = 0.0
+    # Where nothing is impassable the corner rule never bites: skip its checks.
+    cut_corners = cut_corners or all_passable(cost)
     for q in range(nq):
         li = q if loss_per_query else 0
         if heuristic and (q == 0 or loss_per_query):
