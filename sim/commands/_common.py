@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import os
 import shutil
 import sys
 import tempfile
@@ -13,6 +14,9 @@ from typing import TypeVar
 from learch.errors import InputError
 
 T = TypeVar("T")
+
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)  # os.umask can only be read by setting it; restored at once
 
 
 def parse_xy(text: str, name: str) -> tuple[float, float]:
@@ -53,6 +57,7 @@ def staged_run_folder(out: str | Path, force: bool = False) -> Iterator[Path]:
     parent = out.resolve().parent
     try:
         stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=parent))
+        stage.chmod(0o777 & ~_UMASK)
     except OSError as exc:
         raise InputError(f"{out}: cannot write to folder {parent} ({exc.strerror})") from None
     try:
