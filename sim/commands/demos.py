@@ -17,17 +17,27 @@ from learch.errors import InputError
 
 log = logging.getLogger(__name__)
 
+GENERATE_HELP = """\
+Plan expert demonstrations on the hidden true cost of one or more worlds and write them as a
+GeoJSON FeatureCollection of LineStrings in map metres.
+
+--n is the total, shared evenly over the worlds in the order given (the first worlds take one
+more when it does not divide). Each world gets its own seed drawn from --seed, so the same
+command writes the same file. --noise none plans exact optima of the true cost; --noise human
+adds seeded, human-like imperfection (noisy route choice, small detours, smoothing).
+"""
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``demos`` command group."""
     parser = subparsers.add_parser(
-        "demos", help="generate expert demonstrations", description=__doc__.splitlines()[0]
+        "demos", help="generate expert demonstrations", description="Expert demonstrations."
     )
     actions = parser.add_subparsers(dest="demos_command", metavar="ACTION", required=True)
     gen = actions.add_parser(
         "generate",
         help="plan expert demonstrations on the hidden true cost of worlds",
-        description=__doc__,
+        description=GENERATE_HELP,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     gen.add_argument(
@@ -35,7 +45,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     gen.add_argument("--n", type=int, default=100, help="total demonstrations (default 100)")
     gen.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    gen.add_argument("--cell-size", type=float, default=4.0, metavar="M", help="cell edge, m")
+    gen.add_argument(
+        "--cell-size", type=float, default=4.0, metavar="M", help="cell edge, m (default 4)"
+    )
     gen.add_argument(
         "--min-separation",
         type=float,
