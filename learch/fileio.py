@@ -30,7 +30,8 @@ def _read_umask() -> int:
     return mask
 
 
-_UMASK = _read_umask()  # read once: os.umask can only be read by setting it
+UMASK = _read_umask()
+"""The process umask, read once at import (``os.umask`` can only be read by setting it)."""
 
 
 @contextlib.contextmanager
@@ -57,7 +58,7 @@ def atomic_write(path: str | os.PathLike, mode: str = "wb") -> Iterator[io.IOBas
             yield handle
             handle.flush()
             os.fsync(handle.fileno())
-            os.chmod(tmp, 0o666 & ~_UMASK)
+            os.chmod(tmp, 0o666 & ~UMASK)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

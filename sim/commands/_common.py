@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import os
 import shutil
 import sys
 import tempfile
@@ -12,11 +11,9 @@ from pathlib import Path
 from typing import TypeVar
 
 from learch.errors import InputError
+from learch.fileio import UMASK
 
 T = TypeVar("T")
-
-_UMASK = os.umask(0o022)
-os.umask(_UMASK)  # os.umask can only be read by setting it; restored at once
 
 
 def parse_xy(text: str, name: str) -> tuple[float, float]:
@@ -57,7 +54,7 @@ def staged_run_folder(out: str | Path, force: bool = False) -> Iterator[Path]:
     parent = out.resolve().parent
     try:
         stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=parent))
-        stage.chmod(0o777 & ~_UMASK)
+        stage.chmod(0o777 & ~UMASK)
     except OSError as exc:
         raise InputError(f"{out}: cannot write to folder {parent} ({exc.strerror})") from None
     try:
