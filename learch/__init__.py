@@ -32,6 +32,7 @@ _EXPORTS = {
     "save_geojson": "learch.demos",
     "load_geojson": "learch.demos",
     "load_csv": "learch.demos",
+    "demo_cells": "learch.demos",
     "WORLD_KINDS": "learch.generate",
     "generate_world": "learch.generate",
     "import_heightmap": "learch.dem",

@@ -59,6 +59,8 @@ def _as_cost(cost: np.ndarray) -> np.ndarray:
     cost = np.ascontiguousarray(cost, dtype=np.float64)
     if cost.ndim != 2 or cost.size == 0:
         raise InputError(f"cost must be a non-empty 2-D (R, C) array, got shape {cost.shape}")
+    if cost.size >= 2**31:
+        raise InputError(f"cost has {cost.size} cells; the planner handles fewer than 2**31")
     return cost
 
 
