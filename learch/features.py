@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+import cga
 from learch.annotate import Annotations
 from learch.errors import InputError
 
@@ -37,6 +38,7 @@ DOMINANT_VEGETATION = 0.25
 """Vegetation density from which the vegetation sphere is a cell's ``geometric5`` entity."""
 
 _VECTOR5 = ("e1", "e2", "e3", "einf", "e0")
+_E12345 = np.array([cga.BLADES.index(b) for b in ("e1", "e2", "e3", "e4", "e5")])
 _NAMES = {
     "hybrid": ("vegetation_density", "rubble", "slope"),
     "geometric5": tuple(f"entity_{b}" for b in _VECTOR5),
@@ -82,24 +84,18 @@ def to_null_basis(mv: np.ndarray) -> np.ndarray:
     With e_inf = e4 + e5 and e0 = (e5 - e4) / 2, the coefficients a e4 + b e5 become
     ``(a + b) / 2`` on e_inf and ``b - a`` on e0.
     """
-    import cga
-
-    index = [cga.BLADES.index(b) for b in ("e1", "e2", "e3", "e4", "e5")]
-    v = mv[..., index]
+    v = np.asarray(mv, dtype=np.float64)[..., _E12345]
     a, b = v[..., 3], v[..., 4]
     return np.concatenate([v[..., :3], ((a + b) / 2)[..., None], (b - a)[..., None]], axis=-1)
 
 
 def from_null_basis(coefficients: np.ndarray) -> np.ndarray:
     """Inverse of :func:`to_null_basis`: ``(..., 5)`` (e1, e2, e3, e_inf, e0) to ``(..., 32)``."""
-    import cga
-
     c = np.asarray(coefficients, dtype=np.float64)
     mv = np.zeros((*c.shape[:-1], len(cga.BLADES)))
-    for k, name in enumerate(("e1", "e2", "e3")):
-        mv[..., cga.BLADES.index(name)] = c[..., k]
-    mv[..., cga.BLADES.index("e4")] = c[..., 3] - c[..., 4] / 2
-    mv[..., cga.BLADES.index("e5")] = c[..., 3] + c[..., 4] / 2
+    mv[..., _E12345[:3]] = c[..., :3]
+    mv[..., _E12345[3]] = c[..., 3] - c[..., 4] / 2
+    mv[..., _E12345[4]] = c[..., 3] + c[..., 4] / 2
     return mv
 
 
@@ -109,8 +105,6 @@ def entities(annotations: Annotations) -> dict[str, np.ndarray]:
     Built with :func:`cga.plane` and :func:`cga.sphere` from the annotated parameters, in the
     cell-local frames.
     """
-    import cga
-
     a = annotations
     return {
         "plane": cga.plane(a.plane_normal, a.plane_d),

@@ -64,7 +64,15 @@ class TerrainConfig:
     """Rubble fields and vegetation patches are centred where the ground is below this slope."""
 
     def __post_init__(self) -> None:
-        for name in ("hill_slope_deg", "ravine_depth", "rubble_fields", "scattered_rocks"):
+        for name in (
+            "hill_slope_deg",
+            "ravine_depth",
+            "rubble_fields",
+            "scattered_rocks",
+            "vegetation_patches",
+            "gentle_slope_deg",
+            "hill_beta",
+        ):
             if not np.isfinite(getattr(self, name)) or getattr(self, name) < 0:
                 raise InputError(f"{name} must be >= 0, got {getattr(self, name)!r}")
         for name in ("ravine_fraction", "grass_level"):
