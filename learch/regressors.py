@@ -215,7 +215,7 @@ class MLPRegressor:
         for _ in range(self.config.adam_epochs):
             opt.zero_grad()
             loss = torch.dot(wt, (self.net(xt).reshape(-1) - yt) ** 2)
-            initial = float(loss) if initial is None else initial
+            initial = float(loss.detach()) if initial is None else initial
             loss.backward()
             opt.step()
         with torch.no_grad():
