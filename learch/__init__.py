@@ -45,7 +45,6 @@ _EXPORTS = {
     "FeatureMap": "learch.train",
     "TrainConfig": "learch.train",
     "IterationLog": "learch.train",
-    "train": "learch.train",
     "demo_cells": "learch.demos",
     "WORLD_KINDS": "learch.generate",
     "generate_world": "learch.generate",
