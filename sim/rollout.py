@@ -26,6 +26,7 @@ that is numerically stable and at every physics step where the vegetation is sti
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import logging
@@ -230,7 +231,19 @@ def drive(
     except KeyError as exc:
         raise InputError(f"scene holds no robot named as in sim.constants ({exc})") from None
     path = smooth_path(xy, world, config.control)
-    return _Run(model, ids, world, path, config).run()
+    with _warnings_to_log():
+        return _Run(model, ids, world, path, config).run()
+
+
+@contextlib.contextmanager
+def _warnings_to_log():
+    """Route MuJoCo's warnings to :mod:`logging` (not stderr and ``MUJOCO_LOG.TXT``) meanwhile."""
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda text: logger.warning("MuJoCo: %s", text.strip()))
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)
 
 
 class _Run:
