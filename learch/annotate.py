@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from learch.cells import CellStats, cap_sphere_radius, cell_stats
+from learch.cells import CellStats, cell_stats
 from learch.errors import FormatError, InputError
 from learch.fileio import load_npz, save_npz
 from learch.world import World
@@ -198,11 +198,12 @@ def _add_noise(
 
     true_rubble = coded["rubble"] > 0
     rubble = true_rubble ^ (rng.random(shape) < noise.rubble_flip)
-    # A cell wrongly coded as rubble gets a small rock (0.3 m wide and tall) at its centre.
+    # A cell wrongly coded as rubble gets the mass sphere of one small rock at its centre: a
+    # hemisphere of RUBBLE_MIN_HEIGHT, volume (2/3) pi h^3, so radius h / cbrt(2), at h / 2.
     invented = rubble & ~true_rubble
-    small = cap_sphere_radius(np.array(RUBBLE_MIN_HEIGHT), np.array(RUBBLE_MIN_HEIGHT))
+    small = RUBBLE_MIN_HEIGHT / np.cbrt(2.0)
     radius = np.where(invented, small, np.where(rubble, coded["rubble_radius"], 0.0))
-    centre = np.where(invented[..., None], [0.0, 0.0, RUBBLE_MIN_HEIGHT - small], 0.0)
+    centre = np.where(invented[..., None], [0.0, 0.0, RUBBLE_MIN_HEIGHT / 2], 0.0)
     centre = np.where((rubble & true_rubble)[..., None], coded["rubble_center"], centre)
     coded["rubble"] = rubble.astype(np.float64)
 

@@ -5,24 +5,29 @@ number), each holding ``k x k`` elevation samples. :func:`cell_stats` measures, 
 once (the elevation is reshaped into ``(R, k, C, k)`` blocks, rocks and plants are rasterised with
 numpy):
 
-- the ground's best-fit plane, by total least squares over the cell's samples (the same plane as
-  ``cga.fit_plane``, which is PCA), in the *cell-local frame*: origin at the cell centre
-  ``(xc, yc)`` and at the mean height ``zc`` of the cell's samples, axes those of the world.
-  The plane passes through the samples' centroid, so its distance ``d`` from the local origin is
-  0 up to rounding; its unit normal points up. ``slope`` is the angle of that normal from +z;
+- the ground's best-fit plane ``z = zc + gx u + gy v``, least squares in z over the cell's
+  samples, in the *cell-local frame*: origin at the cell centre ``(xc, yc)`` and at the mean
+  height ``zc`` of the cell's samples, axes those of the world. On a planar cell it is exactly
+  ``cga.fit_plane``'s orthogonal (PCA) fit; on a curved one it stays the terrain's mean
+  gradient, where the orthogonal fit of a V-shaped ravine cell turns vertical. The plane passes
+  through the samples' centroid, so its distance ``d`` from the local origin is 0 up to
+  rounding; its unit normal points up. ``slope`` is the angle of that normal from +z;
 - ``slope_max``, the steepest sample-scale slope in the cell (central differences), and
   ``roughness``, the RMS orthogonal distance of the samples from the plane;
 - rubble: the highest rock surface in the cell, the fraction of its area covered by rocks, and
-  the *rubble sphere*: the sphere whose cap above the ground is that highest rock;
+  the *rubble sphere* of the rock mass: its volume is the cell's rock volume
+  ``sum(rock height) * s^2`` over the samples, its centre lies under that volume's centroid at
+  half the highest rock's height above the ground plane;
 - vegetation: the mean density of ground cover (grass and plant canopies combined as
-  independent layers), its density-weighted height, and the *vegetation sphere*, whose volume is
-  the foliage volume ``sum(density * height) * s^2`` of the cell and whose centre sits at half the
-  vegetation height above the ground plane, under the density-weighted centroid of the canopy.
+  independent layers), its density-weighted height, and the *vegetation sphere*, built the same
+  way from the foliage volume ``sum(density * height) * s^2``, its centre at half the
+  (density-weighted) vegetation height above the ground plane.
 
 A rock is a spherical cap of base radius ``r`` and height ``h`` (its sphere has radius
-``(r^2 + h^2) / 2h``); a plant is a column of its canopy radius, height and density; grass is
-:data:`GRASS_HEIGHT` tall. A cell without rocks (plants) has a rubble (vegetation) sphere of radius
-0 at the local origin: the point ``e0``.
+``(r^2 + h^2) / 2h``), and claims at least the sample nearest its centre at its full height, so
+rocks smaller than a sample are not lost; a plant is a column of its canopy radius, height and
+density; grass is :data:`GRASS_HEIGHT` tall. A cell without rocks (plants) has a rubble
+(vegetation) sphere of radius 0 at the local origin: the point ``e0``.
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from learch.errors import InputError
-from learch.grid import cell_centers, check_cell_size, inside, xy_to_cells
+from learch.grid import check_cell_size, inside, xy_to_cells
 from learch.world import World
 
 GRASS_HEIGHT = 0.3
@@ -150,6 +155,8 @@ def surface_layers(world: World, pixel_size: float | None = None) -> SurfaceLaye
     rho = cap_sphere_radius(r, h)
     cap = np.sqrt(np.maximum(rho**2 - np.minimum(dist, r) ** 2, 0.0)) - (rho - h)
     z = np.where(centre, h, np.maximum(cap, 0.0))
+    solid = z > 0
+    item, flat, z = item[solid], flat[solid], z[solid]
     order = np.lexsort((z, flat))  # by sample, then by height: the last of each run is highest
     last = np.r_[flat[order][1:] != flat[order][:-1], True][: len(order)]
     rock_height = np.zeros(size)
@@ -212,9 +219,9 @@ class CellStats:
     veg_radius: np.ndarray
     """Radius of the vegetation sphere (volume-equivalent of the foliage), m."""
     rubble_center: np.ndarray
-    """(R, C, 3) centre of the rubble sphere (the highest rock's cap sphere), local frame, m."""
+    """(R, C, 3) centre of the rubble sphere in the local frame, m."""
     rubble_radius: np.ndarray
-    """Radius of the rubble sphere, m (0 where there is no rock)."""
+    """Radius of the rubble sphere (volume-equivalent of the rocks), m; 0 where bare."""
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -236,6 +243,23 @@ def _plane_fit(z: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray,
     normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
     residual = w - gx[..., None] * u - gy[..., None] * v
     return normal, np.sqrt(np.mean(residual**2, axis=-1)) * normal[..., 2]
+
+
+def _mass_sphere(
+    column: np.ndarray, height: np.ndarray, normal: np.ndarray, u, v, res: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The sphere of a cell's rock or foliage mass, from ``(R, C, n)`` per-sample columns (m).
+
+    Its volume is that of the columns, ``sum(column) res^2``; its centre lies under the
+    columns' centroid, ``height / 2`` above the ground plane. No mass: the point at the origin.
+    """
+    total = column.sum(axis=-1)
+    present = total > 0
+    safe = np.where(present, total, 1.0)
+    cu, cv = (column * u).sum(axis=-1) / safe, (column * v).sum(axis=-1) / safe
+    ground = -(normal[..., 0] * cu + normal[..., 1] * cv) / normal[..., 2]
+    centre = np.stack([cu, cv, np.where(present, ground + height / 2, 0.0)], axis=-1)
+    return centre, np.cbrt(3.0 * total * res * res / (4.0 * np.pi))
 
 
 def cell_stats(world: World, cell_size: float = 4.0) -> CellStats:
@@ -273,24 +297,11 @@ def cell_stats(world: World, cell_size: float = 4.0) -> CellStats:
     slope_max = blocks(np.arctan(np.hypot(gx, gy)), k).max(axis=-1)
 
     layers = surface_layers(world)
-    centre_xy = np.stack(cell_centers((rows, cols), h, world.origin), axis=-1)  # (R, C, 2)
 
     rock_h = blocks(layers.rock_height, k)
-    best = np.argmax(rock_h, axis=-1)
-    rock_height_max = np.take_along_axis(rock_h, best[..., None], -1)[..., 0]
+    rock_height_max = rock_h.max(axis=-1)
     rock_cover = np.mean(rock_h > 0, axis=-1)
-    rid = np.take_along_axis(blocks(layers.rock_id, k), best[..., None], -1)[..., 0]
-    has_rock = rid >= 0
-    rubble_center = np.zeros((rows, cols, 3))
-    rubble_radius = np.zeros((rows, cols))
-    if np.any(has_rock):
-        ids = rid[has_rock]
-        r_xy = world.rock_xy[ids]
-        r_h, r_r = world.rock_height[ids], world.rock_radius[ids]
-        rho = cap_sphere_radius(r_r, r_h)
-        ground = world.height_at(r_xy) - center_z[has_rock]
-        rubble_center[has_rock] = np.column_stack([r_xy - centre_xy[has_rock], ground + r_h - rho])
-        rubble_radius[has_rock] = rho
+    rubble_center, rubble_radius = _mass_sphere(rock_h, rock_height_max, normal, u, v, res)
     cell_of = xy_to_cells(world.rock_xy, h, world.origin)
     cell_of = cell_of[inside(cell_of, (rows, cols))]
     rock_count = np.zeros((rows, cols), dtype=np.int64)
@@ -298,14 +309,9 @@ def cell_stats(world: World, cell_size: float = 4.0) -> CellStats:
 
     dens, vh = blocks(layers.veg_density, k), blocks(layers.veg_height, k)
     mass = dens.sum(axis=-1)
-    safe = np.where(mass > 0, mass, 1.0)
     veg_density = mass / (k * k)
-    veg_height = np.where(mass > 0, (dens * vh).sum(axis=-1) / safe, 0.0)
-    cu, cv = (dens * u).sum(axis=-1) / safe, (dens * v).sum(axis=-1) / safe
-    ground = -(normal[..., 0] * cu + normal[..., 1] * cv) / normal[..., 2]
-    volume = (dens * vh).sum(axis=-1) * res * res
-    veg_radius = np.cbrt(3.0 * volume / (4.0 * np.pi))
-    veg_center = np.stack([cu, cv, np.where(mass > 0, ground + veg_height / 2, 0.0)], axis=-1)
+    veg_height = np.where(mass > 0, (dens * vh).sum(axis=-1) / np.where(mass > 0, mass, 1.0), 0.0)
+    veg_center, veg_radius = _mass_sphere(dens * vh, veg_height, normal, u, v, res)
     return CellStats(
         cell_size=h,
         origin=world.origin,

@@ -74,7 +74,12 @@ def test_blocks_are_the_cells_in_row_major_order():
     assert b[0, 1].tolist() == [2, 3, 6, 7] and b[1, 0].tolist() == [8, 9, 12, 13]
 
 
-def test_single_rock_hand_checked():
+def _cap(d, r, h):
+    rho = (r * r + h * h) / (2 * h)
+    return np.sqrt(rho * rho - d * d) - (rho - h)
+
+
+def test_single_rock_cover_and_profile_hand_checked():
     # One 4 m cell of 8 x 8 samples; a rock of radius 1 m, height 0.5 m at its centre.
     w = World(
         elevation=np.zeros((8, 8)),
@@ -87,17 +92,30 @@ def test_single_rock_hand_checked():
     # Sample centres within 1 m of (2, 2): 3 per quadrant, 12 of 64.
     assert s.rock_cover[0, 0] == pytest.approx(12 / 64)
     assert s.rock_count[0, 0] == 1
-    rho = (1.0**2 + 0.5**2) / (2 * 0.5)
-    assert s.rubble_radius[0, 0] == pytest.approx(rho)
-    np.testing.assert_allclose(s.rubble_center[0, 0], [0.0, 0.0, 0.5 - rho], atol=1e-12)
-    # The sphere's cap above the ground is the rock: its top is the rock's height.
-    assert s.rubble_center[0, 0, 2] + s.rubble_radius[0, 0] == pytest.approx(0.5)
     # The nearest sample, 0.354 m from the centre, is at the top of the rock.
     assert s.rock_height_max[0, 0] == pytest.approx(0.5)
     layers = surface_layers(w)
-    cap = np.sqrt(rho**2 - 0.25**2 - 0.75**2) - (rho - 0.5)
-    assert layers.rock_height[4, 5] == pytest.approx(cap)
+    assert layers.rock_height[4, 5] == pytest.approx(_cap(np.hypot(0.25, 0.75), 1.0, 0.5))
     assert layers.rock_id.max() == 0 and np.count_nonzero(layers.rock_id == 0) == 12
+
+
+def test_rubble_sphere_of_a_rock_hand_checked():
+    # A rock centred on sample (4, 4) at (2.25, 2.25): local offset (0.25, 0.25), ground z = 7.
+    w = World(
+        elevation=np.full((8, 8), 7.0),
+        rock_xy=[[2.25, 2.25]],
+        rock_radius=[1.0],
+        rock_height=[0.5],
+        rock_seed=[1],
+    )
+    s = cell_stats(w, 4.0)
+    # Samples at 0, 0.5 (x4) and 0.707 m (x4) carry rock; those at 1 m are on its rim (0 high).
+    assert s.rock_cover[0, 0] == pytest.approx(9 / 64)
+    column = 0.5 + 4 * _cap(0.5, 1.0, 0.5) + 4 * _cap(np.sqrt(0.5), 1.0, 0.5)
+    volume = column * 0.25
+    assert s.rubble_radius[0, 0] == pytest.approx((3 * volume / (4 * np.pi)) ** (1 / 3))
+    np.testing.assert_allclose(s.rubble_center[0, 0], [0.25, 0.25, 0.25], atol=1e-12)
+    assert s.center_z[0, 0] == 7.0
 
 
 def test_tiny_rock_still_marks_its_sample():

@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 
 import cga
 from learch.annotate import Annotations, AnnotatorNoise, annotate
+from learch.cells import surface_layers
 from learch.errors import InputError
 from learch.features import (
     DOMINANT_SLOPE,
@@ -130,7 +131,7 @@ def test_world_sphere_from_a_plant_and_a_rock():
         plant_radius=[1.0],
         plant_height=[2.0],
         plant_density=[0.5],
-        rock_xy=[[6.5, 2.0]],
+        rock_xy=[[6.25, 2.25]],  # on a sample centre: a symmetric rasterisation
         rock_radius=[0.8],
         rock_height=[0.6],
         rock_seed=[3],
@@ -139,12 +140,12 @@ def test_world_sphere_from_a_plant_and_a_rock():
     _, veg_r = cga.sphere_params(ent["vegetation"])
     assert veg_r[0, 0] == pytest.approx((3 * 3.0 / (4 * np.pi)) ** (1 / 3))
     centre, rock_r = cga.sphere_params(ent["rubble"])
-    rho = (0.8**2 + 0.6**2) / (2 * 0.6)
-    assert rock_r[0, 1] == pytest.approx(rho)
-    np.testing.assert_allclose(centre[0, 1], [0.5, 0.0, 0.6 - rho], atol=1e-12)
-    # A point on the rock's top lies on the rubble sphere: x_c . s = 0.
-    top = cga.up(np.array([0.5, 0.0, 0.6]))
-    assert float(cga.lc(top, ent["rubble"][0, 1])[0]) == pytest.approx(0.0, abs=1e-12)
+    # The rock mass: the volume of the rasterised rock columns in cell (0, 1), half its height up.
+    columns = surface_layers(w).rock_height[:, 8:]
+    volume = columns.sum() * 0.25
+    assert rock_r[0, 1] == pytest.approx((3 * volume / (4 * np.pi)) ** (1 / 3))
+    np.testing.assert_allclose(centre[0, 1], [0.25, 0.25, 0.3], atol=1e-12)
+    assert rock_r[0, 0] == 0.0 and veg_r[0, 1] == 0.0
 
 
 def test_geometric5_picks_the_dominant_entity():
