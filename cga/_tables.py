@@ -93,18 +93,24 @@ def make_table(terms: list[tuple[int, int, int, float]], n_out: int) -> Bilinear
     )
 
 
-def product_table(kind: str) -> BilinearTable:
-    """The full 32 x 32 table of ``"gp"``, ``"op"`` (outer) or ``"lc"`` (left contraction)."""
-    terms = []
+def cayley(kind: str) -> tuple[np.ndarray, np.ndarray]:
+    """Cayley table of ``"gp"``, ``"op"`` (outer) or ``"lc"`` (left contraction).
+
+    Returns ``(right, sign)``, both ``(32, 32)``, with
+    ``(a * b)[k] = Σ_i sign[i, k] a[i] b[right[i, k]]``.
+    Blade i times blade j is ± blade (i XOR j) as bitmasks, so each (i, k) pair has exactly one
+    partner j; ``sign`` is 0 where the product ``kind`` drops that pair.
+    """
+    right = np.empty((N_BLADES, N_BLADES), dtype=np.int64)
+    sign = np.zeros((N_BLADES, N_BLADES))
     for i, a in enumerate(MASKS):
-        for j, b in enumerate(MASKS):
-            if kind == "op" and a & b:
+        for k, c in enumerate(MASKS):
+            b = a ^ c
+            right[i, k] = INDEX_OF_MASK[b]
+            if (kind == "op" and a & b) or (kind == "lc" and a & b != a):
                 continue
-            if kind == "lc" and a & b != a:
-                continue
-            sign, m = blade_product(a, b)
-            terms.append((i, j, INDEX_OF_MASK[m], sign))
-    return make_table(terms, N_BLADES)
+            sign[i, k] = blade_product(a, b)[0]
+    return right, sign
 
 
 def graded_outer_table(r: int, s: int) -> BilinearTable:

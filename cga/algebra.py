@@ -4,8 +4,9 @@ The coefficient axis is the last one, in the order of :data:`BLADES`: by grade, 
 lexicographically (``"1", "e1", ..., "e5", "e12", ..., "e12345"``). e1..e4 square to +1 and
 e5 to -1; e∞ = e4 + e5 and e0 = (e5 - e4) / 2.
 
-The products are exact: each evaluates a sparse Cayley table, generated from the metric at
-import time, over all blade pairs that contribute (1024 for ``gp``, 243 for ``op`` and ``lc``).
+The products are exact: each evaluates a Cayley table generated from the metric at import time.
+Blade i times blade j is ± blade (i XOR j) as bitmasks, so the table is a signed gather of 32 x 32
+partners (1024 terms for ``gp``; ``op`` and ``lc`` zero the pairs they drop, keeping 243).
 Grade-aware kernels for vectors live in :mod:`cga.graded`.
 """
 
@@ -15,32 +16,33 @@ import numpy as np
 
 from cga import _tables
 from cga._checks import as_multivector, check_grade
-from cga._tables import BilinearTable
 
 #: Blade names in storage order: ``BLADES[i]`` is the blade of coefficient ``[..., i]``.
 BLADES: tuple[str, ...] = _tables.NAMES
 
-_GP = _tables.product_table("gp")
-_OP = _tables.product_table("op")
-_LC = _tables.product_table("lc")
+_GP = _tables.cayley("gp")
+_OP = _tables.cayley("op")
+_LC = _tables.cayley("lc")
 _DUAL_SOURCE, _DUAL_SIGN = _tables.dual_permutation()
-# Temporaries of a chunk stay near this many float64 values (cache-sized, ~2 MiB).
-_CHUNK_VALUES = 1 << 18
+_CHUNK = 64  # items per chunk: a chunk's (64, 1024) term products stay in cache
 
 
-def _bilinear(a: np.ndarray, b: np.ndarray, table: BilinearTable) -> np.ndarray:
-    """Evaluate ``table`` on broadcast item-major operands, chunk by chunk along the batch."""
+def _bilinear(a: np.ndarray, b: np.ndarray, table: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """Evaluate a Cayley table on broadcast operands, chunk by chunk along the batch.
+
+    ``out[n, k] = Σ_i a[n, i] M[n, i, k]`` with ``M[n, i, k] = sign[i, k] b[n, right[i, k]]``:
+    one gather of ``b`` and one batched (1 x 32) @ (32 x 32) contraction per chunk.
+    """
+    right, sign = table
     shape = np.broadcast_shapes(a.shape[:-1], b.shape[:-1])
-    a2 = np.broadcast_to(a, (*shape, a.shape[-1])).reshape(-1, a.shape[-1])
-    b2 = np.broadcast_to(b, (*shape, b.shape[-1])).reshape(-1, b.shape[-1])
-    out = np.zeros((a2.shape[0], table.n_out))
-    step = max(1, _CHUNK_VALUES // len(table.left))
-    for s in range(0, a2.shape[0], step):
-        terms = a2[s : s + step, table.left]
-        terms *= b2[s : s + step, table.right]
-        terms *= table.sign
-        out[s : s + step, table.outputs] = np.add.reduceat(terms, table.starts, axis=1)
-    return out.reshape(*shape, table.n_out)
+    a2 = np.broadcast_to(a, (*shape, 32)).reshape(-1, 32)
+    b2 = np.broadcast_to(b, (*shape, 32)).reshape(-1, 32)
+    out = np.empty((a2.shape[0], 32))
+    for s in range(0, a2.shape[0], _CHUNK):
+        m = b2[s : s + _CHUNK][:, right]
+        m *= sign
+        np.einsum("ni,nik->nk", a2[s : s + _CHUNK], m, out=out[s : s + _CHUNK])
+    return out.reshape(*shape, 32)
 
 
 def gp(a: np.ndarray, b: np.ndarray) -> np.ndarray:

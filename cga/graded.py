@@ -14,7 +14,7 @@ long contiguous cache-resident row. They check shapes but not finiteness: NaN pr
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -23,19 +23,60 @@ from cga._checks import check_grade
 from cga._tables import BilinearTable
 
 _METRIC = np.array(_tables.METRIC)
-_CHUNK = 2048  # items per chunk: every temporary of a chunk fits in L2
-_WEDGE = {r: _tables.graded_outer_table(r, 1) for r in (1, 2, 3, 4)}
+_CHUNK = 8192  # items per chunk: the rows of a chunk stay cache-resident
 _SOURCE, _SIGN = _tables.dual_permutation()
 WIDTHS: tuple[int, ...] = tuple(s.stop - s.start for s in _tables.GRADE_SLICES)
 """Number of blades of each grade 0..5: (1, 5, 10, 10, 5, 1)."""
 
+#: A kernel program: for each output row k its terms (i, j, sign), out[k] = Σ sign x[i] y[j].
+Program = tuple[tuple[int, tuple[tuple[int, int, float], ...]], ...]
 
-def _signed_gather(table: BilinearTable, left: np.ndarray, right: np.ndarray) -> np.ndarray:
-    """Evaluate ``table`` on component-major operands ``(n_left, n)`` and ``(n_right, n)``."""
-    both = np.concatenate([left, -left])
-    terms = both[table.left + left.shape[0] * (table.sign < 0)]
-    terms *= right[table.right]
-    return np.add.reduceat(terms, table.starts, axis=0)
+
+def _program(table: BilinearTable) -> Program:
+    counts = np.diff(np.r_[table.starts, len(table.left)])
+    groups: dict[int, list[tuple[int, int, float]]] = {}
+    for i, j, k, sign in zip(
+        table.left, table.right, np.repeat(table.outputs, counts), table.sign, strict=True
+    ):
+        groups.setdefault(int(k), []).append((int(i), int(j), float(sign)))
+    # A positive term first, so that only all-negative outputs need a final negation.
+    return tuple((k, tuple(sorted(t, key=lambda term: term[2] < 0))) for k, t in groups.items())
+
+
+_INNER: Program = ((0, tuple((i, i, m) for i, m in enumerate(_tables.METRIC))),)
+_WEDGE: dict[int, Program] = {r: _program(_tables.graded_outer_table(r, 1)) for r in (1, 2, 3, 4)}
+
+
+def _run(
+    program: Program,
+    x: Sequence[np.ndarray],
+    y: Sequence[np.ndarray],
+    out: np.ndarray,
+    acc: np.ndarray,
+    tmp: np.ndarray,
+) -> None:
+    """Evaluate ``program`` on rows ``x``, ``y`` (each ``(n,)``) into the rows of ``out``.
+
+    Each term costs one multiply and one add over a whole row, as straight-line generated code
+    would; ``acc`` and ``tmp`` are ``(n,)`` scratch rows, and the last operation of each output
+    writes straight into its row of ``out`` (which may be a strided view).
+    """
+    for k, terms in program:
+        dest = out[k]
+        i, j, first = terms[0]
+        if len(terms) == 1:
+            np.multiply(x[i], y[j], out=dest)
+            if first < 0:
+                np.negative(dest, out=dest)
+            continue
+        np.multiply(x[i], y[j], out=acc)
+        last = len(terms) - 2
+        for n, (i, j, sign) in enumerate(terms[1:]):
+            np.multiply(x[i], y[j], out=tmp)
+            target = dest if n == last and first > 0 else acc
+            (np.add if sign == first else np.subtract)(acc, tmp, out=target)
+        if first < 0:
+            np.negative(acc, out=dest)
 
 
 def _compact(value: object, name: str, width: int) -> np.ndarray:
@@ -45,25 +86,11 @@ def _compact(value: object, name: str, width: int) -> np.ndarray:
     return array
 
 
-def _chunked(
-    kernel: Callable[..., Sequence[np.ndarray]],
-    arrays: Sequence[np.ndarray],
-    widths: Sequence[int],
-) -> list[np.ndarray]:
-    """Run ``kernel`` on component-major chunks of the broadcast ``arrays``.
-
-    ``kernel`` takes ``(m_i, n)`` views and returns ``(w_j, n)`` arrays, written into
-    ``(..., w_j)`` outputs.
-    """
+def _flat(arrays: Sequence[np.ndarray]) -> tuple[tuple[int, ...], list[np.ndarray]]:
+    """Broadcast the leading axes of ``arrays`` and flatten them to ``(M, m_i)``."""
     shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
     flat = [np.broadcast_to(a, (*shape, a.shape[-1])).reshape(-1, a.shape[-1]) for a in arrays]
-    count = flat[0].shape[0]
-    outs = [np.empty((count, w)) for w in widths]
-    for s in range(0, count, _CHUNK):
-        results = kernel(*(a[s : s + _CHUNK].T for a in flat))
-        for out, res in zip(outs, results, strict=True):
-            out[s : s + _CHUNK] = res.T
-    return [o.reshape(*shape, o.shape[-1]) for o in outs]
+    return shape, flat
 
 
 def embed(x: np.ndarray) -> np.ndarray:
@@ -86,14 +113,15 @@ def embed(x: np.ndarray) -> np.ndarray:
     [1.0, 2.0, 2.0, 4.0, 5.0]
     """
     points = _compact(x, "x", 3)
-    out = np.empty((*points.shape[:-1], 5))
-    for i in range(3):
-        out[..., i] = points[..., i]
-    half = np.einsum("...i,...i->...", points, points)
+    flat = points.reshape(-1, 3)
+    out = np.empty((flat.shape[0], 5))
+    for i in range(3):  # column by column: long strided loops beat a (n, 3) block copy
+        out[:, i] = flat[:, i]
+    half = np.einsum("ni,ni->n", flat, flat)
     half *= 0.5
-    np.subtract(half, 0.5, out=out[..., 3])
-    np.add(half, 0.5, out=out[..., 4])
-    return out
+    np.subtract(half, 0.5, out=out[:, 3])
+    np.add(half, 0.5, out=out[:, 4])
+    return out.reshape(*points.shape[:-1], 5)
 
 
 def project(X: np.ndarray) -> np.ndarray:
@@ -141,11 +169,6 @@ def vector_inner(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("...i,...i->...", _compact(a, "a", 5) * _METRIC, _compact(b, "b", 5))
 
 
-def _vector_gp_kernel(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    scalar = np.einsum("in,in->n", a * _METRIC[:, None], b)
-    return scalar[None], _signed_gather(_WEDGE[1], a, b)
-
-
 def vector_gp(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Geometric product of two vectors: its scalar ``a · b`` and bivector ``a ∧ b``.
 
@@ -168,17 +191,16 @@ def vector_gp(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     >>> float(s), B.tolist()
     (0.0, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     """
-    scalar, bivector = _chunked(
-        _vector_gp_kernel, [_compact(a, "a", 5), _compact(b, "b", 5)], [1, 10]
-    )
-    return scalar[..., 0], bivector
-
-
-def _wedge_kernel(*vectors: np.ndarray) -> tuple[np.ndarray]:
-    blade = vectors[0]
-    for r, v in enumerate(vectors[1:], start=1):
-        blade = _signed_gather(_WEDGE[r], blade, v)
-    return (blade,)
+    shape, (fa, fb) = _flat([_compact(a, "a", 5), _compact(b, "b", 5)])
+    count = fa.shape[0]
+    scalar, bivector = np.empty(count), np.empty((count, 10))
+    scratch = np.empty((2, min(count, _CHUNK)))
+    for s in range(0, count, _CHUNK):
+        x, y = fa[s : s + _CHUNK].T.copy(), fb[s : s + _CHUNK].T.copy()
+        acc, tmp = scratch[:, : x.shape[1]]
+        _run(_INNER, x, y, scalar[None, s : s + _CHUNK], acc, tmp)
+        _run(_WEDGE[1], x, y, bivector[s : s + _CHUNK].T, acc, tmp)
+    return scalar.reshape(shape), bivector.reshape(*shape, 10)
 
 
 def wedge(*vectors: np.ndarray) -> np.ndarray:
@@ -204,7 +226,22 @@ def wedge(*vectors: np.ndarray) -> np.ndarray:
     if not 2 <= len(vectors) <= 5:
         raise ValueError(f"wedge takes 2 to 5 vectors, got {len(vectors)}")
     arrays = [_compact(v, f"vectors[{i}]", 5) for i, v in enumerate(vectors)]
-    return _chunked(_wedge_kernel, arrays, [WIDTHS[len(vectors)]])[0]
+    shape, flat = _flat(arrays)
+    count, k = flat[0].shape[0], len(vectors)
+    out = np.empty((count, WIDTHS[k]))
+    n_max = min(count, _CHUNK)
+    scratch = np.empty((2, n_max))
+    partial = {r: np.empty((WIDTHS[r], n_max)) for r in range(2, k)}
+    for s in range(0, count, _CHUNK):
+        rows = [f[s : s + _CHUNK].T.copy() for f in flat]
+        n = rows[0].shape[1]
+        acc, tmp = scratch[:, :n]
+        blade = rows[0]
+        for r in range(1, k):
+            dest = out[s : s + _CHUNK].T if r == k - 1 else partial[r + 1][:, :n]
+            _run(_WEDGE[r], blade, rows[r], dest, acc, tmp)
+            blade = dest
+    return out.reshape(*shape, WIDTHS[k])
 
 
 def dual_compact(part: np.ndarray, k: int) -> np.ndarray:
