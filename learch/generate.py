@@ -53,11 +53,11 @@ class TerrainConfig:
     ravine_fraction: float = 0.5
     """Fraction of the map in which ravines may run, in [0, 1]."""
     rubble_fields: float = 6.0
-    """Expected number of rubble fields per 200 m x 200 m."""
+    """Expected number of rubble fields per 200 m x 200 m (Poisson, at least half of it)."""
     scattered_rocks: float = 60.0
     """Expected number of isolated rocks per 200 m x 200 m."""
     vegetation_patches: float = 8.0
-    """Expected number of vegetation patches per 200 m x 200 m."""
+    """Expected number of vegetation patches per 200 m x 200 m (Poisson, at least half)."""
     grass_level: float = 0.15
     """Mean grass density in [0, 1] (0 for bare ground)."""
     gentle_slope_deg: float = 20.0
@@ -274,6 +274,11 @@ def _gentle_centres(
     return np.stack([cols * res, rows * res], axis=1) + jitter
 
 
+def _count(rng: np.random.Generator, expected: float) -> int:
+    """A Poisson count of mean ``expected``, but at least half of it (a map has *several*)."""
+    return max(int(rng.poisson(expected)), int(expected // 2))
+
+
 def _inside(xy: np.ndarray, size: float) -> np.ndarray:
     return np.all((xy >= 0.0) & (xy < size), axis=1)
 
@@ -282,7 +287,7 @@ def _rocks(
     rng: np.random.Generator, slope: np.ndarray, res: float, cfg: TerrainConfig, area: float
 ) -> dict[str, np.ndarray]:
     size = slope.shape[0] * res
-    n_fields = rng.poisson(cfg.rubble_fields * area)
+    n_fields = _count(rng, cfg.rubble_fields * area)
     centres = _gentle_centres(rng, slope, res, n_fields, cfg.gentle_slope_deg)
     field_radius = rng.uniform(5.0, 14.0, n_fields)
     rocks_per_m2 = rng.uniform(0.08, 0.35, n_fields)
@@ -312,7 +317,7 @@ def _vegetation(
 ) -> tuple[dict[str, np.ndarray], np.ndarray]:
     n = slope.shape[0]
     size = n * res
-    n_patches = rng.poisson(cfg.vegetation_patches * area)
+    n_patches = _count(rng, cfg.vegetation_patches * area)
     centres = _gentle_centres(rng, slope, res, n_patches, cfg.gentle_slope_deg)
     patch_radius = rng.uniform(7.0, 22.0, n_patches)
     # Density and height of a patch are drawn independently of each other.
