@@ -101,28 +101,34 @@ def _discs(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Samples covered by discs; each disc also claims the sample nearest its centre.
 
-    Returns item index, flat sample index, distance (m) and an is-centre flag, all ``(P,)``.
+    Discs are handled in groups of equal window size (a handful of groups), so small rocks do
+    not pay for the window of the largest canopy. Returns item index, flat sample index,
+    distance (m) and an is-centre flag, all ``(P,)``.
     """
-    if len(xy) == 0:
+    window = np.ceil(radius / pixel).astype(np.int64) + 1
+    parts = []
+    for m in np.unique(window):
+        ids = np.flatnonzero(window == m)
+        off = np.arange(-m, m + 1)
+        dr, dc = (a.ravel() for a in np.meshgrid(off, off, indexing="ij"))
+        col0 = np.floor((xy[ids, 0] - origin[0]) / pixel).astype(np.int64)
+        row0 = np.floor((xy[ids, 1] - origin[1]) / pixel).astype(np.int64)
+        rows = row0[:, None] + dr[None, :]
+        cols = col0[:, None] + dc[None, :]
+        dist = np.hypot(
+            origin[0] + (cols + 0.5) * pixel - xy[ids, :1],
+            origin[1] + (rows + 0.5) * pixel - xy[ids, 1:],
+        )
+        centre = np.broadcast_to((dr == 0) & (dc == 0), dist.shape)
+        keep = ((dist <= radius[ids, None]) | centre) & (
+            (rows >= 0) & (rows < shape[0]) & (cols >= 0) & (cols < shape[1])
+        )
+        item = np.broadcast_to(ids[:, None], keep.shape)[keep]
+        parts.append((item, (rows * shape[1] + cols)[keep], dist[keep], centre[keep]))
+    if not parts:
         empty = np.zeros(0, np.int64)
         return empty, empty, np.zeros(0), np.zeros(0, bool)
-    m = int(np.ceil(radius.max() / pixel)) + 1
-    off = np.arange(-m, m + 1)
-    dr, dc = (a.ravel() for a in np.meshgrid(off, off, indexing="ij"))
-    col0 = np.floor((xy[:, 0] - origin[0]) / pixel).astype(np.int64)
-    row0 = np.floor((xy[:, 1] - origin[1]) / pixel).astype(np.int64)
-    rows = row0[:, None] + dr[None, :]
-    cols = col0[:, None] + dc[None, :]
-    dx = origin[0] + (cols + 0.5) * pixel - xy[:, :1]
-    dy = origin[1] + (rows + 0.5) * pixel - xy[:, 1:]
-    dist = np.hypot(dx, dy)
-    centre = (dr == 0) & (dc == 0)
-    keep = ((dist <= radius[:, None]) | centre[None, :]) & (
-        (rows >= 0) & (rows < shape[0]) & (cols >= 0) & (cols < shape[1])
-    )
-    item = np.broadcast_to(np.arange(len(xy))[:, None], keep.shape)[keep]
-    flat = (rows * shape[1] + cols)[keep]
-    return item, flat, dist[keep], np.broadcast_to(centre, keep.shape)[keep]
+    return tuple(np.concatenate(column) for column in zip(*parts, strict=True))
 
 
 def cap_sphere_radius(base_radius: np.ndarray, height: np.ndarray) -> np.ndarray:
