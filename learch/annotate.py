@@ -26,6 +26,7 @@ import numpy as np
 from learch.cells import CellStats, cell_stats
 from learch.errors import FormatError, InputError
 from learch.fileio import load_npz, save_npz
+from learch.grid import check_cell_size
 from learch.world import World
 
 RUBBLE_MIN_COVER = 0.03
@@ -34,6 +35,18 @@ RUBBLE_MIN_HEIGHT = 0.3
 """Rock height (m) from which a cell is coded as rubble, whatever its cover."""
 ANNOTATIONS_FORMAT = "roughnav.annotations"
 ANNOTATIONS_VERSION = 1
+
+_ARRAYS = (
+    "vegetation",
+    "rubble",
+    "slope",
+    "plane_normal",
+    "plane_d",
+    "veg_center",
+    "veg_radius",
+    "rubble_center",
+    "rubble_radius",
+)
 
 
 @dataclass(frozen=True)
@@ -106,23 +119,33 @@ class Annotations:
     world_id: str = "world"
     """Id of the annotated world."""
 
+    def __post_init__(self) -> None:
+        slope = np.asarray(self.slope)
+        if slope.ndim != 2:
+            raise InputError(f"Annotations.slope must be (R, C), got shape {slope.shape}")
+        for name in _ARRAYS:
+            value = np.array(getattr(self, name), dtype=np.float64)
+            want = (*slope.shape, 3) if name.endswith(("center", "normal")) else slope.shape
+            if value.shape != want:
+                raise InputError(f"Annotations.{name} has shape {value.shape}, expected {want}")
+            if not np.all(np.isfinite(value)):
+                raise InputError(f"Annotations.{name} holds NaN or infinite values")
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        if self.vegetation.size and (self.vegetation.min() < 0 or self.vegetation.max() > 1):
+            raise InputError("Annotations.vegetation must lie in [0, 1]")
+        if not np.all((self.rubble == 0) | (self.rubble == 1)):
+            raise InputError("Annotations.rubble must be 0 or 1")
+        for name in ("veg_radius", "rubble_radius"):
+            if np.any(getattr(self, name) < 0):
+                raise InputError(f"Annotations.{name} must be >= 0 m")
+        object.__setattr__(self, "cell_size", check_cell_size(self.cell_size))
+        object.__setattr__(self, "origin", tuple(float(v) for v in self.origin))
+
     @property
     def shape(self) -> tuple[int, int]:
         """(R, C), the number of cell rows and columns."""
         return self.slope.shape
-
-
-_ARRAYS = (
-    "vegetation",
-    "rubble",
-    "slope",
-    "plane_normal",
-    "plane_d",
-    "veg_center",
-    "veg_radius",
-    "rubble_center",
-    "rubble_radius",
-)
 
 
 def annotate(
@@ -248,19 +271,15 @@ def load_annotations(path: str | os.PathLike) -> Annotations:
             f"{path}: field format/version: expected {ANNOTATIONS_FORMAT!r} v"
             f"{ANNOTATIONS_VERSION}, got {meta.get('format')!r} v{meta.get('version')!r}"
         )
-    shape = arrays.get("slope", np.zeros(0)).shape
-    if len(shape) != 2:
-        raise FormatError(f"{path}: field slope: missing or not 2-D")
-    for name in _ARRAYS:
-        want = (*shape, 3) if name.endswith(("center", "normal")) else shape
-        if name not in arrays or arrays[name].shape != want:
-            got = arrays[name].shape if name in arrays else "missing"
-            raise FormatError(f"{path}: field {name}: expected shape {want}, got {got}")
-        if not np.all(np.isfinite(arrays[name])):
-            raise FormatError(f"{path}: field {name}: holds NaN or infinite values")
-    return Annotations(
-        **{name: arrays[name].astype(np.float64) for name in _ARRAYS},
-        cell_size=float(meta.get("cell_size", 4.0)),
-        origin=tuple(meta.get("origin", (0.0, 0.0))),
-        world_id=str(meta.get("world_id", "world")),
-    )
+    missing = [name for name in _ARRAYS if name not in arrays]
+    if missing:
+        raise FormatError(f"{path}: field {missing[0]}: missing")
+    try:
+        return Annotations(
+            **{name: arrays[name] for name in _ARRAYS},
+            cell_size=meta.get("cell_size", 4.0),
+            origin=tuple(meta.get("origin", (0.0, 0.0))),
+            world_id=str(meta.get("world_id", "world")),
+        )
+    except (InputError, TypeError, ValueError) as exc:
+        raise FormatError(f"{path}: {exc}") from None

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from learch.annotate import (
+    Annotations,
     AnnotatorNoise,
     annotate,
     load_annotations,
@@ -116,3 +117,26 @@ def test_annotations_bad_files(tmp_path):
     save_npz(tmp_path / "s.npz", arrays, meta)
     with pytest.raises(FormatError, match="veg_radius"):
         load_annotations(tmp_path / "s.npz")
+
+
+def test_annotations_validate_their_fields():
+    a = annotate(World(elevation=np.zeros((8, 8))), cell_size=2.0)
+    fields = {name: getattr(a, name) for name in ("slope", "plane_normal", "plane_d")}
+    fields.update(
+        vegetation=a.vegetation,
+        rubble=a.rubble,
+        veg_center=a.veg_center,
+        veg_radius=a.veg_radius,
+        rubble_center=a.rubble_center,
+        rubble_radius=a.rubble_radius,
+    )
+    for name, bad, match in [
+        ("vegetation", np.full((2, 2), 1.5), "vegetation"),
+        ("rubble", np.full((2, 2), 0.5), "rubble"),
+        ("veg_center", np.zeros((2, 2, 2)), "veg_center"),
+        ("slope", np.full((2, 2), np.nan), "slope"),
+        ("rubble_radius", np.full((2, 2), -1.0), "rubble_radius"),
+    ]:
+        with pytest.raises(InputError, match=match):
+            Annotations(**{**fields, name: bad})
+    assert not a.slope.flags.writeable
