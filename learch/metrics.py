@@ -179,8 +179,21 @@ def modified_hausdorff(planned_xy: np.ndarray, example_xy: np.ndarray) -> float:
     return float(max(d_ab, d_ba))
 
 
+def _slips_through_corner(cost: np.ndarray, cells: np.ndarray) -> bool:
+    """Whether a diagonal step of ``cells`` passes beside an impassable cell of ``cost``."""
+    a, b = cells[:-1], cells[1:]
+    diagonal = np.all(a != b, axis=1)
+    a, b = a[diagonal], b[diagonal]
+    beside = np.concatenate([cost[a[:, 0], b[:, 1]], cost[b[:, 0], a[:, 1]]])
+    return bool(np.any(~(np.isfinite(beside) & (beside > 0))))
+
+
 def cost_ratio(
-    true_cost: np.ndarray, planned: np.ndarray, example: np.ndarray, cell_size: float
+    true_cost: np.ndarray,
+    planned: np.ndarray,
+    example: np.ndarray,
+    cell_size: float,
+    cut_corners: bool = False,
 ) -> float:
     """True cost of the planned path over the true cost of the example path.
 
@@ -196,12 +209,25 @@ def cost_ratio(
         Cells of the two paths, on the grid of ``true_cost``.
     cell_size : float
         Edge length of a cell, metres.
+    cut_corners : bool
+        The planner's corner rule (:func:`learch.planner.plan`): when False (its default), a
+        diagonal step beside an impassable cell drives over it, so it is impassable too.
 
     Returns
     -------
     float
-        ``inf`` when the planned path crosses an impassable cell. Two single-cell paths (zero
-        length, zero cost) have a ratio of 1.
+        ``inf`` when the planned path crosses an impassable cell (or, without ``cut_corners``,
+        slips diagonally past one). Two single-cell paths (zero length, zero cost) have a ratio
+        of 1.
+
+    Examples
+    --------
+    >>> cost = np.array([[1.0, np.inf], [1.0, 1.0]])
+    >>> diagonal, around = np.array([[0, 0], [1, 1]]), np.array([[0, 0], [1, 0], [1, 1]])
+    >>> round(cost_ratio(cost, around, diagonal, 1.0, cut_corners=True), 4)  # 2 / sqrt(2)
+    1.4142
+    >>> cost_ratio(cost, diagonal, around, 1.0)
+    inf
 
     Raises
     ------
@@ -223,6 +249,8 @@ def cost_ratio(
     c_example = float(path_cost(grid, example, h))
     if not math.isfinite(c_example):
         raise InputError("example path crosses an impassable cell of true_cost (infinite cost)")
+    if not cut_corners and _slips_through_corner(grid, planned):
+        c_planned = math.inf
     if c_example == 0.0:
         return 1.0 if c_planned == 0.0 else math.inf
     return c_planned / c_example

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import spearmanr
 
 from learch.aerial import render_aerial
 from learch.annotate import annotate
@@ -138,29 +139,58 @@ def make_data(setup: Setup):
     return sets
 
 
-def supervised_r2(setup: Setup, train_worlds, test_worlds, space: str) -> dict:
-    """How well ``space`` can represent log true cost: held-out R² of a direct LM fit."""
+class SupervisedCost:
+    """Diagnostic: ``exp`` of an MLP fitted straight to log true cost from one feature space.
 
-    def cells(worlds):
-        xs, ys = [], []
-        for w in worlds:
-            f = compute_features(annotate(w, setup.cell_size), space).reshape(-1, n_features(space))
-            c = true_cost(w, setup.cell_size).ravel()
-            keep = np.isfinite(c)
-            xs.append(f[keep])
-            ys.append(np.log(c[keep]))
-        return np.concatenate(xs), np.concatenate(ys)
+    It sees the hidden cost LEARCH never sees, so it shows what a feature space can express
+    when the learning problem is taken out of the way.
+    """
 
-    x_tr, y_tr = cells(train_worlds)
-    x_te, y_te = cells(test_worlds)
+    def __init__(self, space: str, cell_size: float, normalizer, regressor) -> None:
+        self.name = f"{space} supervised"
+        self.space, self.cell_size = space, cell_size
+        self.normalizer, self.regressor = normalizer, regressor
+
+    def world_cost(self, world) -> np.ndarray:
+        f = compute_features(annotate(world, self.cell_size), self.space)
+        return np.exp(self.regressor.predict(self.normalizer.apply(f)))
+
+
+def _cells(worlds, space: str, cell_size: float) -> tuple[np.ndarray, np.ndarray]:
+    """Features and log true cost of every passable cell of ``worlds``."""
+    xs, ys = [], []
+    for w in worlds:
+        f = compute_features(annotate(w, cell_size), space).reshape(-1, n_features(space))
+        c = true_cost(w, cell_size).ravel()
+        keep = np.isfinite(c)
+        xs.append(f[keep])
+        ys.append(np.log(c[keep]))
+    return np.concatenate(xs), np.concatenate(ys)
+
+
+def supervised(setup: Setup, train_worlds, test_worlds, space: str):
+    """Held-out R² of direct fits of log true cost (linear and MLP), and the MLP as a baseline."""
+    x_tr, y_tr = _cells(train_worlds, space, setup.cell_size)
+    x_te, y_te = _cells(test_worlds, space, setup.cell_size)
     norm = Normalizer.fit([x_tr[None]], space)
-    out = {}
+    r2, mlp = {}, None
     for kind, config in (("linear", None), ("mlp-lm", MLPConfig(hidden=(5,)))):
         reg = make_regressor(kind, n_features(space), config=config, seed=setup.seed)
         reg.fit(norm.apply(x_tr), y_tr, np.ones_like(y_tr))
         pred = reg.predict(norm.apply(x_te))
-        out[kind] = float(1.0 - np.sum((y_te - pred) ** 2) / np.sum((y_te - y_te.mean()) ** 2))
-    return out
+        r2[kind] = float(1.0 - np.sum((y_te - pred) ** 2) / np.sum((y_te - y_te.mean()) ** 2))
+        mlp = reg
+    return r2, SupervisedCost(space, setup.cell_size, norm, mlp)
+
+
+def rank_correlation(cost_maps: dict, truth: dict) -> float | None:
+    """Spearman correlation of a model's cost with the true cost over all passable cells."""
+    a = np.concatenate([np.ravel(cost_maps[w]) for w in truth])
+    b = np.concatenate([np.ravel(truth[w]) for w in truth])
+    keep = np.isfinite(b)
+    if np.ptp(a[keep]) == 0:
+        return None  # a constant cost has no ranking
+    return float(spearmanr(a[keep], b[keep]).statistic)
 
 
 def run(setup: Setup, out: Path, figures: Path, workers: int | None) -> dict:
@@ -199,14 +229,18 @@ def run(setup: Setup, out: Path, figures: Path, workers: int | None) -> dict:
                 "stop_reason": model.training.get("stop_reason"),
             }
             log.info("%s: %d iterations in %.1f s", name, len(model.history), seconds)
-    for baseline in (ConstantCost(setup.cell_size), TrueCost(setup.cell_size)):
+    diagnostic, baselines = {}, [ConstantCost(setup.cell_size), TrueCost(setup.cell_size)]
+    for space in FEATURE_SPACES:
+        diagnostic[space], fitted = supervised(setup, train_worlds, test_worlds, space)
+        baselines.append(fitted)
+    for baseline in baselines:
         evaluations[baseline.name] = evaluate_model(
             baseline, test_worlds, test_demos, seed=setup.seed, workers=workers
         )
         rows[baseline.name] = {"feature_space": "-", "rule": "-"}
-    diagnostic = {
-        space: supervised_r2(setup, train_worlds, test_worlds, space) for space in FEATURE_SPACES
-    }
+    truth = evaluations["true cost"].true_costs
+    for name, ev in evaluations.items():
+        rows[name]["spearman"] = rank_correlation(ev.cost_maps, truth)
     written = draw(setup, figures, models, evaluations, test_worlds, test_demos)
     result = {
         "setup": dataclasses.asdict(setup),
@@ -293,12 +327,16 @@ def _ci(summary: dict, digits: int = 2) -> str:
     return f"{f(med)} [{f(lo)}, {f(hi)}]"
 
 
+def _num(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.3f}"
+
+
 def table(result: dict) -> str:
     """The results table in Markdown."""
     head = (
         "| model | rule | iterations (kept) | train s | precision | within one | mismatch "
-        "| mismatch / \\|example\\| | MHD (m) | cost ratio | no path |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "| mismatch / \\|example\\| | MHD (m) | cost ratio | no path | ρ(C, C*) |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
     for name, row in result["models"].items():
@@ -310,7 +348,7 @@ def table(result: dict) -> str:
             f"| {label} | {row['rule']} | {it} | {secs} | {_ci(s['precision'])} "
             f"| {_ci(s['precision_within_one'])} | {_ci(s['mismatch'], 0)} "
             f"| {_ci(s['relative_mismatch'])} | {_ci(s['modified_hausdorff_m'], 1)} "
-            f"| {_ci(s['cost_ratio'], 3)} | {result['no_path'][name]} |"
+            f"| {_ci(s['cost_ratio'], 3)} | {result['no_path'][name]} | {_num(row['spearman'])} |"
         )
     r2 = ["| feature space | linear R² | MLP (5 tanh, LM) R² |", "|---|---|---|"]
     for space, v in result["supervised_r2"].items():

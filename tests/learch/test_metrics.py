@@ -139,7 +139,7 @@ def test_summarize_constant_values_and_edge_cases():
 
 def test_evaluate_paths_table_is_json_safe():
     cost = np.ones((5, 5))
-    cost[1, 2] = np.inf
+    cost[1, 3] = np.inf  # PLANNED's step (1, 2) -> (2, 3) slips past it; EXAMPLE stays clear
     out = evaluate_paths(
         [PLANNED, EXAMPLE], [EXAMPLE, EXAMPLE], 4.0, true_costs=[cost, cost], n_boot=50
     )
@@ -154,3 +154,17 @@ def test_evaluate_paths_table_is_json_safe():
     assert "cost_ratio" not in without["summary"]
     with pytest.raises(InputError, match="pair up"):
         evaluate_paths([PLANNED], [], 4.0)
+
+
+def test_cost_ratio_follows_the_planners_corner_rule():
+    # The diagonal (0, 0) -> (1, 1) slips between the impassable (0, 1) and the open (1, 0).
+    cost = np.array([[1.0, np.inf, 1.0], [1.0, 1.0, 1.0], [1.0, 1.0, 1.0]])
+    around = np.array([[0, 0], [1, 0], [1, 1]])
+    diagonal = np.array([[0, 0], [1, 1]])
+    assert cost_ratio(cost, diagonal, around, 1.0) == math.inf
+    assert cost_ratio(cost, diagonal, around, 1.0, cut_corners=True) == pytest.approx(
+        math.sqrt(2) / 2
+    )
+    # A diagonal between two open cells is fine either way.
+    clear = np.array([[1, 1], [2, 2]])
+    assert cost_ratio(cost, clear, clear, 1.0) == 1.0
