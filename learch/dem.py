@@ -3,7 +3,8 @@
 Sources
 -------
 - ``.npz``: an elevation array under one of :data:`ELEVATION_KEYS` and, optionally, its spacing
-  under ``dx``/``dy`` (or ``spacing``/``pixel_size``/``resolution``). When the file also carries
+  under ``dx``/``dy`` (or ``spacing``/``pixel_size``/``resolution``, or the ``resolution`` of
+  the JSON metadata of a roughnav ``.npz``). When the file also carries
   geographic bounds ``xmin, xmax, ymin, ymax`` (longitude and latitude in degrees) and a spacing
   below 0.01, the spacing is read as degrees and converted to metres on the mean Earth sphere:
   ``dy_m = dy * R pi / 180`` and ``dx_m = dx * R pi / 180 * cos(latitude)`` at the mid
@@ -15,7 +16,8 @@ Sources
   target resolution.
 
 Both are taken to be in raster order, row 0 at the *northern* edge, as GIS rasters and images
-are; they are flipped to the project's convention (row 0 south). The imported world's origin
+are; they are flipped to the project's convention (row 0 south). A roughnav world file (whose
+metadata says ``roughnav.world``) is already in that order and keeps it. The imported world's origin
 is its south-west corner, (0, 0) unless given.
 
 Resampling and slopes
@@ -105,7 +107,7 @@ def read_heightmap(
     if not np.all(np.isfinite(elevation)):
         bad = int(np.count_nonzero(~np.isfinite(elevation)))
         raise InputError(f"{path}: field elevation: {bad} NaN or infinite values")
-    return np.ascontiguousarray(elevation[::-1]), spacing
+    return np.ascontiguousarray(elevation), spacing
 
 
 def _positive(value: float, name: str, path: Path) -> float:
@@ -116,7 +118,7 @@ def _positive(value: float, name: str, path: Path) -> float:
 
 
 def _read_npz(path: Path) -> tuple[np.ndarray, tuple[float, float] | None]:
-    arrays, _meta = load_npz(path)
+    arrays, meta = load_npz(path)
     key = next((k for k in ELEVATION_KEYS if k in arrays), None)
     if key is None:
         raise FormatError(
@@ -125,6 +127,8 @@ def _read_npz(path: Path) -> tuple[np.ndarray, tuple[float, float] | None]:
     raw = arrays[key]
     if not np.issubdtype(raw.dtype, np.number):
         raise FormatError(f"{path}: field {key}: not numeric ({raw.dtype})")
+    if meta.get("format") != "roughnav.world" and raw.ndim == 2:
+        raw = raw[::-1]  # raster order (row 0 north) to the project's (row 0 south)
 
     def scalar(name: str) -> float | None:
         if name not in arrays or arrays[name].size not in (1, 2):
@@ -137,6 +141,8 @@ def _read_npz(path: Path) -> tuple[np.ndarray, tuple[float, float] | None]:
             (scalar(k) for k in ("spacing", "pixel_size", "resolution") if scalar(k) is not None),
             None,
         )
+        if both is None:
+            both = meta.get("resolution")  # a roughnav .npz (a world) says it in its metadata
         if both is None:
             return raw, None
         dx, dy = np.broadcast_to(np.asarray(both, np.float64).ravel(), (2,))
@@ -167,7 +173,7 @@ def _read_image(path: Path) -> np.ndarray:
         image = image[..., 0]
     if image.dtype not in (np.uint8, np.uint16, np.int16, np.float32, np.float64):
         raise FormatError(f"{path}: field dtype: unsupported pixel type {image.dtype}")
-    return image
+    return image[::-1]  # image rows run north to south
 
 
 def resample(elevation: np.ndarray, spacing: tuple[float, float], resolution: float) -> np.ndarray:

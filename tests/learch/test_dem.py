@@ -124,3 +124,14 @@ def test_bad_heightmaps(tmp_path):
         import_heightmap(JACKSBORO, resolution=0.5)  # 60 000 x 64 000 samples
     with pytest.raises(InputError, match="crop_to"):
         import_heightmap(JACKSBORO, resolution=100.0, crop_to=150.0)
+
+
+def test_a_world_file_imports_as_itself(tmp_path):
+    from learch.generate import generate_world
+
+    w = generate_world(1, size_m=20.0)
+    save_world(w, tmp_path / "w.npz")
+    back = import_heightmap(tmp_path / "w.npz", resolution=0.5)
+    np.testing.assert_array_equal(back.elevation, w.elevation)  # spacing from the metadata
+    coarse = import_heightmap(tmp_path / "w.npz", resolution=1.0)
+    assert coarse.shape == (20, 20)
