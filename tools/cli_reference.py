@@ -1,0 +1,57 @@
+"""Write ``docs/cli.md`` from the CLI's own parsers, so the reference never drifts from the code.
+
+Usage: ``python tools/cli_reference.py [--check]``. With ``--check`` nothing is written; the exit
+status is 1 when ``docs/cli.md`` is out of date.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("COLUMNS", "100")
+
+from sim.cli import build_parser  # noqa: E402
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "cli.md"
+
+INTRO = """# CLI reference
+
+Generated from the parsers by `python tools/cli_reference.py`; a test keeps it current.
+
+Every command reports bad input as one line on stderr and exits with status 2, leaving no
+partial output: files are written atomically, and run folders are built in a hidden sibling
+folder and moved into place only when complete. A run folder that exists and is not empty is
+refused unless `--force` is given.
+"""
+
+
+def _walk(parser: argparse.ArgumentParser, name: str):
+    yield name, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub_name, sub in action.choices.items():
+                yield from _walk(sub, f"{name} {sub_name}")
+
+
+def render() -> str:
+    """The Markdown text of the CLI reference."""
+    parts = [INTRO]
+    for name, parser in _walk(build_parser(), "roughnav"):
+        parser.prog = name
+        parts.append(f"## `{name}`\n\n```text\n{parser.format_help().rstrip()}\n```\n")
+    return "\n".join(parts)
+
+
+def main() -> int:
+    text = render()
+    if "--check" in sys.argv[1:]:
+        return 0 if DOC.is_file() and DOC.read_text() == text else 1
+    DOC.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
