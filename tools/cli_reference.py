@@ -13,7 +13,7 @@ from pathlib import Path
 
 os.environ.setdefault("COLUMNS", "100")
 
-from sim.cli import build_parser  # noqa: E402
+from sim.cli import build_parser
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "cli.md"
 
