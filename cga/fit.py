@@ -12,7 +12,8 @@ How it is solved, for every cell at once (no Python loop over the batch):
 1. The points of each cell are centred on their centroid and scaled to unit RMS radius; the
    fit is similarity-invariant, and this makes B well conditioned.
 2. B = L Lᵀ (Cholesky, with a ridge of 1e-13 tr B so that an exact fit, where B is singular,
-   stays solvable; it moves the answer by about that relative amount).
+   stays solvable; it moves the answer by about that relative amount, over the spectral gap).
+   L⁻¹ comes from a forward substitution vectorised over the batch.
 3. With y = Lᵀ s the pencil becomes the symmetric C y = μ y, C = L⁻¹ G L⁻ᵀ and μ = 1/λ. By
    Sylvester's law C has G's inertia (four μ > 0, one μ < 0), so the smallest positive λ is
    the largest μ, the last eigenvector of ``np.linalg.eigh``; s = L⁻ᵀ y.
@@ -40,6 +41,23 @@ def _point_sets(points: object, name: str, minimum: int) -> np.ndarray:
             f"{name} must hold K >= {minimum} points per set, got K = {array.shape[-2]}"
         )
     return array
+
+
+def _lower_inverse(lower: np.ndarray) -> np.ndarray:
+    """Inverse of lower-triangular ``(..., n, n)`` matrices by forward substitution.
+
+    Vectorised over the batch (one numpy call per entry): far faster than a LAPACK call per
+    matrix for millions of 5 x 5 factors.
+    """
+    n = lower.shape[-1]
+    out = np.zeros_like(lower)
+    diag = 1.0 / np.diagonal(lower, axis1=-2, axis2=-1)
+    for i in range(n):
+        out[..., i, i] = diag[..., i]
+        for j in range(i):
+            dot = np.einsum("...k,...k->...", lower[..., i, j:i], out[..., j:i, j])
+            out[..., i, j] = -dot * diag[..., i]
+    return out
 
 
 def _vector(e123: np.ndarray, s_inf: np.ndarray, s_0: np.ndarray) -> np.ndarray:
@@ -91,11 +109,9 @@ def fit_sphere(points: np.ndarray) -> np.ndarray:
     )
     b = np.matmul(np.swapaxes(w, -1, -2), w)
     b += (_RIDGE * np.trace(b, axis1=-2, axis2=-1))[..., None, None] * np.eye(5)
-    ridge = _RIDGE * np.trace(b, axis1=-2, axis2=-1)
-    b += ridge[..., None, None] * np.eye(5)
-    l_inv = np.linalg.inv(np.linalg.cholesky(b))
-    _, y = np.linalg.eigh(l_inv @ _G @ np.swapaxes(l_inv, -1, -2))
-    s = np.einsum("...ji,...j->...i", l_inv, y[..., -1])  # s = L⁻ᵀ y, sᵀ G s = μ > 0
+    l_inv = _lower_inverse(np.linalg.cholesky(b))
+    _, eigvecs = np.linalg.eigh(l_inv @ _G @ np.swapaxes(l_inv, -1, -2))
+    s = np.einsum("...ji,...j->...i", l_inv, eigvecs[..., -1])  # s = L⁻ᵀ y, sᵀ G s = μ > 0
     v, s_inf, s_0 = s[..., :3], s[..., 3], s[..., 4]
     # Undo y = (x - centroid) / scale: see docs/cga.md, "Fits".
     v_x = scale[..., None] * v + s_0[..., None] * centroid

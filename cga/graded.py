@@ -6,10 +6,13 @@ bivectors ``(..., 10)`` on (e12, e13, ..., e45), trivectors ``(..., 10)``, 4-vec
 on (e1234, e1235, e1245, e1345, e2345). :func:`to_multivector` and :func:`from_multivector`
 convert to and from full ``(..., 32)`` multivectors.
 
-These kernels skip the dense 32-blade product: their tables hold only the terms between the
-grades involved (25 for vector x vector, 30 for bivector ∧ vector, 20 for trivector ∧ vector),
-and they run chunk by chunk with the coefficient axis leading, so that each numpy call sweeps a
-long contiguous cache-resident row. They check shapes but not finiteness: NaN propagates.
+These kernels skip the dense 32-blade product. Their programs, generated from the metric at
+import time, hold only the terms between the grades involved (5 + 20 for vector x vector, 30 for
+bivector ∧ vector, 20 for trivector ∧ vector), one multiply and one add per term over a whole
+row, as straight-line code would. They run chunk by chunk (8192 items) with the coefficient axis
+leading, so every numpy call sweeps a contiguous cache-resident row, and the last operation of
+each output writes straight into the ``(..., w)`` result. They check shapes but not finiteness:
+NaN propagates.
 """
 
 from __future__ import annotations
