@@ -451,7 +451,8 @@ class _Recorder:
                     )
                     for xy in strips
                 ]
-                strips2d = rr.LineStrips2D(px, colors=color, radii=0.3, labels=labels)
+                width = n_rows / (100.0 if key == "demo" else 150.0)  # pixels, any resolution
+                strips2d = rr.LineStrips2D(px, colors=color, radii=width / 2, labels=labels)
                 self.log_static(f"maps/{map_part}/paths/{_key_path(key)}", strips2d)
 
     def rollout(self, planner: str, i: int, rollout: Any, trace: dict, color: tuple) -> None:
@@ -471,7 +472,8 @@ class _Recorder:
                 ),
             )
             half = np.array(BODY_SIZE_M) / 2
-            body = rr.Boxes3D(half_sizes=[half], colors=color, labels=[label], fill_mode="solid")
+            light = tuple(int(c + 0.5 * (255 - c)) for c in color)  # stands out on its path
+            body = rr.Boxes3D(half_sizes=[half], colors=light, labels=[label], fill_mode="solid")
             self.log_static(f"world/rollouts/{sub}/body", body)
             series = {
                 "speed": trace["speed"][keep],
@@ -571,8 +573,9 @@ def default_blueprint(map_names: Sequence[str]) -> Any:
     )
     return rrb.Blueprint(
         rrb.Horizontal(rrb.Tabs(*scenes), side, column_shares=[3, 2]),
-        rrb.TimePanel(timeline=TIMELINE),
-        collapse_panels=False,
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
     )
 
 

@@ -10,6 +10,7 @@ import pytest
 
 from learch.fileio import write_json
 from learch.world import World
+from sim.cli import main
 from sim.record import record_run
 from sim.report import summarize_rollouts
 
@@ -52,6 +53,7 @@ def fake_viewer(tmp_path):
 
 
 def review(args, display=None, path_prefix=None):
+    """``roughnav review`` as a subprocess: the smoke run of the installed entry point."""
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     if display:
         env["DISPLAY"] = display
@@ -66,6 +68,24 @@ def review(args, display=None, path_prefix=None):
     )
 
 
+@pytest.fixture
+def review_here(monkeypatch, capsys):
+    """``roughnav review`` in this process (fast): returns (exit status, stdout, stderr)."""
+
+    def call(args, display=None, path_prefix=None):
+        monkeypatch.delenv("DISPLAY", raising=False)
+        monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+        if display:
+            monkeypatch.setenv("DISPLAY", display)
+        if path_prefix:
+            monkeypatch.setenv("PATH", f"{path_prefix}{os.pathsep}{os.environ.get('PATH', '')}")
+        status = main(["review", *map(str, args)])
+        out = capsys.readouterr()
+        return status, out.out, out.err
+
+    return call
+
+
 def test_headless_prints_how_to_open_and_the_summary(run_dir, fake_viewer):
     bin_dir, log = fake_viewer
     done = review([run_dir], path_prefix=bin_dir)
@@ -77,33 +97,33 @@ def test_headless_prints_how_to_open_and_the_summary(run_dir, fake_viewer):
     assert not log.exists()
 
 
-def test_display_opens_the_viewer_on_the_recording(run_dir, fake_viewer):
+def test_display_opens_the_viewer_on_the_recording(run_dir, fake_viewer, review_here):
     bin_dir, log = fake_viewer
-    done = review([run_dir], display=":0", path_prefix=bin_dir)
-    assert done.returncode == 0, done.stderr
+    status, _, err = review_here([run_dir], display=":0", path_prefix=bin_dir)
+    assert status == 0, err
     assert log.read_text().split() == [str(run_dir / "run.rrd")]
 
 
-def test_no_viewer_flag_prints_even_with_a_display(run_dir, fake_viewer):
+def test_no_viewer_flag_prints_even_with_a_display(run_dir, fake_viewer, review_here):
     bin_dir, log = fake_viewer
-    done = review([run_dir, "--no-viewer"], display=":0", path_prefix=bin_dir)
-    assert done.returncode == 0 and "| precision |" in done.stdout
+    status, out, _ = review_here([run_dir, "--no-viewer"], display=":0", path_prefix=bin_dir)
+    assert status == 0 and "| precision |" in out
     assert not log.exists()
 
 
-def test_recording_without_metrics(tmp_path):
+def test_recording_without_metrics(tmp_path, review_here):
     (tmp_path / "run.rrd").write_bytes(b"")
-    done = review([tmp_path])
-    assert done.returncode == 0
-    assert f"rerun {tmp_path / 'run.rrd'}" in done.stdout and "no metrics.json" in done.stdout
+    status, out, _ = review_here([tmp_path])
+    assert status == 0
+    assert f"rerun {tmp_path / 'run.rrd'}" in out and "no metrics.json" in out
 
 
 @pytest.mark.parametrize("make", ["missing", "empty"])
-def test_not_a_run_folder_is_one_line_and_exit_2(tmp_path, make):
+def test_not_a_run_folder_is_one_line_and_exit_2(tmp_path, make, review_here):
     folder = tmp_path / "run"
     if make == "empty":
         folder.mkdir()
-    done = review([folder])
-    assert done.returncode == 2
-    assert done.stderr.count("\n") == 1 and str(folder) in done.stderr
-    assert "Traceback" not in done.stderr
+    status, _, err = review_here([folder])
+    assert status == 2
+    assert err.count("\n") == 1 and str(folder) in err
+    assert "Traceback" not in err

@@ -251,9 +251,11 @@ def test_paths_are_lifted_to_the_terrain_and_share_their_planner_colour(recorded
         points[:, 2], world.height_at(points[:, :2]) + cfg.path_lift_m, atol=1e-4
     )
     planned = data["/world/paths/planned/hybrid"].column("LineStrips3D:colors").to_pylist()[0]
-    body = data["/world/rollouts/hybrid/0/body"].column("Boxes3D:colors").to_pylist()[0]
+    driven = data["/world/driven/hybrid/0"].column("LineStrips3D:colors").to_pylist()
+    plot = data["/scalars/speed/hybrid/0"].column("SeriesLines:colors").to_pylist()
     demo_color = demo.column("LineStrips3D:colors").to_pylist()[0]
-    assert planned == body and planned != demo_color
+    assert [c for c in driven if c] == [planned] and [c for c in plot if c] == [planned]
+    assert planned != demo_color
     other = data["/world/paths/planned/true"].column("LineStrips3D:colors").to_pylist()[0]
     assert other != planned
 
