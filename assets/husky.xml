@@ -5,11 +5,15 @@
   13 cm ground clearance. Wheels: radius 0.165 m, 0.115 m wide, wheelbase 0.512 m, track 0.555 m.
 
   Wheels are velocity servos (MuJoCo velocity actuators, i.e. dampers towards the commanded wheel
-  speed; stable with a high kv under the implicitfast integrator) with a torque limit of 15 N m each.
-  Four wheels therefore push with at most 4 * 15 / 0.165 = 364 N, which lifts the 50 kg robot up a
-  slope of at most asin(364 / 490) = 48 deg; the wheel-ground friction of 0.8 caps traction earlier,
-  at atan(0.8) = 39 deg. A 45 deg incline is impassable, and so is a step much taller than the
-  wheel radius: the chassis and bumpers, 13 cm above the ground, hang up on it.
+  speed; stable with a high kv under the implicitfast integrator) with a torque limit of 30 N m
+  each. That is more than the ground can take: a wheel carrying a quarter of the 490 N weight
+  slips at 0.8 * 122 N * 0.165 m = 16 N m on friction 0.8, so traction, not torque, limits the
+  robot, as on the real one. Spinning wheels are also what lets a skid-steer turn: with less
+  torque (15 N m was tried) the robot cannot scrub its wheels sideways and stalls in bends.
+  Traction caps climbing at atan(0.8) = 39 deg on a plane; the robot tips over backwards at
+  about 45 deg (centre of mass 0.25 m up, half wheelbase 0.256 m). A 45 deg incline is therefore
+  impassable, and so is a rock much taller than the 13 cm ground clearance or the 0.165 m wheel
+  radius: the bumpers hang up on it.
 
   Every name here is listed in sim/constants.py; code looks ids up by those names. The robot is
   attached to a scene by sim/robot.py; this file also compiles on its own (the robot then falls
@@ -29,7 +33,7 @@
       </default>
       <default class="drive">
         <!-- ctrl: wheel speed, rad/s (7 rad/s = 1.16 m/s); force: wheel torque, N m. -->
-        <velocity kv="60" ctrlrange="-7 7" forcerange="-15 15"/>
+        <velocity kv="60" ctrlrange="-7 7" forcerange="-30 30"/>
       </default>
     </default>
   </default>

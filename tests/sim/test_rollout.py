@@ -66,7 +66,8 @@ def test_trace_is_complete_and_consistent(flat_run):
     assert tr["energy"][-1] == pytest.approx(flat_run.energy_j)
     assert tr["distance"][-1] == pytest.approx(flat_run.distance_m)
     np.testing.assert_allclose(np.linalg.norm(tr["quat_wxyz"], axis=1), 1.0, atol=1e-6)
-    assert np.abs(tr["wheel_torque"]).max() <= 15.0 + 1e-9  # the actuators' limit
+    limit = build_scene(FLAT, visuals=False).actuator_forcerange[:, 1]
+    assert np.all(np.abs(tr["wheel_torque"]) <= limit + 1e-9)  # the actuators' torque limit
     record = flat_run.to_json()
     assert set(record) == {"verdict", "time_s", "distance_m", "energy_j", "message"}
     assert json.loads(json.dumps(record)) == record
