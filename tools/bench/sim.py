@@ -7,13 +7,14 @@ Usage::
 
 1. **Steps per second, one core.** The 200 m ``mixed`` world of ``--seed``, and the same
    elevation without rocks, plants and grass (the bare scene: height field plus robot), are
-   driven side by side along one planned path of about 60 m, ``--repeats`` times; the best
-   time of each counts. Times are the process's CPU time (``time.process_time``): the time the
-   one core spent, which other jobs on a shared machine do not inflate. Three scenes are timed:
-   ``bare``; ``full``, the scene a rollout uses (every rock as a convex mesh, the vegetation as its drag field); and
-   ``full_visual``, which adds the non-colliding plant visuals that only the viewer needs. For
-   each, both the raw ``mj_step`` rate along the recorded controls and the rate of the whole
-   rollout loop (controller, vegetation force and verdict checks included) are reported.
+   driven along one planned path of about 60 m, ``--repeats`` times each; the best time
+   counts. Times are the process's CPU time (``time.process_time``): the time the one core
+   spent, which other jobs on a shared machine do not inflate. Three scenes are timed:
+   ``bare``; ``full``, the scene a rollout uses (every rock as a convex mesh, the vegetation
+   as its drag field); and ``full_visual``, which adds the non-colliding plant visuals that
+   only the viewer needs. For each, both the raw ``mj_step`` rate (constant wheel speeds from
+   the rollout's start) and the rate of the whole rollout loop (controller, vegetation force
+   and verdict checks included) are reported.
 2. **A batch of long rollouts.** ``--rollouts`` paths of about 200 m, planned on the world's true
    cost between random far-apart cells, are driven with :func:`sim.rollout.drive_batch` over a
    process pool of ``--workers``; the wall time and the verdicts are reported.
