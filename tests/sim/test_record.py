@@ -440,3 +440,14 @@ def test_recording_a_real_rollout_keeps_its_verdict_and_costs_little(tmp_path):
     assert marker.column("Points3D:labels").to_pylist()[0] == [rollout.verdict]
     assert seconds(marker).tolist() == [pytest.approx(rollout.time_s)]
     assert min(record_s) < 0.2 * min(drive_s), (record_s, drive_s)
+
+
+def test_rollout_without_samples_logs_only_its_verdict(tmp_path):
+    trace = {k: np.zeros((0, 3 if k == "pos" else 4)) for k in ("pos", "quat_wxyz", "wheel_torque")}
+    trace.update({k: np.zeros(0) for k in ("t", "speed", "tilt", "energy", "distance")})
+    failed = FakeRollout("error", 0.0, 0.0, 0.0, "scene did not compile", trace)
+    data = read_back(record_run(tmp_path / "e.rrd", make_world(20.0), rollouts={"a": [failed]}))
+    assert "/world/rollouts/a/0" not in data and "/world/driven/a/0" not in data
+    log = data["/logs/a/0"]
+    assert log.column("TextLog:level").to_pylist()[0] == ["ERROR"]
+    assert "scene did not compile" in log.column("TextLog:text").to_pylist()[0][0]
