@@ -8,4 +8,25 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-__all__: list[str] = []
+import importlib
+
+_EXPORTS = {
+    "build_scene": "sim.scene",
+    "export_scene": "sim.scene",
+    "VegetationDrag": "sim.scene",
+    "PursuitConfig": "sim.control",
+    "DriveConfig": "sim.rollout",
+    "Rollout": "sim.rollout",
+    "VERDICTS": "sim.rollout",
+    "drive": "sim.rollout",
+    "drive_batch": "sim.rollout",
+}
+"""Public names, imported lazily (so that ``import sim.cli`` does not pay for MuJoCo)."""
+
+__all__: list[str] = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'sim' has no attribute {name!r}")
+    return getattr(importlib.import_module(_EXPORTS[name]), name)
