@@ -647,6 +647,14 @@ def record_run(
     ------
     InputError
         If an argument is malformed or the folder of ``path`` cannot be written.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     out = record_run(Path(folder) / "run.rrd", World(elevation=np.zeros((8, 8))))
+    ...     out.name, out.stat().st_size > 10_000
+    ('run.rrd', True)
     """
     import rerun as rr
 

@@ -309,6 +309,14 @@ def write_report(run_dir: str | os.PathLike, metrics: Mapping[str, Any]) -> Path
     ------
     InputError
         If ``run_dir`` is not a folder or ``metrics`` does not follow the schema.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     text = write_report(folder, {"config": {"seed": 0}}).read_text()
+    >>> [line for line in text.splitlines() if line.startswith("## ")][:2]
+    ['## Configuration', '## Learning metrics']
     """
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
