@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import spearmanr
+from scipy.stats import spearmanr, wilcoxon
 
 from learch.aerial import render_aerial
 from learch.annotate import annotate
@@ -48,7 +48,7 @@ from learch.figures import (
 )
 from learch.fileio import write_json, write_text
 from learch.generate import generate_world
-from learch.metrics import evaluate_model
+from learch.metrics import evaluate_model, summarize
 from learch.planner import cells_to_polyline
 from learch.regressors import MLPConfig, make_regressor
 from learch.train import FeatureMap, TrainConfig, train
@@ -183,6 +183,36 @@ def supervised(setup: Setup, train_worlds, test_worlds, space: str):
     return r2, SupervisedCost(space, setup.cell_size, norm, mlp)
 
 
+def paired(a, b, n: int, seed: int) -> dict:
+    """Per-demonstration comparison of model ``a`` against model ``b`` on the same demos.
+
+    ``mismatch`` wins/ties/losses count the demos where ``a`` plans fewer/as many/more states off
+    the example (the paper's Fig. 3 count); ``p`` is the two-sided Wilcoxon signed-rank test of
+    the mismatch differences (ties dropped); ``within_one_diff`` summarises ``a - b`` of the
+    precision within one cell; ``impassable`` counts the planned paths of each that cross (or
+    slip past) a cell impassable under the true cost.
+    """
+    ta, tb = _aligned(a, n), _aligned(b, n)
+    both = [i for i in range(n) if ta["mismatch"][i] is not None and tb["mismatch"][i] is not None]
+    d = np.array([ta["mismatch"][i] - tb["mismatch"][i] for i in both], dtype=float)
+    w = [ta["precision_within_one"][i] - tb["precision_within_one"][i] for i in both]
+    p = float(wilcoxon(d).pvalue) if np.any(d != 0) else 1.0
+    return {
+        "n": len(both),
+        "wins": int(np.sum(d < 0)),
+        "ties": int(np.sum(d == 0)),
+        "losses": int(np.sum(d > 0)),
+        "p": p,
+        "within_one_diff": summarize(w, seed=seed),
+        "impassable": [_impassable(a), _impassable(b)],
+    }
+
+
+def _impassable(ev) -> int:
+    table = ev.metrics["per_trajectory"]
+    return sum(v is None for v in table["cost_ratio"])
+
+
 def rank_correlation(cost_maps: dict, truth: dict) -> float | None:
     """Spearman correlation of a model's cost with the true cost over all passable cells."""
     a = np.concatenate([np.ravel(cost_maps[w]) for w in truth])
@@ -193,7 +223,14 @@ def rank_correlation(cost_maps: dict, truth: dict) -> float | None:
     return float(spearmanr(a[keep], b[keep]).statistic)
 
 
-def run(setup: Setup, out: Path, figures: Path, workers: int | None) -> dict:
+def run(
+    setup: Setup,
+    out: Path,
+    figures: Path,
+    workers: int | None,
+    spaces: tuple[str, ...] = FEATURE_SPACES,
+    rules: tuple[str, ...] = RULES,
+) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     figures.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -204,8 +241,8 @@ def run(setup: Setup, out: Path, figures: Path, workers: int | None) -> dict:
         len(test_worlds), len(train_demos), len(test_demos), time.perf_counter() - t0,
     )  # fmt: skip
     models, evaluations, rows = {}, {}, {}
-    for rule in RULES:
-        for space in FEATURE_SPACES:
+    for rule in rules:
+        for space in spaces:
             name = f"{space}-{rule}"
             maps = [FeatureMap.from_world(w, space, setup.cell_size) for w in train_worlds]
             config = TrainConfig(
@@ -230,7 +267,7 @@ def run(setup: Setup, out: Path, figures: Path, workers: int | None) -> dict:
             }
             log.info("%s: %d iterations in %.1f s", name, len(model.history), seconds)
     diagnostic, baselines = {}, [ConstantCost(setup.cell_size), TrueCost(setup.cell_size)]
-    for space in FEATURE_SPACES:
+    for space in spaces:
         diagnostic[space], fitted = supervised(setup, train_worlds, test_worlds, space)
         baselines.append(fitted)
     for baseline in baselines:
@@ -241,7 +278,17 @@ def run(setup: Setup, out: Path, figures: Path, workers: int | None) -> dict:
     truth = evaluations["true cost"].true_costs
     for name, ev in evaluations.items():
         rows[name]["spearman"] = rank_correlation(ev.cost_maps, truth)
-    written = draw(setup, figures, models, evaluations, test_worlds, test_demos)
+    versus = [
+        (f"{space}{suffix}", f"hybrid{suffix}")
+        for suffix in [f"-{rule}" for rule in rules] + [" supervised"]
+        for space in spaces
+        if space != "hybrid" and "hybrid" in spaces
+    ]
+    comparisons = {
+        f"{a} vs {b}": paired(evaluations[a], evaluations[b], len(test_demos), setup.seed)
+        for a, b in versus
+    }
+    written = draw(setup, figures, models, evaluations, test_worlds, test_demos, spaces, rules)
     result = {
         "setup": dataclasses.asdict(setup),
         "models": rows,
@@ -249,6 +296,7 @@ def run(setup: Setup, out: Path, figures: Path, workers: int | None) -> dict:
         "no_path": {n: ev.no_path for n, ev in evaluations.items()},
         "per_trajectory": {n: ev.metrics["per_trajectory"] for n, ev in evaluations.items()},
         "supervised_r2": diagnostic,
+        "paired": comparisons,
         "figures": written,
         "seconds": time.perf_counter() - t0,
     }
@@ -256,8 +304,8 @@ def run(setup: Setup, out: Path, figures: Path, workers: int | None) -> dict:
     return result
 
 
-def draw(setup, figures: Path, models, evaluations, worlds, demos) -> list[str]:
-    """Fig. 1-3 and the training curves, one set per rule."""
+def draw(setup, figures: Path, models, evaluations, worlds, demos, spaces, rules) -> list[str]:
+    """Fig. 1-3 and the training curves, one set per rule (Fig. 1-2 need hybrid and geometric)."""
     world = worlds[0]
     first = next(i for i, d in enumerate(demos) if d.world_id == world.world_id)
     wid, h = world.world_id, setup.cell_size
@@ -265,46 +313,51 @@ def draw(setup, figures: Path, models, evaluations, worlds, demos) -> list[str]:
     truth = evaluations["true cost"].cost_maps[wid]
     extent = grid_extent(truth.shape, h, world.origin)
     written = []
-    for rule in RULES:
-        hy, geo = evaluations[f"hybrid-{rule}"], evaluations[f"geometric-{rule}"]
-        paths = {"example": cells_to_polyline(hy.examples[first], h, world.origin)}
-        for label, ev in (("hybrid", hy), ("geometric", geo)):
-            if ev.planned[first] is not None:
-                paths[f"{label} planned"] = cells_to_polyline(ev.planned[first], h, world.origin)
-        cost_maps_figure(
-            figures / f"fig1_cost_maps_{rule}.png",
-            {
-                "hybrid learned cost": hy.cost_maps[wid],
-                "geometric learned cost": geo.cost_maps[wid],
-                "true cost (hidden)": truth,
-            },
-            extent,
-            aerial=aerial,
-            paths=paths,
-            title=f"held-out world {wid}, rule {rule!r}, demonstration {first}",
-        )
-        cost_difference_figure(
-            figures / f"fig2_cost_difference_{rule}.png",
-            geo.cost_maps[wid],
-            hy.cost_maps[wid],
-            extent,
-            labels=(f"geometric ({rule})", f"hybrid ({rule})"),
-        )
+    for rule in rules:
+        if "hybrid" in spaces and "geometric" in spaces:
+            written += _draw_maps(
+                figures, rule, evaluations, world, first, aerial, truth, extent, h
+            )
         precision_figure(
             figures / f"fig3_precision_{rule}.png",
-            {s: _aligned(evaluations[f"{s}-{rule}"], len(demos)) for s in FEATURE_SPACES},
+            {s: _aligned(evaluations[f"{s}-{rule}"], len(demos)) for s in spaces},
         )
         training_curves_figure(
             figures / f"training_curves_{rule}.png",
-            {s: models[f"{s}-{rule}"].history for s in FEATURE_SPACES},
+            {s: models[f"{s}-{rule}"].history for s in spaces},
         )
-        written += [
-            f"fig1_cost_maps_{rule}.png",
-            f"fig2_cost_difference_{rule}.png",
-            f"fig3_precision_{rule}.png",
-            f"training_curves_{rule}.png",
-        ]
+        written += [f"fig3_precision_{rule}.png", f"training_curves_{rule}.png"]
     return written
+
+
+def _draw_maps(figures, rule, evaluations, world, first, aerial, truth, extent, h) -> list[str]:
+    """Fig. 1 (aerial, hybrid, geometric, true cost) and Fig. 2 (geometric - hybrid)."""
+    wid = world.world_id
+    hy, geo = evaluations[f"hybrid-{rule}"], evaluations[f"geometric-{rule}"]
+    paths = {"example": cells_to_polyline(hy.examples[first], h, world.origin)}
+    for label, ev in (("hybrid", hy), ("geometric", geo)):
+        if ev.planned[first] is not None:
+            paths[f"{label} planned"] = cells_to_polyline(ev.planned[first], h, world.origin)
+    cost_maps_figure(
+        figures / f"fig1_cost_maps_{rule}.png",
+        {
+            "hybrid learned cost": hy.cost_maps[wid],
+            "geometric learned cost": geo.cost_maps[wid],
+            "true cost (hidden)": truth,
+        },
+        extent,
+        aerial=aerial,
+        paths=paths,
+        title=f"held-out world {wid}, rule {rule!r}, demonstration {first}",
+    )
+    cost_difference_figure(
+        figures / f"fig2_cost_difference_{rule}.png",
+        geo.cost_maps[wid],
+        hy.cost_maps[wid],
+        extent,
+        labels=(f"geometric ({rule})", f"hybrid ({rule})"),
+    )
+    return [f"fig1_cost_maps_{rule}.png", f"fig2_cost_difference_{rule}.png"]
 
 
 def _aligned(ev, n: int) -> dict[str, list]:
@@ -350,10 +403,22 @@ def table(result: dict) -> str:
             f"| {_ci(s['relative_mismatch'])} | {_ci(s['modified_hausdorff_m'], 1)} "
             f"| {_ci(s['cost_ratio'], 3)} | {result['no_path'][name]} | {_num(row['spearman'])} |"
         )
+    pairs = [
+        "| comparison (same held-out demos) | fewer / equal / more mismatches | Wilcoxon p "
+        "| within-one difference | paths through impassable cells |",
+        "|---|---|---|---|---|",
+    ]
+    for label, c in result["paired"].items():
+        a, b = c["impassable"]
+        pairs.append(
+            f"| {label} | {c['wins']} / {c['ties']} / {c['losses']} | {c['p']:.3f} "
+            f"| {_ci(c['within_one_diff'])} | {a} vs {b} (of {c['n']}) |"
+        )
     r2 = ["| feature space | linear R² | MLP (5 tanh, LM) R² |", "|---|---|---|"]
     for space, v in result["supervised_r2"].items():
         r2.append(f"| {space} | {v['linear']:.3f} | {v['mlp-lm']:.3f} |")
-    return head + "\n".join(lines) + "\n\n" + "\n".join(r2) + "\n"
+    blocks = [head + "\n".join(lines), "\n".join(pairs), "\n".join(r2)]
+    return "\n\n".join(blocks) + "\n"
 
 
 def generated_block(result: dict, command: str, figures_rel: str) -> str:
@@ -390,19 +455,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=None, help="run folder (models, metrics)")
     parser.add_argument("--workers", type=int, default=None, help="planner threads")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--train-demos", type=int, default=None, help="override the setup")
+    parser.add_argument("--iterations", type=int, default=None, help="override the setup")
+    parser.add_argument("--spaces", nargs="+", choices=FEATURE_SPACES, default=FEATURE_SPACES)
+    parser.add_argument("--rules", nargs="+", choices=RULES, default=RULES)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     setup = dataclasses.replace(QUICK if args.quick else Setup(), seed=args.seed)
-    if args.quick:
-        out = args.out or ROOT / "runs" / "reproduce-quick"
+    overrides = {"train_demos": args.train_demos, "iterations": args.iterations}
+    setup = dataclasses.replace(setup, **{k: v for k, v in overrides.items() if v is not None})
+    spaces, rules = tuple(args.spaces), tuple(args.rules)
+    command = "python tools/reproduce_paper.py" + "".join(
+        f" {a}" for a in (argv if argv is not None else sys.argv[1:])
+    )
+    # Only the paper-scale run with every space and rule writes into docs/.
+    default = Setup(seed=setup.seed) == setup and (spaces, rules) == (FEATURE_SPACES, RULES)
+    if args.quick or args.out is not None or not default:
+        out = args.out or ROOT / "runs" / ("reproduce-quick" if args.quick else "reproduce-custom")
         figures, results = out / "figures", out / "results.md"
     else:
-        out = args.out or ROOT / "runs" / "reproduce"
+        out = ROOT / "runs" / "reproduce"
         figures, results = ROOT / "docs" / "figures", ROOT / "docs" / "results.md"
-    result = run(setup, out, figures, args.workers)
-    command = "python tools/reproduce_paper.py" + (" --quick" if args.quick else "")
-    if args.seed:
-        command += f" --seed {args.seed}"
+    result = run(setup, out, figures, args.workers, spaces, rules)
     rel = Path(*(figures.relative_to(results.parent).parts)).as_posix()
     write_results(results, generated_block(result, command, rel))
     print(table(result))

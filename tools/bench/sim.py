@@ -9,15 +9,19 @@ Usage::
    elevation without rocks, plants and grass (the bare scene: height field plus robot), are
    driven along one planned path of about 60 m, ``--repeats`` times each; the best time
    counts. Times are the process's CPU time (``time.process_time``): the time the one core
-   spent, which other jobs on a shared machine do not inflate. Three scenes are timed:
+   spent, which other jobs on a shared machine do not inflate. The path is the first planned
+   one that the robot completes in the full world, so that all scenes see the same route.
+   Three scenes are timed:
    ``bare``; ``full``, the scene a rollout uses (every rock as a convex mesh, the vegetation
    as its drag field); and ``full_visual``, which adds the non-colliding plant visuals that
-   only the viewer needs. For each, both the raw ``mj_step`` rate (constant wheel speeds from
-   the rollout's start) and the rate of the whole rollout loop (controller, vegetation force
-   and verdict checks included) are reported.
+   only the viewer needs. For each, both the physics rate (CPU time inside ``mj_step``) and
+   the rate of the whole rollout loop (controller, vegetation force and verdict checks
+   included) are reported.
 2. **A batch of long rollouts.** ``--rollouts`` paths of about 200 m, planned on the world's true
    cost between random far-apart cells, are driven with :func:`sim.rollout.drive_batch` over a
-   process pool of ``--workers``; the wall time and the verdicts are reported.
+   process pool of ``--workers``; the wall time, the workers' CPU time and the verdicts are
+   reported (on a shared machine, CPU time / workers is the wall time the batch would take on
+   free cores).
 
 Targets (docs/benchmarks.md): full >= 0.7x bare steps/s; full >= 100x real time on one core;
 100 rollouts of about 200 m in < 180 s on 2 cores.
@@ -30,6 +34,7 @@ import json
 import logging
 import os
 import platform
+import resource
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -96,48 +101,60 @@ def planned_paths(world: World, n: int, length: tuple[float, float], seed: int) 
     return out[:n]
 
 
-def _scene_rate(world: World, model: mujoco.MjModel, path: np.ndarray, repeats: int) -> dict:
-    """Best-of-``repeats`` timing of a rollout, and of raw mj_step along its wheel speeds."""
-    best_drive, rollout = np.inf, None
-    for _ in range(repeats):
+def _timed_rollout(world: World, model: mujoco.MjModel, path: np.ndarray) -> tuple:
+    """Drive ``path``; return the rollout, its CPU time and the CPU time spent in ``mj_step``."""
+    real = mujoco.mj_step
+    physics = [0.0]
+
+    def timed_step(m, d, nstep=1):
+        t0 = time.process_time()
+        real(m, d, nstep)
+        physics[0] += time.process_time() - t0
+
+    mujoco.mj_step = timed_step
+    try:
         t0 = time.process_time()
         rollout = drive(world, path, scene=model)
-        best_drive = min(best_drive, time.process_time() - t0)
-    steps = rollout.time_s / model.opt.timestep
-    # Raw stepping: the same number of steps, starting from the same pose, at cruise wheel speed.
-    data = mujoco.MjData(model)
-    best_raw = np.inf
-    for _ in range(repeats):
-        mujoco.mj_resetData(model, data)
-        data.qpos[:7] = [*rollout.trace["pos"][0], *rollout.trace["quat_wxyz"][0]]
-        data.ctrl[:] = 5.0
-        t0 = time.process_time()
-        mujoco.mj_step(model, data, nstep=int(steps))
-        best_raw = min(best_raw, time.process_time() - t0)
+        total = time.process_time() - t0
+    finally:
+        mujoco.mj_step = real
+    return rollout, total, physics[0]
+
+
+def _scene_rate(world: World, model: mujoco.MjModel, path: np.ndarray, repeats: int) -> dict:
+    """Best-of-``repeats`` CPU timing of a rollout, and of the physics steps within it."""
+    runs = [_timed_rollout(world, model, path) for _ in range(repeats)]
+    rollout = runs[0][0]
+    total = min(r[1] for r in runs)
+    physics = min(r[2] for r in runs)
+    steps = (rollout.time_s + DriveConfig().settle_time) / model.opt.timestep
     return {
         "verdict": rollout.verdict,
         "sim_time_s": rollout.time_s,
         "geoms": int(model.ngeom),
-        "rollout_steps_per_s": steps / best_drive,
-        "rollout_real_time_factor": rollout.time_s / best_drive,
-        "raw_steps_per_s": steps / best_raw,
-        "raw_real_time_factor": steps * model.opt.timestep / best_raw,
+        "rollout_steps_per_s": steps / total,
+        "rollout_real_time_factor": steps * model.opt.timestep / total,
+        "physics_steps_per_s": steps / physics,
+        "physics_real_time_factor": steps * model.opt.timestep / physics,
     }
 
 
 def bench_speed(world: World, seed: int, repeats: int) -> dict:
-    path = planned_paths(world, 1, (50.0, 60.0), seed + 1)[0]
+    # A path the robot completes in the full world, so that every scene drives the same route.
+    candidates = planned_paths(world, 20, (50.0, 60.0), seed + 1)
+    full = build_scene(world, visuals=False)
+    path = next((p for p in candidates if drive(world, p, scene=full).verdict == "reached"), None)
+    if path is None:
+        raise SystemExit("no planned 50-60 m path is completed in the full world; try another seed")
     bare = bare_world(world)
     scenes = {
         "bare": (bare, build_scene(bare, visuals=False)),
-        "full": (world, build_scene(world, visuals=False)),
+        "full": (world, full),
         "full_visual": (world, build_scene(world, visuals=True)),
     }
-    for w, m in scenes.values():  # warm-up
-        drive(w, path[:5], scene=m)
     results = {name: _scene_rate(w, m, path, repeats) for name, (w, m) in scenes.items()}
     for name in ("full", "full_visual"):
-        for key in ("raw_steps_per_s", "rollout_steps_per_s"):
+        for key in ("physics_steps_per_s", "rollout_steps_per_s"):
             results[name][key.replace("steps_per_s", "ratio_to_bare")] = (
                 results[name][key] / results["bare"][key]
             )
@@ -148,10 +165,13 @@ def bench_speed(world: World, seed: int, repeats: int) -> dict:
 def bench_batch(world: World, n: int, workers: int, seed: int) -> dict:
     paths = planned_paths(world, n, (180.0, 220.0), seed + 2)
     lengths = [float(np.hypot(*np.diff(p, axis=0).T).sum()) for p in paths]
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=workers) as pool:
         rollouts = drive_batch(world, paths, DriveConfig(), executor=pool, seed=seed)
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime + after.ru_stime) - (children.ru_utime + children.ru_stime)
     verdicts: dict[str, int] = {}
     for r in rollouts:
         verdicts[r.verdict] = verdicts.get(r.verdict, 0) + 1
@@ -165,6 +185,8 @@ def bench_batch(world: World, n: int, workers: int, seed: int) -> dict:
             "max": max(lengths),
         },
         "wall_s": wall,
+        "worker_cpu_s": cpu,
+        "wall_s_if_cores_were_free": cpu / workers,
         "sim_time_s": sim_time,
         "distance_driven_m": float(sum(r.distance_m for r in rollouts)),
         "aggregate_real_time_factor": sim_time / wall,
@@ -186,14 +208,14 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("bare", "full", "full_visual"):
         r = speed[name]
         print(
-            f"{name:12s} {r['geoms']:5d} geoms  raw {r['raw_steps_per_s']:8.0f} steps/s "
-            f"({r['raw_real_time_factor']:5.0f}x real time)  "
+            f"{name:12s} {r['geoms']:5d} geoms  physics {r['physics_steps_per_s']:8.0f} steps/s "
+            f"({r['physics_real_time_factor']:5.0f}x real time)  "
             f"rollout {r['rollout_steps_per_s']:8.0f} steps/s "
             f"({r['rollout_real_time_factor']:5.0f}x)  {r['verdict']}"
         )
     for name in ("full", "full_visual"):
         print(
-            f"{name} / bare: raw {speed[name]['raw_ratio_to_bare']:.2f}, "
+            f"{name} / bare: physics {speed[name]['physics_ratio_to_bare']:.2f}, "
             f"rollout {speed[name]['rollout_ratio_to_bare']:.2f}"
         )
     batch = bench_batch(world, args.rollouts, args.workers, args.seed) if args.rollouts else None
@@ -201,6 +223,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"{batch['rollouts']} rollouts (median {batch['path_length_m']['median']:.0f} m) on "
             f"{batch['workers']} workers: {batch['wall_s']:.1f} s wall, "
+            f"{batch['worker_cpu_s']:.1f} s worker CPU, "
             f"{batch['aggregate_real_time_factor']:.0f}x real time, verdicts {batch['verdicts']}"
         )
     result = {
