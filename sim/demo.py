@@ -11,7 +11,9 @@
    shortest path;
 5. ``drive``: the expert's paths and every planner's paths on the first ``rollouts`` held-out
    pairs are driven by the robot (:func:`sim.rollout.drive_batch`) and get verdicts;
-6. ``report``: figures, ``metrics.json``, ``run.rrd`` (rerun) and ``report.md``.
+6. ``report``: figures, ``metrics.json``, ``run.rrd`` (rerun), ``report.md``, and the first
+   held-out world's MuJoCo scene in ``scene/`` (open it with
+   ``python -m mujoco.viewer --mjcf=scene/scene.xml``).
 
 Everything derives from :class:`DemoConfig`; the same configuration gives the same
 ``metrics.json``, byte for byte.
@@ -258,6 +260,7 @@ def run_demo(
     from learch.metrics import evaluate_model, evaluate_paths
     from learch.planner import cells_to_polyline
     from sim.report import summarize_rollouts, write_report
+    from sim.scene import export_scene
 
     progress = progress or _plain
     timings: dict[str, float] = {}
@@ -350,6 +353,8 @@ def run_demo(
     metrics["recording"] = write_recording(
         out, test_worlds[0], evaluations, paths, driven, test_demos, config
     )
+    (out / "scene").mkdir()
+    metrics["scene"] = str(export_scene(test_worlds[0], out / "scene").relative_to(out))
     write_json(out / "metrics.json", metrics)
     write_report(out, metrics)
     lap("report")

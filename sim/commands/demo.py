@@ -1,19 +1,53 @@
-"""``roughnav demo [--quick] [--out runs/demo] [--seed S] [--force]``: the whole story.
-
-Builds training and held-out worlds, makes expert demonstrations, trains a hybrid and a
-geometric LEARCH cost model, evaluates them on the held-out demonstrations against the
-shortest-path baseline, drives every planned path and the expert's own in MuJoCo, and writes
-``metrics.json``, the figures, ``run.rrd`` and ``report.md`` into the run folder. See
-:mod:`sim.demo` for the stages and :class:`sim.demo.DemoConfig` for the settings.
-"""
+"""``roughnav demo``: the whole pipeline on the bundled defaults (see :data:`DESCRIPTION`)."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
+import typing
 from pathlib import Path
 
-from sim.commands._common import progress, staged_run_folder
+from sim.commands._common import field_docs, progress, staged_run_folder
+
+DESCRIPTION = """\
+Builds training and held-out worlds, makes expert demonstrations, trains a hybrid and a
+geometric LEARCH cost model, evaluates them on the held-out demonstrations against the
+shortest-path baseline, drives every planned path and the expert's own in MuJoCo, and writes
+metrics.json, the figures, run.rrd (rerun), report.md and the MuJoCo scene into the run folder.
+
+Every field of the demo configuration is also an option (--train-demos 50, --features
+hybrid,geometric5, --no-human-noise, ...); options given with --quick change the quick
+configuration."""
+
+
+def _config_options(parser: argparse.ArgumentParser) -> None:
+    """One option per :class:`DemoConfig` field, generated from the dataclass."""
+    from sim.demo import DemoConfig
+
+    hints = typing.get_type_hints(DemoConfig)
+    docs = field_docs(DemoConfig)
+    group = parser.add_argument_group("settings (DemoConfig fields; defaults: the full demo)")
+    for field in dataclasses.fields(DemoConfig):
+        flag = "--" + field.name.replace("_", "-")
+        hint = hints[field.name]
+        text = f"{docs.get(field.name, '')} (default: {field.default})"
+        if hint is bool:
+            group.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=text)
+        elif field.name == "features":
+            group.add_argument(
+                flag,
+                type=lambda text: tuple(t for t in text.split(",") if t),
+                default=None,
+                metavar="A,B",
+                help=f"{docs['features']} (default: {','.join(field.default)})",
+            )
+        elif field.name == "rule":
+            choices = ("paper", "exponentiated")
+            group.add_argument(flag, choices=choices, default=None, help=text)
+        else:
+            kind = hint if hint in (int, float, str) else int
+            group.add_argument(flag, type=kind, default=None, help=text)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -21,14 +55,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "demo",
         help="run the whole pipeline on the bundled defaults (train, evaluate, drive, report)",
-        description=__doc__.split("\n\n")[1],
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--quick", action="store_true", help="a reduced run (about a minute or two)")
+    p.add_argument("--quick", action="store_true", help="a reduced run (a few minutes at most)")
     p.add_argument("--out", default="runs/demo", metavar="RUN/", help="run folder (runs/demo)")
-    p.add_argument("--seed", type=int, default=0, help="seed of every random choice (0)")
     p.add_argument("--force", action="store_true", help="replace an existing run folder")
-    p.add_argument("--rule", choices=("paper", "exponentiated"), default=None, help="LEARCH rule")
-    p.add_argument("--workers", type=int, default=None, help="processes/threads (all cores)")
+    _config_options(p)
     p.set_defaults(func=run)
 
 
@@ -36,16 +69,18 @@ def run(args: argparse.Namespace) -> int:
     """Run ``roughnav demo``."""
     from sim.demo import BASELINE, EXPERT, DemoConfig, run_demo
 
-    changes = {"seed": args.seed, "workers": args.workers}
-    if args.rule:
-        changes["rule"] = args.rule
+    changes = {
+        f.name: getattr(args, f.name)
+        for f in dataclasses.fields(DemoConfig)
+        if getattr(args, f.name) is not None
+    }
     config = DemoConfig.quick(**changes) if args.quick else DemoConfig(**changes)
     out = Path(args.out)
     if not out.parent.exists():
         out.parent.mkdir(parents=True)
     started = time.perf_counter()
     with staged_run_folder(out, args.force) as stage:
-        metrics = run_demo(config, stage, progress=lambda items, desc: progress(items, desc))
+        metrics = run_demo(config, stage, progress=progress)
     minutes = (time.perf_counter() - started) / 60
     print(f"roughnav demo finished in {minutes:.1f} min -> {out}/")
     for name, summary in metrics["learning"].items():

@@ -1,0 +1,66 @@
+"""``roughnav demo`` end to end on a reduced configuration: complete, readable, deterministic."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+TINY = [
+    "--size-m", "64", "--train-worlds", "1", "--test-worlds", "1", "--train-demos", "8",
+    "--test-demos", "4", "--iterations", "3", "--rollouts", "2", "--record-rollouts", "2",
+    "--workers", "2",
+]  # fmt: skip
+
+
+def _demo(out: Path, *extra: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "sim.cli", "demo", "--out", str(out), *TINY, *extra],
+        env={**os.environ, "MUJOCO_GL": "egl"},
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("demo")
+    first, second = _demo(root / "a"), _demo(root / "b")
+    assert first.returncode == 0, first.stderr[-3000:]
+    assert second.returncode == 0, second.stderr[-3000:]
+    return root, first
+
+
+def test_demo_writes_a_complete_run_folder(runs):
+    root, done = runs
+    run = root / "a"
+    for name in ("metrics.json", "report.md", "run.rrd", "fig1_cost_maps.png", "scene/scene.xml"):
+        assert (run / name).is_file(), name
+    for space in ("hybrid", "geometric"):
+        assert (run / "models" / space / "model.safetensors").is_file()
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert set(metrics["learning"]) == {"hybrid", "geometric", "shortest"}
+    assert set(metrics["traversal"]) == {"expert", "hybrid", "geometric", "shortest"}
+    for planner in metrics["traversal"].values():
+        assert planner["n"] == 2
+        assert sum(planner["verdicts"].values()) == 2
+    assert "report.md" in done.stdout and "reached the goal" in done.stdout
+    assert not [p for p in root.iterdir() if p.name.startswith(".")], "staging left behind"
+
+
+def test_same_seed_gives_identical_metrics(runs):
+    root, _ = runs
+    assert (root / "a" / "metrics.json").read_bytes() == (root / "b" / "metrics.json").read_bytes()
+
+
+def test_existing_run_folder_is_refused_without_force(runs):
+    root, _ = runs
+    before = (root / "a" / "metrics.json").read_bytes()
+    again = _demo(root / "a")
+    assert again.returncode == 2 and "--force" in again.stderr
+    assert (root / "a" / "metrics.json").read_bytes() == before
