@@ -18,6 +18,11 @@ def _cli(*argv: str) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
 
 
+def _run(*argv) -> int:
+    """The CLI in-process (the same ``main`` as the console script)."""
+    return main(["world", *map(str, argv)])
+
+
 def test_generate_then_show(tmp_path):
     out = tmp_path / "w.npz"
     done = _cli("generate", "--seed", "3", "--size", "64", "--kind", "mixed", "--out", out)
@@ -26,7 +31,7 @@ def test_generate_then_show(tmp_path):
     world = load_world(out)
     assert world.world_id == "mixed-3" and world.shape == (128, 128)
     again = tmp_path / "again.npz"
-    assert _cli("generate", "--seed", "3", "--size", "64", "--out", again).returncode == 0
+    assert _run("generate", "--seed", "3", "--size", "64", "--out", again) == 0
     np.testing.assert_array_equal(load_world(again).elevation, world.elevation)
 
     png = tmp_path / "w.png"
@@ -42,19 +47,17 @@ def test_import_dem_and_image(tmp_path):
     assert done.returncode == 0, done.stderr
     world = load_world(out)
     assert world.shape == (316, 296) and world.origin == (0.0, 0.0)
-    assert _cli("show", out, "--cell-size", "400", "--out", tmp_path / "j.png").returncode == 0
+    assert _run("show", out, "--cell-size", "400", "--out", tmp_path / "j.png") == 0
 
     heights = (np.arange(16, dtype=np.uint16)[None, :] * 50).repeat(8, axis=0)
     cv2.imwrite(str(tmp_path / "h.png"), heights)
     args = ["--resolution", "0.5", "--vertical-scale", "0.01", "--origin", "10,20"]
-    done = _cli("import", tmp_path / "h.png", *args, "--out", tmp_path / "h.npz")
-    assert done.returncode == 0, done.stderr
+    assert _run("import", tmp_path / "h.png", *args, "--out", tmp_path / "h.npz") == 0
     world = load_world(tmp_path / "h.npz")
     assert world.origin == (10.0, 20.0) and world.shape == (8, 16)
     np.testing.assert_allclose(world.elevation, heights[::-1] * 0.01)
-    done = _cli("import", tmp_path / "h.png", "--pixel-size", "1.0", "--resolution", "1.0",
-                "--out", tmp_path / "h1.npz")  # fmt: skip
-    assert done.returncode == 0, done.stderr
+    args = ["--pixel-size", "1.0", "--resolution", "1.0", "--out", tmp_path / "h1.npz"]
+    assert _run("import", tmp_path / "h.png", *args) == 0
     assert load_world(tmp_path / "h1.npz").size_m == (16.0, 8.0)
 
 
@@ -97,7 +100,7 @@ def test_show_rejects_bad_world_files(tmp_path, capsys, name, changes, field):
     # In-process, through the same entry point as the console script.
     path = _world_file(tmp_path, name, **changes)
     png = tmp_path / "out.png"
-    assert main(["world", "show", path, "--out", str(png)]) == 2
+    assert _run("show", path, "--out", png) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and name in lines[0] and field in lines[0], lines
     assert not png.exists()
@@ -126,7 +129,7 @@ def test_bad_files_and_cell_sizes(tmp_path, capsys):
         (["generate", "--seed", "1", "--size", "-5", "--out", tmp_path / "g.npz"], ["size_m"]),
     ]
     for argv, words in cases:
-        assert main(["world", *map(str, argv)]) == 2, argv
+        assert _run(*argv) == 2, argv
         lines = capsys.readouterr().err.strip().splitlines()
         assert len(lines) == 1 and all(w in lines[0] for w in words), (argv, lines)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["good.npz", "text.npz", "w.npz"]
