@@ -14,8 +14,9 @@ Three spaces, all computed for the whole ``(R, C)`` grid at once (see ``docs/fea
   rubble is coded, else the vegetation sphere where the density is at least
   :data:`DOMINANT_VEGETATION`, else the ground plane.
 
-Raw coefficients are in metres (the e_inf ones in square metres) and are of order 1 to 10 for
-4 m cells; before an MLP sees them, :class:`Normalizer` standardises each one with the mean and
+Raw coefficients are in metres (the e_inf ones in square metres), between about -5 and 15 for
+4 m cells, with standard deviations of 0.1 to 0.5 (measured ranges in ``docs/features.md``);
+before an MLP sees them, :class:`Normalizer` standardises each one with the mean and
 standard deviation of the *training* cells, and passes constant coefficients through as 0.
 """
 
@@ -138,6 +139,8 @@ def compute_features(annotations: Annotations, space: str) -> np.ndarray:
     [0.0, 0.0, 1.0, 0.0, 0.0]
     """
     _check_space(space)
+    if not isinstance(annotations, Annotations):
+        raise InputError(f"annotations must be Annotations, got {type(annotations).__name__}")
     a = annotations
     if space == "hybrid":
         return np.stack([a.vegetation, a.rubble, a.slope], axis=-1).astype(np.float64)
