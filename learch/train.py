@@ -25,6 +25,9 @@ Choices the formulation leaves open, fixed here:
   neighbourhood of feature space its least-squares optimum is ``Σ y / Σ |y|``, the normalised
   functional gradient, in [−1, 1]. Under the ``paper`` rule negative targets are clamped to 0,
   so the logistic unit fits ``[y > 0]`` and costs only rise.
+- **Subsampling**: when more than ``max_samples`` cells carry a gradient (large grids), the
+  fit uses a seeded uniform subsample of them, weights unchanged: an unbiased estimate of the
+  weighted least-squares objective at a bounded cost per iteration.
 - **Early stopping**: ``validation_fraction`` of the demonstrations (a seeded split) are held
   out; after each step the mean validation precision within one cell is measured, and after
   ``patience`` iterations without an improvement of ``min_improvement`` training stops. The
@@ -149,8 +152,10 @@ class TrainConfig:
     """Iterations without validation progress before stopping, >= 1."""
     min_improvement: float = 1e-3
     """Least rise of the mean validation precision within one cell that counts, >= 0."""
+    max_samples: int | None = 8000
+    """Cap on the cells one regressor is fitted on (a seeded uniform subsample); None: all."""
     seed: int = 0
-    """Seeds the validation split and every regressor's initial weights."""
+    """Seeds the validation split, the subsamples and every regressor's initial weights."""
     workers: int | None = None
     """Planner threads; None uses every core."""
     torch_threads: int = 1
@@ -173,6 +178,10 @@ class TrainConfig:
             ("validation_fraction", 0 <= self.validation_fraction < 1),
             ("patience", int(self.patience) == self.patience and self.patience >= 1),
             ("min_improvement", math.isfinite(self.min_improvement) and self.min_improvement >= 0),
+            (
+                "max_samples",
+                self.max_samples is None or int(self.max_samples) == self.max_samples >= 1,
+            ),
             ("seed", int(self.seed) == self.seed and self.seed >= 0),
             ("workers", self.workers is None or (int(self.workers) == self.workers > 0)),
             ("torch_threads", int(self.torch_threads) == self.torch_threads >= 1),
@@ -218,7 +227,7 @@ class IterationLog:
     val_precision_within_one: float | None
     """The same within one cell (the early-stopping criterion)."""
     n_samples: int
-    """Cells the regressor was fitted on."""
+    """Cells the regressor was fitted on (after any subsampling)."""
     fit_loss: float
     """The regressor's final weighted mean squared error."""
     fit_reason: str
@@ -421,11 +430,16 @@ class _Trainer:
         train_p, train_p1 = _precisions(pairs)
         if y.size == 0:
             return None
+        x = np.concatenate(xs)
+        if cfg.max_samples is not None and y.size > cfg.max_samples:
+            rng = np.random.default_rng([cfg.seed, t, 1])
+            keep = np.sort(rng.choice(y.size, cfg.max_samples, replace=False))
+            x, y = x[keep], y[keep]
         target = (y > 0).astype(np.float64) if cfg.rule == "paper" else np.sign(y)
         output = "logistic" if cfg.rule == "paper" else "linear"
         seed = int(np.random.SeedSequence([cfg.seed, t]).generate_state(1)[0])
         reg = make_regressor(cfg.regressor, self.model.n_features, output, cfg.mlp, seed)
-        report = reg.fit(np.concatenate(xs), target, np.abs(y))
+        report = reg.fit(x, target, np.abs(y))
         eta = cfg.eta(t)
         self.add(eta, reg)
         val_p, val_p1 = self.validate()

@@ -1,0 +1,167 @@
+"""Benchmark of LEARCH training (:func:`learch.train.train`) and of its Levenberg–Marquardt fit.
+
+Workloads:
+
+- **paper scale**: 100 noise-free expert demonstrations over two generated 200 m "mixed"
+  worlds with 4 m cells (50 × 50 grids), hybrid features, the MLP (one hidden layer of 5)
+  trained by LM, for both rules; early stopping is switched off (``patience`` = iterations),
+  so all 50 iterations run. Target: under 60 s on 2 cores.
+- **512²**: 100 demonstrations on one 512 m world with 1 m cells (a 512 × 512 grid), a few
+  iterations; seconds per iteration. Target: under 5 s.
+- **LM against scipy**: one weighted fit of the size LEARCH makes at the paper's scale
+  (3000 cells, 3 features, 5 hidden units, sign targets) by :func:`learch.lm.fit_module` (with
+  the training default of 50 iterations, and with 500) and by
+  ``scipy.optimize.least_squares(method="lm")`` (MINPACK, finite-difference Jacobian, default
+  tolerances) from the same start; wall times and final losses side by side.
+
+Peak memory is the process's maximum resident set size (``ru_maxrss``) at the end. Data
+generation (worlds, features, demonstrations) is not timed. Run:
+``python tools/bench/train.py [--quick] [--out PATH]``; it prints a summary and writes JSON
+(default ``tools/bench/results/train.json``).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+# tools/bench holds cga.py: drop this folder from the path so it cannot shadow the package.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
+import argparse  # noqa: E402
+import os  # noqa: E402
+import platform  # noqa: E402
+import resource  # noqa: E402
+import time  # noqa: E402
+from importlib.metadata import version  # noqa: E402
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from scipy.optimize import least_squares  # noqa: E402
+
+from learch.demos import generate_demos  # noqa: E402
+from learch.fileio import write_json  # noqa: E402
+from learch.generate import generate_world  # noqa: E402
+from learch.lm import LMConfig, fit_module, flat_parameters  # noqa: E402
+from learch.regressors import MLPConfig, MLPRegressor  # noqa: E402
+from learch.train import FeatureMap, TrainConfig, train  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+
+
+def _data(size_m: float, cell: float, n_demos: int, seeds: tuple[int, ...], min_sep: float):
+    maps, demos = [], []
+    for k, seed in enumerate(seeds):
+        world = generate_world(seed, size_m=size_m, kind="mixed")
+        maps.append(FeatureMap.from_world(world, "hybrid", cell))
+        n = n_demos // len(seeds) + (k < n_demos % len(seeds))
+        demos += generate_demos(world, n, seed, cell, min_separation_m=min_sep)
+    return maps, demos
+
+
+def paper_scale(iterations: int) -> dict:
+    maps, demos = _data(200.0, 4.0, 100, (1, 2), 100.0)
+    out = {"grid": list(maps[0].shape), "demos": len(demos), "iterations": iterations}
+    for rule in ("exponentiated", "paper"):
+        cfg = TrainConfig(rule=rule, iterations=iterations, patience=iterations)
+        t0 = time.perf_counter()
+        model = train(maps, demos, cfg)
+        wall = time.perf_counter() - t0
+        hist = model.history
+        out[rule] = {
+            "seconds": wall,
+            "iterations_run": len(hist),
+            "seconds_per_iteration_median": float(np.median([h["seconds"] for h in hist])),
+            "objective_first_last": [hist[0]["objective"], hist[-1]["objective"]],
+            "best_val_precision_within_one": max(h["val_precision_within_one"] for h in hist),
+            "samples_per_fit_median": float(np.median([h["n_samples"] for h in hist])),
+        }
+        print(f"paper scale, {rule}: {len(hist)} iterations in {wall:.1f} s "
+              f"(target < 60 s); objective {hist[0]['objective']:.0f} -> "
+              f"{hist[-1]['objective']:.0f}")  # fmt: skip
+    return out
+
+
+def grid_512(iterations: int) -> dict:
+    maps, demos = _data(512.0, 1.0, 100, (3,), 200.0)
+    cfg = TrainConfig(iterations=iterations, patience=iterations)
+    t0 = time.perf_counter()
+    model = train(maps, demos, cfg)
+    wall = time.perf_counter() - t0
+    per = [h["seconds"] for h in model.history]
+    print(f"512^2, 100 demos: {np.median(per):.2f} s per iteration (median of {len(per)}; "
+          f"target < 5 s)")  # fmt: skip
+    return {
+        "grid": list(maps[0].shape),
+        "demos": len(demos),
+        "mean_demo_cells": float(np.mean([len(d.xy) for d in demos])),
+        "seconds": wall,
+        "seconds_per_iteration": per,
+        "seconds_per_iteration_median": float(np.median(per)),
+    }
+
+
+def lm_vs_scipy() -> dict:
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((3000, 3))
+    y = np.sign(np.tanh(x[:, 0] - 0.5 * x[:, 1] * x[:, 2]) + 0.3 * rng.standard_normal(3000))
+    w = rng.uniform(0.1, 2.0, 3000)
+    w /= w.sum()
+    xt, yt, wt = (torch.from_numpy(a) for a in (x, y, w))
+    theta0 = flat_parameters(MLPRegressor(3, seed=0).net).numpy().copy()
+    out: dict = {"samples": 3000}
+    torch.set_num_threads(1)
+    t0 = time.perf_counter()  # the first torch.func call of a process pays a one-off set-up
+    fit_module(MLPRegressor(3, seed=1).net, xt[:50], yt[:50], wt[:50], LMConfig(max_iterations=2))
+    out["first_call_setup_seconds"] = time.perf_counter() - t0
+    for name, cfg in (("ours_training_default", MLPConfig().lm),
+                      ("ours_500_iterations", LMConfig(max_iterations=500))):  # fmt: skip
+        net = MLPRegressor(3, seed=0).net
+        t0 = time.perf_counter()
+        res = fit_module(net, xt, yt, wt, cfg)
+        out[name] = {"seconds": time.perf_counter() - t0, "loss": res.loss,
+                     "iterations": res.iterations, "reason": res.reason}  # fmt: skip
+
+    def residuals(theta: np.ndarray) -> np.ndarray:
+        w1, b1 = theta[:15].reshape(5, 3), theta[15:20]
+        w2, b2 = theta[20:25].reshape(1, 5), theta[25:]
+        return np.sqrt(w) * ((np.tanh(x @ w1.T + b1) @ w2.T + b2)[:, 0] - y)
+
+    t0 = time.perf_counter()
+    ref = least_squares(residuals, theta0, method="lm")
+    out["scipy_lm_default"] = {"seconds": time.perf_counter() - t0, "loss": float(ref.cost),
+                               "nfev": int(ref.nfev)}  # fmt: skip
+    print(f"first torch.func fit of the process: {out['first_call_setup_seconds']:.2f} s")
+    for name, r in out.items():
+        if isinstance(r, dict):
+            print(f"LM fit 3000 x 3 -> 5 -> 1, {name}: {r['seconds']:.2f} s, loss {r['loss']:.6g}")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="fewer iterations")
+    parser.add_argument("--out", type=Path, default=HERE / "results" / "train.json")
+    args = parser.parse_args(argv)
+    results = {
+        "machine": {
+            "python": platform.python_version(),
+            "cpus": os.cpu_count(),
+            "torch": version("torch"),
+            "numpy": version("numpy"),
+            "scipy": version("scipy"),
+        },
+        "lm_vs_scipy": lm_vs_scipy(),
+        "paper_scale": paper_scale(10 if args.quick else 50),
+        "grid_512": grid_512(2 if args.quick else 4),
+    }
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    results["peak_rss_mb"] = peak_mb
+    print(f"peak memory (max RSS): {peak_mb:.0f} MB (target < 2048 MB)")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    write_json(args.out, results)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
