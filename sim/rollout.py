@@ -89,6 +89,12 @@ class DriveConfig:
     """Fraction of rocks that are loose when :func:`drive` builds the scene itself."""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.control, PursuitConfig):
+            raise InputError(f"DriveConfig.control must be a PursuitConfig, got {self.control!r}")
+        if not isinstance(self.vegetation, VegetationDrag):
+            raise InputError(
+                f"DriveConfig.vegetation must be a VegetationDrag, got {self.vegetation!r}"
+            )
         for name in (
             "goal_tolerance",
             "stuck_time",
@@ -219,6 +225,8 @@ def drive(
     config = DriveConfig() if config is None else config
     if not isinstance(config, DriveConfig):
         raise InputError(f"config must be a DriveConfig, got {type(config).__name__}")
+    if not isinstance(world, World):
+        raise InputError(f"world must be a learch.world.World, got {type(world).__name__}")
     xy = check_path(path_xy)
     _check_inside(world, xy, config.map_margin)
     model = (

@@ -141,7 +141,18 @@ def test_timeout_and_unstable_verdicts():
     assert set(VERDICTS) >= {"reached", "stuck", "flipped", "timeout", "left_map", "unstable"}
 
 
+def test_leaving_the_map_is_a_verdict():
+    # The path runs 5 cm inside the drivable margin; the robot overshoots its corner.
+    r = drive(FLAT, [[15.0, 15.0], [15.0, 0.8], [25.0, 0.8]])
+    assert r.verdict == "left_map", r.message
+    assert r.trace["pos"][-1, 1] < 0.75
+
+
 def test_bad_inputs_are_rejected():
+    with pytest.raises(InputError, match="World"):
+        drive(np.zeros((4, 4)), STRAIGHT)
+    with pytest.raises(InputError, match=r"DriveConfig\.control"):
+        DriveConfig(control=None)
     with pytest.raises(InputError, match="outside the drivable map"):
         drive(FLAT, [[4.0, 15.0], [40.0, 15.0]])
     with pytest.raises(InputError, match="path_xy"):
