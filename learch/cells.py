@@ -17,11 +17,11 @@ numpy):
 - rubble: the highest rock surface in the cell, the fraction of its area covered by rocks, and
   the *rubble sphere* of the rock mass: its volume is the cell's rock volume
   ``sum(rock height) * s^2`` over the samples, its centre lies under that volume's centroid at
-  half the highest rock's height above the ground plane;
+  half the highest rock's height above the (volume-weighted) mean ground height beneath it;
 - vegetation: the mean density of ground cover (grass and plant canopies combined as
   independent layers), its density-weighted height, and the *vegetation sphere*, built the same
   way from the foliage volume ``sum(density * height) * s^2``, its centre at half the
-  (density-weighted) vegetation height above the ground plane.
+  (density-weighted) vegetation height above the ground beneath it.
 
 A rock is a spherical cap of base radius ``r`` and height ``h`` (its sphere has radius
 ``(r^2 + h^2) / 2h``), and claims at least the sample nearest its centre at its full height, so
@@ -252,23 +252,38 @@ def _plane_fit(z: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray,
 
 
 def _mass_sphere(
-    column: np.ndarray, height: np.ndarray, normal: np.ndarray, u, v, res: float
+    column: np.ndarray, height: np.ndarray, ground: np.ndarray, u, v, res: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """The sphere of a cell's rock or foliage mass, from ``(R, C, n)`` per-sample columns (m).
 
     Its volume is that of the columns, ``sum(column) res^2``; its centre lies under the
-    columns' centroid, ``height / 2`` above the ground plane. No mass: the point at the origin.
+    columns' centroid, ``height / 2`` above their mean ground height (``ground`` holds the
+    samples' heights in the local frame). No mass: the point at the origin.
     """
     total = column.sum(axis=-1)
     present = total > 0
     safe = np.where(present, total, 1.0)
     cu, cv = (column * u).sum(axis=-1) / safe, (column * v).sum(axis=-1) / safe
-    ground = -(normal[..., 0] * cu + normal[..., 1] * cv) / normal[..., 2]
-    centre = np.stack([cu, cv, np.where(present, ground + height / 2, 0.0)], axis=-1)
+    base = (column * ground).sum(axis=-1) / safe
+    centre = np.stack([cu, cv, np.where(present, base + height / 2, 0.0)], axis=-1)
     return centre, np.cbrt(3.0 * total * res * res / (4.0 * np.pi))
 
 
-def cell_stats(world: World, cell_size: float = 4.0) -> CellStats:
+PLANE_FITS = ("vertical", "orthogonal")
+"""Ground-plane fits of :func:`cell_stats`: least squares in z, or ``cga.fit_plane`` (PCA)."""
+
+
+def _orthogonal_fit(zb: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``cga.fit_plane`` of each cell's samples in its local frame: normals and RMS residuals."""
+    import cga
+
+    points = np.stack(np.broadcast_arrays(u, v, zb - zb.mean(axis=-1, keepdims=True)), axis=-1)
+    normal, d = cga.plane_params(cga.fit_plane(points))
+    residual = np.einsum("...ki,...i->...k", points, normal) - d[..., None]
+    return normal, np.sqrt(np.mean(residual**2, axis=-1))
+
+
+def cell_stats(world: World, cell_size: float = 4.0, plane_fit: str = "vertical") -> CellStats:
     """Measure the physical statistics of every ``cell_size`` cell of ``world``.
 
     Parameters
@@ -276,6 +291,10 @@ def cell_stats(world: World, cell_size: float = 4.0) -> CellStats:
     world : World
     cell_size : float
         Cell edge, metres: a whole multiple of the world's resolution that divides the map.
+    plane_fit : {"vertical", "orthogonal"}
+        The ground plane: least squares in z (the terrain's mean gradient, the default), or
+        ``cga.fit_plane``, least squares in orthogonal distance (PCA). They agree on planar
+        cells; across a V-shaped ravine the orthogonal plane can turn vertical.
 
     Returns
     -------
@@ -290,14 +309,17 @@ def cell_stats(world: World, cell_size: float = 4.0) -> CellStats:
     >>> s.shape, np.degrees(s.slope).round(6).tolist()[0]
     ((2, 2), [45.0, 45.0])
     """
+    if plane_fit not in PLANE_FITS:
+        raise InputError(f"plane_fit must be one of {', '.join(PLANE_FITS)}, got {plane_fit!r}")
     k, rows, cols = cell_grid(world, cell_size)
     h, res = float(cell_size), world.resolution
     off = (np.arange(k) + 0.5) * res - h / 2
     v, u = (a.ravel() for a in np.meshgrid(off, off, indexing="ij"))
     zb = blocks(world.elevation, k)
     center_z = zb.mean(axis=-1)
-    normal, roughness = _plane_fit(zb, u, v)
-    plane_d = normal[..., 0] * 0.0  # the plane runs through the centroid, the local origin
+    fit = _plane_fit if plane_fit == "vertical" else _orthogonal_fit
+    normal, roughness = fit(zb, u, v)
+    plane_d = normal[..., 0] * 0.0  # both fits run through the centroid, the local origin
     slope = np.arctan2(np.hypot(normal[..., 0], normal[..., 1]), normal[..., 2])
     gy, gx = np.gradient(world.elevation, res)
     slope_max = blocks(np.arctan(np.hypot(gx, gy)), k).max(axis=-1)
@@ -307,7 +329,8 @@ def cell_stats(world: World, cell_size: float = 4.0) -> CellStats:
     rock_h = blocks(layers.rock_height, k)
     rock_height_max = rock_h.max(axis=-1)
     rock_cover = np.mean(rock_h > 0, axis=-1)
-    rubble_center, rubble_radius = _mass_sphere(rock_h, rock_height_max, normal, u, v, res)
+    zrel = zb - center_z[..., None]
+    rubble_center, rubble_radius = _mass_sphere(rock_h, rock_height_max, zrel, u, v, res)
     cell_of = xy_to_cells(world.rock_xy, h, world.origin)
     cell_of = cell_of[inside(cell_of, (rows, cols))]
     rock_count = np.zeros((rows, cols), dtype=np.int64)
@@ -317,7 +340,7 @@ def cell_stats(world: World, cell_size: float = 4.0) -> CellStats:
     mass = dens.sum(axis=-1)
     veg_density = mass / (k * k)
     veg_height = np.where(mass > 0, (dens * vh).sum(axis=-1) / np.where(mass > 0, mass, 1.0), 0.0)
-    veg_center, veg_radius = _mass_sphere(dens * vh, veg_height, normal, u, v, res)
+    veg_center, veg_radius = _mass_sphere(dens * vh, veg_height, zrel, u, v, res)
     return CellStats(
         cell_size=h,
         origin=world.origin,

@@ -52,6 +52,23 @@ def test_plane_fit_equals_cga_fit_plane_on_planar_cells():
     np.testing.assert_allclose(d, s.plane_d, atol=1e-12)
 
 
+def test_orthogonal_fit_is_cga_fit_plane_and_turns_vertical_across_a_ravine():
+    w = _plane_world(0.4, -0.7)
+    a, b = cell_stats(w, 2.0), cell_stats(w, 2.0, plane_fit="orthogonal")
+    np.testing.assert_allclose(b.plane_normal, a.plane_normal, atol=1e-12)
+    np.testing.assert_allclose(b.roughness, 0.0, atol=1e-9)
+    # A V-shaped cell, walls of slope 3 (72 deg) either side of a north-south axis.
+    xs = (np.arange(8) + 0.5) * 0.5
+    x, _ = np.meshgrid(xs, xs)
+    v_world = World(elevation=3.0 * np.abs(x - 2.0))
+    vertical = cell_stats(v_world, 4.0)
+    orthogonal = cell_stats(v_world, 4.0, plane_fit="orthogonal")
+    assert vertical.slope[0, 0] == pytest.approx(0.0, abs=1e-12)  # the mean gradient is 0
+    assert np.degrees(orthogonal.slope[0, 0]) == pytest.approx(90.0, abs=1e-6)
+    with pytest.raises(InputError, match="plane_fit"):
+        cell_stats(v_world, 4.0, plane_fit="pca")
+
+
 def test_cell_grid_and_its_errors():
     w = World(elevation=np.zeros((16, 24)), resolution=0.5)
     assert cell_grid(w, 0.5) == (1, 16, 24)
