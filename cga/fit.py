@@ -7,7 +7,8 @@ so the fit is the generalised 5 x 5 eigenproblem B s = λ G s with B = Σ w_i w_
 G = I₃ ⊕ [[0, -1], [-1, 0]]; the residual is λ, and the answer is the eigenvector of the
 smallest positive λ. Fixing s0 = 0 gives the plane fit, which is exactly PCA.
 
-How it is solved, for every cell at once (no Python loop over the batch):
+How it is solved, for blocks of 4096 cells at once (every step is vectorised over the cells of
+a block; blocking only keeps the temporaries cache-sized):
 
 1. The points of each cell are centred on their centroid and scaled to unit RMS radius; the
    fit is similarity-invariant, and this makes B well conditioned.
@@ -27,9 +28,8 @@ import numpy as np
 
 from cga._checks import as_float_array
 
-_G = np.eye(5)
-_G[3:, 3:] = [[0.0, -1.0], [-1.0, 0.0]]
 _RIDGE = 1e-13
+_CELLS = 4096  # point sets per block: the temporaries of a block stay cache-sized
 
 
 def _point_sets(points: object, name: str, minimum: int) -> np.ndarray:
@@ -98,31 +98,48 @@ def fit_sphere(points: np.ndarray) -> np.ndarray:
     ([1.0, 2.0, 3.0], 2.0)
     """
     pts = _point_sets(points, "points", 4)
-    centroid = pts.mean(axis=-2)
-    centred = pts - centroid[..., None, :]
-    scale = np.sqrt(np.einsum("...ki,...ki->...", centred, centred) / pts.shape[-2])
+    flat = pts.reshape(-1, *pts.shape[-2:])
+    out = np.empty((flat.shape[0], 32))
+    for s in range(0, flat.shape[0], _CELLS):
+        out[s : s + _CELLS] = _fit_sphere_block(flat[s : s + _CELLS])
+    return out.reshape(*pts.shape[:-2], 32)
+
+
+def _fit_sphere_block(pts: np.ndarray) -> np.ndarray:
+    """:func:`fit_sphere` of ``(n, K, 3)`` point sets: steps 1-4 of the module docstring."""
+    n, k = pts.shape[:2]
+    centroid = pts.mean(axis=1)
+    y = pts - centroid[:, None, :]
+    q = np.einsum("nki,nki->nk", y, y)
+    scale = np.sqrt(q.mean(axis=1))
     scale = np.where(scale > 0, scale, 1.0)
-    y = centred / scale[..., None, None]
-    w = np.concatenate(
-        [y, -np.ones((*y.shape[:-1], 1)), -0.5 * np.einsum("...i,...i->...", y, y)[..., None]],
-        axis=-1,
-    )
-    b = np.matmul(np.swapaxes(w, -1, -2), w)
-    b += (_RIDGE * np.trace(b, axis1=-2, axis2=-1))[..., None, None] * np.eye(5)
+    y /= scale[:, None, None]
+    q /= (scale * scale)[:, None]
+    # B = Σ w wᵀ with w = (y, -1, -½|y|²), from the moments of y (Σ y is 0 up to rounding).
+    b = np.empty((n, 5, 5))
+    b[:, :3, :3] = np.matmul(y.transpose(0, 2, 1), y)
+    b[:, :3, 3] = b[:, 3, :3] = -y.sum(axis=1)
+    b[:, :3, 4] = b[:, 4, :3] = -0.5 * np.einsum("nk,nki->ni", q, y)
+    b[:, 3, 3] = k
+    b[:, 3, 4] = b[:, 4, 3] = 0.5 * q.sum(axis=1)
+    b[:, 4, 4] = 0.25 * np.einsum("nk,nk->n", q, q)
+    b += (_RIDGE * np.trace(b, axis1=1, axis2=2))[:, None, None] * np.eye(5)
     l_inv = _lower_inverse(np.linalg.cholesky(b))
-    _, eigvecs = np.linalg.eigh(l_inv @ _G @ np.swapaxes(l_inv, -1, -2))
-    s = np.einsum("...ji,...j->...i", l_inv, eigvecs[..., -1])  # s = L⁻ᵀ y, sᵀ G s = μ > 0
-    v, s_inf, s_0 = s[..., :3], s[..., 3], s[..., 4]
-    # Undo y = (x - centroid) / scale: see docs/cga.md, "Fits".
-    v_x = scale[..., None] * v + s_0[..., None] * centroid
+    l_inv_g = l_inv[:, :, [0, 1, 2, 4, 3]]  # L⁻¹ G: G swaps the e∞, e0 columns and negates
+    l_inv_g[:, :, 3:] *= -1.0
+    _, eigvecs = np.linalg.eigh(np.matmul(l_inv_g, l_inv.transpose(0, 2, 1)))
+    s = np.einsum("nji,nj->ni", l_inv, eigvecs[:, :, -1])  # s = L⁻ᵀ y, sᵀ G s = μ > 0
+    v, s_inf, s_0 = s[:, :3], s[:, 3], s[:, 4]
+    # Undo y = (x - centroid) / scale (docs/cga.md, "Fits"); s'² = scale² s².
+    v_x = scale[:, None] * v + s_0[:, None] * centroid
     s_inf_x = (
         scale**2 * s_inf
-        + scale * np.einsum("...i,...i->...", centroid, v)
-        + 0.5 * np.einsum("...i,...i->...", centroid, centroid) * s_0
+        + scale * np.einsum("ni,ni->n", centroid, v)
+        + 0.5 * np.einsum("ni,ni->n", centroid, centroid) * s_0
     )
-    norm2 = np.einsum("...i,...i->...", v_x, v_x) - 2.0 * s_inf_x * s_0
+    norm2 = np.einsum("ni,ni->n", v_x, v_x) - 2.0 * s_inf_x * s_0
     factor = np.where(s_0 < 0, -1.0, 1.0) / np.sqrt(norm2)
-    return _vector(v_x * factor[..., None], s_inf_x * factor, s_0 * factor)
+    return _vector(v_x * factor[:, None], s_inf_x * factor, s_0 * factor)
 
 
 def fit_plane(points: np.ndarray) -> np.ndarray:

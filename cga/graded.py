@@ -26,6 +26,7 @@ from cga._checks import check_grade
 from cga._tables import BilinearTable
 
 _METRIC = np.array(_tables.METRIC)
+_HALF = np.full(3, 0.5)
 _CHUNK = 8192  # items per chunk: the rows of a chunk stay cache-resident
 _SOURCE, _SIGN = _tables.dual_permutation()
 WIDTHS: tuple[int, ...] = tuple(s.stop - s.start for s in _tables.GRADE_SLICES)
@@ -120,8 +121,7 @@ def embed(x: np.ndarray) -> np.ndarray:
     out = np.empty((flat.shape[0], 5))
     for i in range(3):  # column by column: long strided loops beat a (n, 3) block copy
         out[:, i] = flat[:, i]
-    half = np.einsum("ni,ni->n", flat, flat)
-    half *= 0.5
+    half = np.square(flat) @ _HALF  # ½|x|², one contiguous pass and a matrix-vector product
     np.subtract(half, 0.5, out=out[:, 3])
     np.add(half, 0.5, out=out[:, 4])
     return out.reshape(*points.shape[:-1], 5)

@@ -87,6 +87,17 @@ def test_spheres_from_noisy_90_degree_cap_within_the_noise():
     assert np.sqrt(np.mean(resid**2)) == pytest.approx(sigma, rel=0.05)
 
 
+def test_fits_are_independent_of_batch_blocking():
+    rng = np.random.default_rng(31)
+    pts = cap_points(rng, (2, 2060), 16, np.array([0.0, 1.0, 2.0]), 3.0, np.pi / 3)
+    pts += rng.normal(0, 0.05, pts.shape)
+    for fit in (cga.fit_sphere, cga.fit_plane):
+        whole = fit(pts)  # 4120 sets: more than one block
+        assert whole.shape == (2, 2060, 32)
+        np.testing.assert_allclose(whole[1, -3:], fit(pts[1, -3:]), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(whole[0, :2], fit(pts[0, :2]), rtol=1e-12, atol=1e-12)
+
+
 def test_sphere_fit_matches_scipy_generalised_eigensolver():
     rng = np.random.default_rng(23)
     pts = cap_points(rng, (8,), 16, np.array([0.3, 0.1, 4.0]), 1.5, np.pi / 3)
