@@ -47,8 +47,24 @@ def _program(table: BilinearTable) -> Program:
     return tuple((k, tuple(sorted(t, key=lambda term: term[2] < 0))) for k, t in groups.items())
 
 
+def _planes(program: Program, n_left: int) -> tuple[np.ndarray, np.ndarray]:
+    """``program`` as term planes ``(left, right)``, each ``(m, U)``, for outputs 0..U-1 that all
+    have m terms; a negative term indexes the negated copy of the left operand (+ n_left)."""
+    by_output = dict(program)
+    terms = [by_output[k] for k in range(len(by_output))]
+    left = np.array(
+        [[t[p][0] + n_left * (t[p][2] < 0) for t in terms] for p in range(len(terms[0]))]
+    )
+    right = np.array([[t[p][1] for t in terms] for p in range(len(terms[0]))])
+    return left, right
+
+
 _INNER: Program = ((0, tuple((i, i, m) for i, m in enumerate(_tables.METRIC))),)
 _WEDGE: dict[int, Program] = {r: _program(_tables.graded_outer_table(r, 1)) for r in (1, 2, 3, 4)}
+_WEDGE_PLANES = {r: _planes(_WEDGE[r], WIDTHS[r]) for r in _WEDGE}
+# Up to this many items, evaluate all the terms of a product at once (few wide numpy calls)
+# instead of output by output (many calls on cache-resident rows, which wins on larger batches).
+_SMALL = 2048
 
 
 def _run(
@@ -83,6 +99,24 @@ def _run(
             np.negative(acc, out=dest)
 
 
+def _run_planes(
+    planes: tuple[np.ndarray, np.ndarray], x: np.ndarray, y: np.ndarray, out: np.ndarray
+) -> None:
+    """Evaluate a uniform program on ``(n_left, n)`` and ``(n_right, n)`` rows at once.
+
+    Per term plane: gather the rows of the signed left operand and of the right one, multiply,
+    accumulate; the last add writes into ``out`` ``(U, n)`` (which may be a strided view).
+    """
+    left, right = planes
+    signed = np.concatenate([x, -x])
+    acc = signed[left[0]]
+    acc *= y[right[0]]
+    for p in range(1, len(left)):
+        term = signed[left[p]]
+        term *= y[right[p]]
+        np.add(acc, term, out=out if p == len(left) - 1 else acc)
+
+
 def _compact(value: object, name: str, width: int) -> np.ndarray:
     array = np.asarray(value, dtype=np.float64)
     if array.ndim == 0 or array.shape[-1] != width:
@@ -92,9 +126,11 @@ def _compact(value: object, name: str, width: int) -> np.ndarray:
 
 def _flat(arrays: Sequence[np.ndarray]) -> tuple[tuple[int, ...], list[np.ndarray]]:
     """Broadcast the leading axes of ``arrays`` and flatten them to ``(M, m_i)``."""
-    shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
-    flat = [np.broadcast_to(a, (*shape, a.shape[-1])).reshape(-1, a.shape[-1]) for a in arrays]
-    return shape, flat
+    shape = arrays[0].shape[:-1]
+    if any(a.shape[:-1] != shape for a in arrays):
+        shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+        arrays = [np.broadcast_to(a, (*shape, a.shape[-1])) for a in arrays]
+    return shape, [a.reshape(-1, a.shape[-1]) for a in arrays]
 
 
 def embed(x: np.ndarray) -> np.ndarray:
@@ -197,7 +233,12 @@ def vector_gp(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     shape, (fa, fb) = _flat([_compact(a, "a", 5), _compact(b, "b", 5)])
     count = fa.shape[0]
     scalar, bivector = np.empty(count), np.empty((count, 10))
-    scratch = np.empty((2, min(count, _CHUNK)))
+    if count <= _SMALL:
+        x, y = fa.T.copy(), fb.T.copy()
+        np.dot(_METRIC, x * y, out=scalar)
+        _run_planes(_WEDGE_PLANES[1], x, y, bivector.T)
+        return scalar.reshape(shape), bivector.reshape(*shape, 10)
+    scratch = np.empty((2, _CHUNK))
     for s in range(0, count, _CHUNK):
         x, y = fa[s : s + _CHUNK].T.copy(), fb[s : s + _CHUNK].T.copy()
         acc, tmp = scratch[:, : x.shape[1]]
@@ -232,9 +273,16 @@ def wedge(*vectors: np.ndarray) -> np.ndarray:
     shape, flat = _flat(arrays)
     count, k = flat[0].shape[0], len(vectors)
     out = np.empty((count, WIDTHS[k]))
-    n_max = min(count, _CHUNK)
-    scratch = np.empty((2, n_max))
-    partial = {r: np.empty((WIDTHS[r], n_max)) for r in range(2, k)}
+    if count <= _SMALL:
+        rows = [f.T.copy() for f in flat]
+        blade = rows[0]
+        for r in range(1, k):
+            dest = out.T if r == k - 1 else np.empty((WIDTHS[r + 1], count))
+            _run_planes(_WEDGE_PLANES[r], blade, rows[r], dest)
+            blade = dest
+        return out.reshape(*shape, WIDTHS[k])
+    scratch = np.empty((2, _CHUNK))
+    partial = {r: np.empty((WIDTHS[r], _CHUNK)) for r in range(2, k)}
     for s in range(0, count, _CHUNK):
         rows = [f[s : s + _CHUNK].T.copy() for f in flat]
         n = rows[0].shape[1]

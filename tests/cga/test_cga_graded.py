@@ -14,10 +14,10 @@ def full(v):
     return graded.to_multivector(v, 1)
 
 
-@pytest.fixture(scope="module")
-def vecs():
-    # More items than one chunk, so that chunk seams are exercised.
-    return np.random.default_rng(7).standard_normal((5, 5000, 5))
+@pytest.fixture(scope="module", params=[7, 20000], ids=["small", "chunked"])
+def vecs(request):
+    # 7 items take the small-batch path; 20000 the chunked one, across chunk seams.
+    return np.random.default_rng(7).standard_normal((5, request.param, 5))
 
 
 def test_vector_gp_matches_gp(vecs):
