@@ -63,8 +63,9 @@ class MLPConfig:
     """Units of each hidden layer; the paper's scale is one small layer."""
     activation: str = "tanh"
     """Hidden nonlinearity, one of :data:`ACTIVATIONS`."""
-    lm: LMConfig = field(default_factory=lambda: LMConfig(max_iterations=50))
-    """Levenberg–Marquardt settings (trainer ``"lm"``)."""
+    lm: LMConfig = field(default_factory=lambda: LMConfig(max_iterations=20))
+    """Levenberg–Marquardt settings (trainer ``"lm"``). 20 iterations: a functional-gradient
+    step needs a rough fit, and longer fits only chase the noise of the sign targets."""
     adam_lr: float = 0.02
     """Adam learning rate (trainer ``"adam"``), > 0."""
     adam_epochs: int = 300

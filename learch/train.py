@@ -218,6 +218,8 @@ class IterationLog:
     """η_t."""
     objective: float
     """Eq. 7 summed over the training demonstrations, under C_{t-1}."""
+    relative_objective: float
+    """``objective`` over the examples' summed cost: eq. 7 free of the cost's overall scale."""
     train_precision: float
     """Mean precision of plain plans on the training demonstrations, under C_{t-1}."""
     train_precision_within_one: float
@@ -413,14 +415,16 @@ class _Trainer:
     def step(self, t: int) -> tuple[IterationLog, Any, float] | None:
         """One iteration; None when the gradient vanishes (every plan equals its example)."""
         tic, cfg = time.perf_counter(), self.config
-        objective, pairs, xs, ys = 0.0, [], [], []
+        objective, example_cost, pairs, xs, ys = 0.0, 0.0, [], [], []
         for w, group in self.train.items():
             cost, shape = self.cost(w), self.maps[w].shape
             plans = _plan(cost, group, self.h, cfg.workers, True, cfg.margin)
             grad = np.zeros(shape)
             for (cells, aug_total), ex in zip(plans, group, strict=True):
                 grad += visitation(cells, shape, self.h) - ex.u_plus
-                objective += path_cost(cost, ex.cells, self.h) - aug_total
+                demo_cost = path_cost(cost, ex.cells, self.h)
+                objective += demo_cost - aug_total
+                example_cost += demo_cost
             plain = _plan(cost, group, self.h, cfg.workers, False, 0.0)
             pairs += [(cells, ex.cells) for (cells, _), ex in zip(plain, group, strict=True)]
             idx = np.flatnonzero(np.abs(grad.ravel()) > 1e-9 * self.h)
@@ -447,6 +451,7 @@ class _Trainer:
             t,
             eta,
             objective,
+            objective / example_cost,
             train_p,
             train_p1,
             val_p,
