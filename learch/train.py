@@ -246,8 +246,12 @@ class IterationLog:
 class _Example:
     world: str
     cells: np.ndarray
+    visited: np.ndarray
+    """(V,) flat indices of the cells the example visits."""
     u_plus: np.ndarray
+    """(V,) the example's visitation of those cells, metres."""
     loss: np.ndarray
+    """(R, C) float32 loss field."""
 
 
 @dataclass
@@ -322,8 +326,10 @@ def _examples(
             raise InputError(f"demonstration {i} (world {demo.world_id!r}): {exc}") from None
         if len(cells) < 2:
             raise InputError(f"demonstration {i}: start and goal are the same cell")
-        u_plus = visitation(cells, m.shape, m.cell_size)
-        out.append(_Example(demo.world_id, cells, u_plus, _loss_field(cells, m.shape, config)))
+        u_plus = visitation(cells, m.shape, m.cell_size).ravel()
+        visited = np.flatnonzero(u_plus)
+        loss = _loss_field(cells, m.shape, config)
+        out.append(_Example(demo.world_id, cells, visited, u_plus[visited], loss))
     return out
 
 
@@ -420,8 +426,10 @@ class _Trainer:
             cost, shape = self.cost(w), self.maps[w].shape
             plans = _plan(cost, group, self.h, cfg.workers, True, cfg.margin)
             grad = np.zeros(shape)
+            flat = grad.reshape(-1)  # a view: writes go to grad
             for (cells, aug_total), ex in zip(plans, group, strict=True):
-                grad += visitation(cells, shape, self.h) - ex.u_plus
+                grad += visitation(cells, shape, self.h)
+                flat[ex.visited] -= ex.u_plus
                 demo_cost = path_cost(cost, ex.cells, self.h)
                 objective += demo_cost - aug_total
                 example_cost += demo_cost
@@ -504,7 +512,8 @@ def _resume(path: Path, config: TrainConfig, digest: str) -> tuple[_State, Norma
     body, tensors = _read_checkpoint(path)
     saved = dict(body["config"])
     now = config.to_dict()
-    differ = sorted(k for k in now if k != "iterations" and saved.get(k) != now[k])
+    free = ("iterations", "workers")  # a larger cap continues; plans do not depend on threads
+    differ = sorted(k for k in now if k not in free and saved.get(k) != now[k])
     if differ:
         raise InputError(f"{path}: checkpoint was made with other settings: {', '.join(differ)}")
     if body["digest"] != digest:
@@ -550,8 +559,8 @@ def train(
     checkpoint : path, optional
         A file written atomically after every iteration.
     resume : bool
-        Continue from ``checkpoint`` if it exists (its settings, except ``iterations``, and its
-        data must match); a missing checkpoint starts afresh.
+        Continue from ``checkpoint`` if it exists (its settings, except ``iterations`` and
+        ``workers``, and its data must match); a missing checkpoint starts afresh.
     progress : callable, optional
         Called as ``progress(log, config.iterations)`` after every iteration.
 
