@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
+import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -278,6 +279,7 @@ def run(
     truth = evaluations["true cost"].true_costs
     for name, ev in evaluations.items():
         rows[name]["spearman"] = rank_correlation(ev.cost_maps, truth)
+        rows[name]["exact"] = sum(m == 0 for m in ev.metrics["per_trajectory"]["mismatch"])
     versus = [
         (f"{space}{suffix}", f"hybrid{suffix}")
         for suffix in [f"-{rule}" for rule in rules] + [" supervised"]
@@ -299,6 +301,7 @@ def run(
         "paired": comparisons,
         "figures": written,
         "seconds": time.perf_counter() - t0,
+        "code": _code_version(),
     }
     write_json(out / "metrics.json", result)
     return result
@@ -360,6 +363,18 @@ def _draw_maps(figures, rule, evaluations, world, first, aerial, truth, extent, 
     return [f"fig1_cost_maps_{rule}.png", f"fig2_cost_difference_{rule}.png"]
 
 
+def _code_version() -> str:
+    """``git describe`` of the project, or ``unknown`` outside a git checkout."""
+    try:
+        done = subprocess.run(
+            ["git", "describe", "--always", "--dirty"], cwd=ROOT, capture_output=True,
+            text=True, timeout=10, check=True,
+        )  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return done.stdout.strip()
+
+
 def _aligned(ev, n: int) -> dict[str, list]:
     table = ev.metrics["per_trajectory"]
     out = {}
@@ -388,8 +403,8 @@ def table(result: dict) -> str:
     """The results table in Markdown."""
     head = (
         "| model | rule | iterations (kept) | train s | precision | within one | mismatch "
-        "| mismatch / \\|example\\| | MHD (m) | cost ratio | no path | ρ(C, C*) |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "| mismatch / \\|example\\| | MHD (m) | cost ratio | no path | exact paths | ρ(C, C*) |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
     for name, row in result["models"].items():
@@ -401,7 +416,8 @@ def table(result: dict) -> str:
             f"| {label} | {row['rule']} | {it} | {secs} | {_ci(s['precision'])} "
             f"| {_ci(s['precision_within_one'])} | {_ci(s['mismatch'], 0)} "
             f"| {_ci(s['relative_mismatch'])} | {_ci(s['modified_hausdorff_m'], 1)} "
-            f"| {_ci(s['cost_ratio'], 3)} | {result['no_path'][name]} | {_num(row['spearman'])} |"
+            f"| {_ci(s['cost_ratio'], 3)} | {result['no_path'][name]} "
+            f"| {row['exact']} | {_num(row['spearman'])} |"
         )
     pairs = [
         "| comparison (same held-out demos) | fewer / equal / more mismatches | Wilcoxon p "
@@ -426,13 +442,16 @@ def generated_block(result: dict, command: str, figures_rel: str) -> str:
     figs = "\n".join(f"![{f}]({figures_rel}/{f})" for f in result["figures"])
     return (
         f"{BEGIN}\n"
-        f"Measured with `{command}` in {result['seconds']:.0f} s: "
+        f"Measured with `{command}` in {result['seconds']:.0f} s at commit `{result['code']}`: "
         f"{s['train_worlds']} training and {s['test_worlds']} held-out `{s['kind']}` worlds of "
         f"{s['size_m']:g} m on {s['cell_size']:g} m cells, {s['train_demos']} training and "
         f"{s['test_demos']} held-out demonstrations (exact optima of the true cost), at most "
         f"{s['iterations']} LEARCH iterations, seed {s['seed']}. Medians over the held-out "
         f"demonstrations with bootstrap 95 % intervals; a cost ratio of `inf` means a planned "
-        f"path crossed a cell that is impassable under the true cost.\n\n"
+        f"path crossed (or slipped diagonally past) a cell that is impassable under the true "
+        f"cost; *exact paths* counts planned paths with no state off the example; ρ(C, C*) is "
+        f"the Spearman correlation of the cost map with the true cost over the held-out "
+        f"worlds' passable cells.\n\n"
         f"{table(result)}\n{figs}\n{END}\n"
     )
 
