@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import spearmanr, wilcoxon
+from scipy.stats import mannwhitneyu, spearmanr, wilcoxon
 
 from learch.aerial import render_aerial
 from learch.annotate import annotate
@@ -49,7 +49,7 @@ from learch.figures import (
 )
 from learch.fileio import write_json, write_text
 from learch.generate import generate_world
-from learch.metrics import evaluate_model, summarize
+from learch.metrics import evaluate_model
 from learch.planner import cells_to_polyline
 from learch.regressors import MLPConfig, make_regressor
 from learch.train import FeatureMap, TrainConfig, train
@@ -184,19 +184,19 @@ def supervised(setup: Setup, train_worlds, test_worlds, space: str):
     return r2, SupervisedCost(space, setup.cell_size, norm, mlp)
 
 
-def paired(a, b, n: int, seed: int) -> dict:
+def paired(a, b, n: int) -> dict:
     """Per-demonstration comparison of model ``a`` against model ``b`` on the same demos.
 
     ``mismatch`` wins/ties/losses count the demos where ``a`` plans fewer/as many/more states off
     the example (the paper's Fig. 3 count); ``p`` is the two-sided Wilcoxon signed-rank test of
-    the mismatch differences (ties dropped); ``within_one_diff`` summarises ``a - b`` of the
-    precision within one cell; ``impassable`` counts the planned paths of each that cross (or
-    slip past) a cell impassable under the true cost.
+    the mismatch differences (ties dropped); ``within_one`` counts the demos where ``a``'s
+    precision within one cell is higher/equal/lower; ``impassable`` counts the planned paths of
+    each that cross (or slip past) a cell impassable under the true cost.
     """
     ta, tb = _aligned(a, n), _aligned(b, n)
     both = [i for i in range(n) if ta["mismatch"][i] is not None and tb["mismatch"][i] is not None]
     d = np.array([ta["mismatch"][i] - tb["mismatch"][i] for i in both], dtype=float)
-    w = [ta["precision_within_one"][i] - tb["precision_within_one"][i] for i in both]
+    w = np.array([ta["precision_within_one"][i] - tb["precision_within_one"][i] for i in both])
     p = float(wilcoxon(d).pvalue) if np.any(d != 0) else 1.0
     return {
         "n": len(both),
@@ -204,7 +204,7 @@ def paired(a, b, n: int, seed: int) -> dict:
         "ties": int(np.sum(d == 0)),
         "losses": int(np.sum(d > 0)),
         "p": p,
-        "within_one_diff": summarize(w, seed=seed),
+        "within_one": [int(np.sum(w > 0)), int(np.sum(w == 0)), int(np.sum(w < 0))],
         "impassable": [_impassable(a), _impassable(b)],
     }
 
@@ -212,6 +212,29 @@ def paired(a, b, n: int, seed: int) -> dict:
 def _impassable(ev) -> int:
     table = ev.metrics["per_trajectory"]
     return sum(v is None for v in table["cost_ratio"])
+
+
+def impassable_auc(cost_maps: dict, truth: dict) -> float | None:
+    """How well a cost map ranks the truly impassable cells above the passable ones (ROC AUC).
+
+    1 means every impassable cell costs more than every passable one, 0.5 no separation.
+    """
+    a = np.concatenate([np.ravel(cost_maps[w]) for w in truth])
+    blocked = ~np.isfinite(np.concatenate([np.ravel(truth[w]) for w in truth]))
+    if not blocked.any() or blocked.all() or np.ptp(a) == 0:
+        return None
+    u = mannwhitneyu(np.nan_to_num(a[blocked], posinf=1e300), a[~blocked]).statistic
+    return float(u / (blocked.sum() * (~blocked).sum()))
+
+
+def impassable_contrast(cost_maps: dict, truth: dict) -> float | None:
+    """Median cost of the truly impassable cells over the median cost of the passable ones."""
+    a = np.concatenate([np.ravel(cost_maps[w]) for w in truth])
+    blocked = ~np.isfinite(np.concatenate([np.ravel(truth[w]) for w in truth]))
+    if not blocked.any() or blocked.all():
+        return None
+    ratio = float(np.median(a[blocked]) / np.median(a[~blocked]))
+    return ratio if np.isfinite(ratio) else None
 
 
 def rank_correlation(cost_maps: dict, truth: dict) -> float | None:
@@ -279,6 +302,8 @@ def run(
     truth = evaluations["true cost"].true_costs
     for name, ev in evaluations.items():
         rows[name]["spearman"] = rank_correlation(ev.cost_maps, truth)
+        rows[name]["impassable_auc"] = impassable_auc(ev.cost_maps, truth)
+        rows[name]["impassable_contrast"] = impassable_contrast(ev.cost_maps, truth)
         rows[name]["exact"] = sum(m == 0 for m in ev.metrics["per_trajectory"]["mismatch"])
     versus = [
         (f"{space}{suffix}", f"hybrid{suffix}")
@@ -287,8 +312,7 @@ def run(
         if space != "hybrid" and "hybrid" in spaces
     ]
     comparisons = {
-        f"{a} vs {b}": paired(evaluations[a], evaluations[b], len(test_demos), setup.seed)
-        for a, b in versus
+        f"{a} vs {b}": paired(evaluations[a], evaluations[b], len(test_demos)) for a, b in versus
     }
     written = draw(setup, figures, models, evaluations, test_worlds, test_demos, spaces, rules)
     result = {
@@ -403,8 +427,9 @@ def table(result: dict) -> str:
     """The results table in Markdown."""
     head = (
         "| model | rule | iterations (kept) | train s | precision | within one | mismatch "
-        "| mismatch / \\|example\\| | MHD (m) | cost ratio | no path | exact paths | ρ(C, C*) |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "| mismatch / \\|example\\| | MHD (m) | cost ratio | no path | exact paths | ρ(C, C*) "
+        "| AUC impassable | impassable / passable cost |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
     for name, row in result["models"].items():
@@ -417,18 +442,19 @@ def table(result: dict) -> str:
             f"| {_ci(s['precision_within_one'])} | {_ci(s['mismatch'], 0)} "
             f"| {_ci(s['relative_mismatch'])} | {_ci(s['modified_hausdorff_m'], 1)} "
             f"| {_ci(s['cost_ratio'], 3)} | {result['no_path'][name]} "
-            f"| {row['exact']} | {_num(row['spearman'])} |"
+            f"| {row['exact']} | {_num(row['spearman'])} | {_num(row['impassable_auc'])} "
+            f"| {_num(row['impassable_contrast'])} |"
         )
     pairs = [
         "| comparison (same held-out demos) | fewer / equal / more mismatches | Wilcoxon p "
-        "| within-one difference | paths through impassable cells |",
+        "| higher / equal / lower within one | paths through impassable cells |",
         "|---|---|---|---|---|",
     ]
     for label, c in result["paired"].items():
         a, b = c["impassable"]
         pairs.append(
             f"| {label} | {c['wins']} / {c['ties']} / {c['losses']} | {c['p']:.3f} "
-            f"| {_ci(c['within_one_diff'])} | {a} vs {b} (of {c['n']}) |"
+            f"| {' / '.join(map(str, c['within_one']))} | {a} vs {b} (of {c['n']}) |"
         )
     r2 = ["| feature space | linear R² | MLP (5 tanh, LM) R² |", "|---|---|---|"]
     for space, v in result["supervised_r2"].items():
@@ -451,7 +477,9 @@ def generated_block(result: dict, command: str, figures_rel: str) -> str:
         f"path crossed (or slipped diagonally past) a cell that is impassable under the true "
         f"cost; *exact paths* counts planned paths with no state off the example; ρ(C, C*) is "
         f"the Spearman correlation of the cost map with the true cost over the held-out "
-        f"worlds' passable cells.\n\n"
+        f"worlds' passable cells; *AUC impassable* is the probability that a cell impassable "
+        f"under the true cost gets a higher cost than a passable one, and the last column the "
+        f"ratio of their median costs.\n\n"
         f"{table(result)}\n{figs}\n{END}\n"
     )
 
