@@ -11,7 +11,7 @@ import os
 import sys
 from pathlib import Path
 
-os.environ.setdefault("COLUMNS", "100")
+os.environ["COLUMNS"] = "100"  # help text wraps the same on every terminal
 
 from sim.cli import build_parser
 
