@@ -237,7 +237,7 @@ def cost_difference_figure(
         raise InputError(f"geometric and hybrid must have one shape, got {g.shape}, {hyb.shape}")
     ext = _extent(extent)
     diff = normalize_cost(g) - normalize_cost(hyb)
-    fig = Figure(figsize=(5.6, 4.6), layout="constrained")
+    fig = Figure(figsize=(6.4, 5.4), layout="constrained")
     ax = fig.subplots()
     im = ax.imshow(
         np.ma.masked_invalid(diff),
@@ -248,7 +248,8 @@ def cost_difference_figure(
         interpolation="nearest",
     )
     fig.colorbar(im, ax=ax, shrink=0.85, label="normalised cost difference")
-    _map_axes(ax, f"{labels[0]} − {labels[1]} (each scaled to [0, 1] by 1st–99th pct.)", ext)
+    title = f"{labels[0]} − {labels[1]}\n(each map scaled to [0, 1] by its 1st–99th percentiles)"
+    _map_axes(ax, title, ext)
     _save(fig, path)
     return diff
 
