@@ -236,8 +236,14 @@ def drive(
     )
     try:
         ids = RobotIds.of(model)
+        hfield = model.hfield(C.TERRAIN_HFIELD)
     except KeyError as exc:
-        raise InputError(f"scene holds no robot named as in sim.constants ({exc})") from None
+        raise InputError(f"scene is not a roughnav scene: {exc}") from None
+    if (int(hfield.nrow[0]), int(hfield.ncol[0])) != world.shape:
+        raise InputError(
+            f"scene's terrain has {hfield.nrow[0]} x {hfield.ncol[0]} samples, the world "
+            f"{world.shape[0]} x {world.shape[1]}: the scene was built from another world"
+        )
     path = smooth_path(xy, world, config.control)
     with _warnings_to_log():
         return _Run(model, ids, world, path, config).run()

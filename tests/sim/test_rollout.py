@@ -153,6 +153,8 @@ def test_bad_inputs_are_rejected():
         drive(np.zeros((4, 4)), STRAIGHT)
     with pytest.raises(InputError, match=r"DriveConfig\.control"):
         DriveConfig(control=None)
+    with pytest.raises(InputError, match="another world"):
+        drive(FLAT, STRAIGHT, scene=build_scene(World(np.zeros((40, 40))), visuals=False))
     with pytest.raises(InputError, match="outside the drivable map"):
         drive(FLAT, [[4.0, 15.0], [40.0, 15.0]])
     with pytest.raises(InputError, match="path_xy"):
