@@ -11,8 +11,9 @@ import time, hold only the terms between the grades involved (5 + 20 for vector 
 bivector ∧ vector, 20 for trivector ∧ vector), one multiply and one add per term over a whole
 row, as straight-line code would. They run chunk by chunk (8192 items) with the coefficient axis
 leading, so every numpy call sweeps a contiguous cache-resident row, and the last operation of
-each output writes straight into the ``(..., w)`` result. They check shapes but not finiteness:
-NaN propagates.
+each output writes straight into the ``(..., w)`` result. Batches of up to 2048 items instead
+evaluate each term *plane* (the m-th term of every output) in one wide call, which needs far
+fewer numpy calls. They check shapes but not finiteness: NaN propagates.
 """
 
 from __future__ import annotations
@@ -115,6 +116,8 @@ def _run_planes(
         term = signed[left[p]]
         term *= y[right[p]]
         np.add(acc, term, out=out if p == len(left) - 1 else acc)
+    if len(left) == 1:
+        out[...] = acc
 
 
 def _compact(value: object, name: str, width: int) -> np.ndarray:

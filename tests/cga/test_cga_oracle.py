@@ -42,6 +42,19 @@ def test_blade_names_exist_in_clifford(layout, perm):
     assert sorted(perm.tolist()) == list(range(32))
 
 
+@pytest.mark.parametrize("name", ["e12", "e135", "e2345", "e12345"])
+def test_clifford_blade_names_mean_ascending_outer_products(layout, perm, name):
+    """Both libraries name e_i ∧ e_j ∧ ... with ascending indices and no sign flip."""
+    blades = layout.blades
+    theirs = blades["e" + name[1]]
+    ours = np.eye(32)[cga.BLADES.index("e" + name[1])]
+    for digit in name[2:]:
+        theirs = theirs ^ blades["e" + digit]
+        ours = cga.op(ours, np.eye(32)[cga.BLADES.index("e" + digit)])
+    np.testing.assert_array_equal(from_cl(perm, theirs), np.eye(32)[cga.BLADES.index(name)])
+    np.testing.assert_array_equal(ours, np.eye(32)[cga.BLADES.index(name)])
+
+
 @pytest.mark.parametrize(
     ("ours", "theirs"),
     [
