@@ -82,7 +82,9 @@ def fit_sphere(points: np.ndarray) -> np.ndarray:
     (..., 32) float64
         IPNS vectors s with s² = 1 and e0 coefficient s0 >= 0; read them with
         :func:`cga.sphere_params`. Nearly planar sets give s0 ≈ 0: the fit degrades
-        gracefully into a plane, which :func:`cga.plane_params` reads.
+        gracefully into a plane, which :func:`cga.plane_params` reads. Degenerate sets (all
+        points equal, or collinear) have no unique fit; they get some finite plane through
+        the points.
 
     Raises
     ------
@@ -154,7 +156,8 @@ def fit_plane(points: np.ndarray) -> np.ndarray:
     -------
     (..., 32) float64
         IPNS planes n + d e∞ with |n| = 1 (so π² = 1), n oriented to +z (ties: +y, then +x);
-        read them with :func:`cga.plane_params`.
+        read them with :func:`cga.plane_params`. Degenerate sets (all points equal, or
+        collinear) get some finite plane through the points.
 
     Raises
     ------

@@ -127,6 +127,17 @@ def test_sphere_fit_of_planar_points_tends_to_the_plane():
     np.testing.assert_allclose(got_d * sign, d, atol=1e-8)
 
 
+@pytest.mark.parametrize("func", [cga.fit_sphere, cga.fit_plane])
+def test_degenerate_sets_give_a_finite_entity_through_the_points(func):
+    same = np.full((16, 3), 2.0)
+    line = np.outer(np.linspace(-1.0, 1.0, 16), [1.0, 2.0, 3.0]) + [0.5, 0.0, 0.0]
+    for pts in (same, line):
+        s = func(pts)
+        assert np.all(np.isfinite(s))
+        np.testing.assert_allclose(cga.lc(cga.up(pts), s)[..., 0], 0.0, atol=1e-9)
+        assert cga.gp(s, s)[0] == pytest.approx(1.0)
+
+
 @pytest.mark.parametrize(("func", "minimum"), [(cga.fit_plane, 3), (cga.fit_sphere, 4)])
 def test_fits_reject_bad_input_naming_argument(func, minimum):
     with pytest.raises(ValueError, match=r"^points must have shape \(\.\.\., K, 3\)"):
