@@ -39,7 +39,7 @@
   </default>
 
   <worldbody>
-    <body name="base_link" pos="0 0 0.26" childclass="husky">
+    <body name="base_link" pos="0 0 0.26" childclass="husky" sleep="never">
       <freejoint name="root"/>
       <!-- The chassis: 0.99 x 0.40 x 0.26 m box from 0.13 m to 0.39 m above the ground. -->
       <geom name="chassis" type="box" size="0.495 0.2 0.13" mass="40" rgba="0.95 0.75 0.1 1"/>

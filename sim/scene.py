@@ -209,6 +209,9 @@ def scene_spec(
         raise InputError(f"loose_rocks must be a fraction in [0, 1], got {loose_rocks!r}")
     spec = mujoco.MjSpec()
     spec.modelname = f"roughnav_{world.world_id}"
+    # Sleeping lets MuJoCo compute the poses of static geoms (the rocks) once instead of at
+    # every step, and lets resting loose rocks sleep; the robot itself never sleeps.
+    spec.option.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
     attach_robot(spec)
     _add_terrain(spec, world)
     loose = np.random.default_rng(seed).random(len(world.rock_radius)) < loose_rocks
