@@ -14,7 +14,9 @@ Workloads:
   ``scipy.optimize.least_squares(method="lm")`` (MINPACK, finite-difference Jacobian, default
   tolerances) from the same start; wall times and final losses side by side.
 
-Peak memory is the process's maximum resident set size (``ru_maxrss``) at the end. Data
+Peak memory is the process's maximum resident set size (``ru_maxrss``) at the end; the
+machine's load average at the end is recorded too, since other work on the machine slows
+every timing. Data
 generation (worlds, features, demonstrations) is not timed. Run:
 ``python tools/bench/train.py [--quick] [--out PATH]``; it prints a summary and writes JSON
 (default ``tools/bench/results/train.json``).
@@ -73,12 +75,17 @@ def paper_scale(iterations: int) -> dict:
             "iterations_run": len(hist),
             "seconds_per_iteration_median": float(np.median([h["seconds"] for h in hist])),
             "objective_first_last": [hist[0]["objective"], hist[-1]["objective"]],
+            "relative_objective_first_last": [
+                hist[0]["relative_objective"],
+                hist[-1]["relative_objective"],
+            ],
             "best_val_precision_within_one": max(h["val_precision_within_one"] for h in hist),
             "samples_per_fit_median": float(np.median([h["n_samples"] for h in hist])),
         }
         print(f"paper scale, {rule}: {len(hist)} iterations in {wall:.1f} s "
               f"(target < 60 s); objective {hist[0]['objective']:.0f} -> "
-              f"{hist[-1]['objective']:.0f}")  # fmt: skip
+              f"{hist[-1]['objective']:.0f}, relative {hist[0]['relative_objective']:.3f} -> "
+              f"{hist[-1]['relative_objective']:.3f}")  # fmt: skip
     return out
 
 
@@ -153,10 +160,11 @@ def main(argv: list[str] | None = None) -> int:
         },
         "lm_vs_scipy": lm_vs_scipy(),
         "paper_scale": paper_scale(10 if args.quick else 50),
-        "grid_512": grid_512(2 if args.quick else 4),
+        "grid_512": grid_512(2 if args.quick else 6),
     }
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     results["peak_rss_mb"] = peak_mb
+    results["load_average_1_5_15_min_at_end"] = list(os.getloadavg())
     print(f"peak memory (max RSS): {peak_mb:.0f} MB (target < 2048 MB)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_json(args.out, results)
