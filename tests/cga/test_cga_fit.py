@@ -130,7 +130,7 @@ def test_sphere_fit_of_planar_points_tends_to_the_plane():
 @pytest.mark.parametrize("func", [cga.fit_sphere, cga.fit_plane])
 def test_degenerate_sets_give_a_finite_entity_through_the_points(func):
     same = np.full((16, 3), 2.0)
-    line = np.outer(np.linspace(-1.0, 1.0, 16), [1.0, 2.0, 3.0]) + [0.5, 0.0, 0.0]
+    line = np.outer(np.linspace(-1.0, 1.0, 16), [1.0, 2.0, 3.0]) + np.array([0.5, 0.0, 0.0])
     for pts in (same, line):
         s = func(pts)
         assert np.all(np.isfinite(s))
