@@ -183,6 +183,11 @@ def rock_mesh(radius: float, height: float, seed: int, sink: float = 0.0) -> tri
     >>> m.is_convex, m.is_watertight, m.bounds[:, 2].round(6).tolist()
     (True, True, [-0.1, 0.4])
     """
+    for name, value in (("radius", radius), ("height", height)):
+        if not (math.isfinite(value) and value > 0):
+            raise InputError(f"rock {name} must be a finite number > 0 m, got {value!r}")
+    if not (math.isfinite(sink) and sink >= 0):
+        raise InputError(f"rock sink must be a finite number >= 0 m, got {sink!r}")
     rng = np.random.default_rng(int(seed))
     az = rng.uniform(0.0, 2.0 * math.pi, _ROCK_POINTS)
     el = rng.uniform(0.05, 0.5 * math.pi, _ROCK_POINTS)
