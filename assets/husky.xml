@@ -15,6 +15,9 @@
   impassable, and so is a rock much taller than the 13 cm ground clearance or the 0.165 m wheel
   radius: the bumpers hang up on it.
 
+  The base never sleeps (sleep="never"): scenes enable MuJoCo's sleeping so that the poses of
+  static rocks are computed once, and a sleeping robot would ignore its wheels.
+
   Every name here is listed in sim/constants.py; code looks ids up by those names. The robot is
   attached to a scene by sim/robot.py; this file also compiles on its own (the robot then falls
   forever, as there is no ground).
