@@ -64,8 +64,8 @@ class MLPConfig:
     activation: str = "tanh"
     """Hidden nonlinearity, one of :data:`ACTIVATIONS`."""
     lm: LMConfig = field(default_factory=lambda: LMConfig(max_iterations=20))
-    """Levenberg–Marquardt settings (trainer ``"lm"``). 20 iterations: a functional-gradient
-    step needs a rough fit, and longer fits only chase the noise of the sign targets."""
+    """Levenberg–Marquardt settings (trainer ``"lm"``); 20 iterations, since one
+    functional-gradient step needs only a rough fit."""
     adam_lr: float = 0.02
     """Adam learning rate (trainer ``"adam"``), > 0."""
     adam_epochs: int = 300

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -114,7 +115,7 @@ def test_interrupted_then_resumed_run_equals_an_uninterrupted_one(tmp_path):
     short = train(
         maps,
         demos,
-        SMALL.__class__(**{**SMALL.__dict__, "iterations": 4}),
+        dataclasses.replace(SMALL, iterations=4),
         checkpoint=tmp_path / "c.safetensors",
     )
     assert short.training["iterations_run"] == 4
@@ -126,7 +127,7 @@ def test_same_seed_same_weights_other_seed_other_weights():
     maps, demos = _problem()
     cfg = TrainConfig(regressor="mlp-lm", iterations=2, mlp=MLPConfig(hidden=(3,)), patience=50)
     a, b = train(maps, demos, cfg), train(maps, demos, cfg)
-    c = train(maps, demos, TrainConfig(**{**cfg.__dict__, "seed": 1}))
+    c = train(maps, demos, dataclasses.replace(cfg, seed=1))
     assert _same_weights(a, b)
     assert not _same_weights(a, c)
 
