@@ -289,3 +289,26 @@ def test_sanity_learch_recovers_a_known_cost_on_new_worlds(regressor):
     assert min(ratio) >= 1.0 - 1e-12  # the examples are optimal under the true cost
     # the terrain matters: shortest paths (a constant cost) are far from the examples
     assert np.median(baseline) < 0.5 < np.median(exact)
+
+
+def test_examples_already_optimal_give_a_zero_gradient():
+    # demos planned on the initial cost C0 = 1 are exactly what the planner finds without margin
+    rng = np.random.default_rng(5)
+    f = _hybrid_like(3)
+    starts, goals = rng.integers(0, 24, (6, 2)), rng.integers(0, 24, (6, 2))
+    routes = [c for c, _ in plan_many(np.ones((24, 24)), starts, goals, H) if len(c) > 1]
+    demos = [Demo("w", cells_to_polyline(c, H)) for c in routes]
+    cfg = TrainConfig(regressor="linear", margin=0.0, validation_fraction=0.0)
+    model = train([FeatureMap("w", f, H)], demos, cfg)
+    assert model.training["stop_reason"] == "converged"
+    assert model.n_terms == 0 and model.history == []
+    np.testing.assert_array_equal(model.cost(f), np.ones((24, 24)))
+
+
+def test_feature_map_checks():
+    with pytest.raises(InputError, match="NaN or inf"):
+        FeatureMap("w", np.full((4, 4, 3), np.nan))
+    with pytest.raises(InputError, match=r"\(R, C, F\)"):
+        FeatureMap("w", np.zeros((4, 3)))
+    with pytest.raises(InputError, match="given twice"):
+        train([FeatureMap("w", np.zeros((4, 4, 3)))] * 2, [Demo("w", [[2.0, 2.0], [6.0, 2.0]])])
