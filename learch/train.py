@@ -55,15 +55,13 @@ from typing import Any
 
 import numpy as np
 import torch
-from safetensors import SafetensorError, safe_open
-from safetensors.torch import save as save_tensors
 from scipy.ndimage import distance_transform_edt
 
-from learch.costmodel import RULES, CostModel, check_rule, pack_weights, unpack_weights
+from learch.checkpoint import TrainState, read_checkpoint, write_checkpoint
+from learch.costmodel import RULES, CostModel, check_rule
 from learch.demos import Demo
-from learch.errors import FormatError, InputError
+from learch.errors import InputError
 from learch.features import FEATURE_SPACES, Normalizer, n_features
-from learch.fileio import atomic_write
 from learch.grid import check_cell_size
 from learch.metrics import precision, precision_within_one
 from learch.planner import path_cost, plan_many, visitation
@@ -71,8 +69,6 @@ from learch.regressors import REGRESSORS, MLPConfig, make_regressor
 
 log = logging.getLogger(__name__)
 
-CHECKPOINT_FORMAT = "roughnav.checkpoint"
-CHECKPOINT_VERSION = 1
 STOP_REASONS = ("iterations", "early_stopping", "converged")
 """Why :func:`train` stopped: the iteration cap, no validation progress, or a zero gradient."""
 _PLAN_CHUNK = 32
@@ -252,18 +248,6 @@ class _Example:
     """(V,) the example's visitation of those cells, metres."""
     loss: np.ndarray
     """(R, C) float32 loss field."""
-
-
-@dataclass
-class _State:
-    iteration: int = 0
-    etas: list[float] = field(default_factory=list)
-    regressors: list[Any] = field(default_factory=list)
-    history: list[dict[str, Any]] = field(default_factory=list)
-    best_iteration: int = 0
-    best_score: float = -math.inf
-    stale: int = 0
-    stop_reason: str | None = None
 
 
 @contextlib.contextmanager
@@ -472,66 +456,8 @@ class _Trainer:
         return entry, reg, eta
 
 
-def _read_checkpoint(path: Path) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
-    try:
-        with safe_open(str(path), framework="pt") as handle:
-            meta = handle.metadata() or {}
-            tensors = {k: handle.get_tensor(k) for k in handle.keys()}  # noqa: SIM118
-        state = json.loads(meta["state"])
-    except (SafetensorError, OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
-        raise FormatError(f"{path}: corrupt or unreadable checkpoint ({exc!r})") from None
-    if state.get("format") != CHECKPOINT_FORMAT or state.get("version") != CHECKPOINT_VERSION:
-        raise FormatError(f"{path}: not a roughnav checkpoint of version {CHECKPOINT_VERSION}")
-    return state, tensors
-
-
-def _write_checkpoint(
-    path: Path, state: _State, config: TrainConfig, digest: str, normalizer: Normalizer
-) -> None:
-    body = {
-        "format": CHECKPOINT_FORMAT,
-        "version": CHECKPOINT_VERSION,
-        "config": config.to_dict(),
-        "digest": digest,
-        "normalizer": normalizer.to_dict(),
-        "iteration": state.iteration,
-        "etas": state.etas,
-        "regressors": [r.spec() for r in state.regressors],
-        "history": state.history,
-        "best_iteration": state.best_iteration,
-        "best_score": state.best_score if math.isfinite(state.best_score) else None,
-        "stale": state.stale,
-        "stop_reason": state.stop_reason,
-    }
-    blob = save_tensors(pack_weights(state.regressors), metadata={"state": json.dumps(body)})
-    with atomic_write(path) as handle:
-        handle.write(blob)
-
-
-def _resume(path: Path, config: TrainConfig, digest: str) -> tuple[_State, Normalizer]:
-    body, tensors = _read_checkpoint(path)
-    saved = dict(body["config"])
-    now = config.to_dict()
-    free = ("iterations", "workers")  # a larger cap continues; plans do not depend on threads
-    differ = sorted(k for k in now if k not in free and saved.get(k) != now[k])
-    if differ:
-        raise InputError(f"{path}: checkpoint was made with other settings: {', '.join(differ)}")
-    if body["digest"] != digest:
-        raise InputError(f"{path}: checkpoint was made with other worlds or demonstrations")
-    try:
-        state = _State(
-            iteration=int(body["iteration"]),
-            etas=[float(e) for e in body["etas"]],
-            regressors=unpack_weights(body["regressors"], tensors, str(path)),
-            history=list(body["history"]),
-            best_iteration=int(body["best_iteration"]),
-            best_score=-math.inf if body["best_score"] is None else float(body["best_score"]),
-            stale=int(body["stale"]),
-            stop_reason=body["stop_reason"],
-        )
-        normalizer = Normalizer.from_dict(body["normalizer"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise FormatError(f"{path}: corrupt checkpoint state ({exc!r})") from None
+def _resume(path: Path, config: TrainConfig, digest: str) -> tuple[TrainState, Normalizer]:
+    state, normalizer = read_checkpoint(path, config.to_dict(), digest)
     if state.stop_reason == "iterations" and state.iteration < config.iterations:
         state.stop_reason = None  # a larger cap continues the run
     return state, normalizer
@@ -583,7 +509,7 @@ def train(
     examples = _examples(by_id, demos, config)
     digest = _digest(by_id, demos)
     ckpt = Path(checkpoint) if checkpoint is not None else None
-    state, normalizer = _State(), None
+    state, normalizer = TrainState(), None
     if resume and ckpt is not None and ckpt.exists():
         state, normalizer = _resume(ckpt, config, digest)
         log.info("resuming from %s at iteration %d", ckpt, state.iteration)
@@ -602,7 +528,7 @@ def train(
             if result is None:
                 state.stop_reason = "converged"
                 if ckpt is not None:
-                    _write_checkpoint(ckpt, state, config, digest, normalizer)
+                    write_checkpoint(ckpt, state, config.to_dict(), digest, normalizer)
                 break
             entry, reg, eta = result
             state.iteration = t
@@ -620,7 +546,7 @@ def train(
             if state.stop_reason is None and t >= config.iterations:
                 state.stop_reason = "iterations"
             if ckpt is not None:
-                _write_checkpoint(ckpt, state, config, digest, normalizer)
+                write_checkpoint(ckpt, state, config.to_dict(), digest, normalizer)
             if progress is not None:
                 progress(entry, config.iterations)
         if state.stop_reason is None:
