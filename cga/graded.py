@@ -241,12 +241,15 @@ def vector_gp(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         np.dot(_METRIC, x * y, out=scalar)
         _run_planes(_WEDGE_PLANES[1], x, y, bivector.T)
         return scalar.reshape(shape), bivector.reshape(*shape, 10)
-    scratch = np.empty((2, _CHUNK))
+    # One arena per call for the chunk rows and scratch, reused by every chunk.
+    arena = np.empty((12, _CHUNK))
     for s in range(0, count, _CHUNK):
-        x, y = fa[s : s + _CHUNK].T.copy(), fb[s : s + _CHUNK].T.copy()
-        acc, tmp = scratch[:, : x.shape[1]]
-        _run(_INNER, x, y, scalar[None, s : s + _CHUNK], acc, tmp)
-        _run(_WEDGE[1], x, y, bivector[s : s + _CHUNK].T, acc, tmp)
+        n = min(_CHUNK, count - s)
+        x, y, (acc, tmp) = arena[:5, :n], arena[5:10, :n], arena[10:, :n]
+        np.copyto(x, fa[s : s + n].T)
+        np.copyto(y, fb[s : s + n].T)
+        _run(_INNER, x, y, scalar[None, s : s + n], acc, tmp)
+        _run(_WEDGE[1], x, y, bivector[s : s + n].T, acc, tmp)
     return scalar.reshape(shape), bivector.reshape(*shape, 10)
 
 
@@ -284,15 +287,19 @@ def wedge(*vectors: np.ndarray) -> np.ndarray:
             _run_planes(_WEDGE_PLANES[r], blade, rows[r], dest)
             blade = dest
         return out.reshape(*shape, WIDTHS[k])
-    scratch = np.empty((2, _CHUNK))
-    partial = {r: np.empty((WIDTHS[r], _CHUNK)) for r in range(2, k)}
+    # One arena per call: k input chunks of 5 rows, the intermediate blades, 2 scratch rows.
+    sizes = [5] * k + [WIDTHS[r] for r in range(2, k)] + [2]
+    arena = np.empty((sum(sizes), _CHUNK))
+    bufs = np.split(arena, np.cumsum(sizes)[:-1])
     for s in range(0, count, _CHUNK):
-        rows = [f[s : s + _CHUNK].T.copy() for f in flat]
-        n = rows[0].shape[1]
-        acc, tmp = scratch[:, :n]
+        n = min(_CHUNK, count - s)
+        rows = [b[:, :n] for b in bufs[:k]]
+        for row, f in zip(rows, flat, strict=True):
+            np.copyto(row, f[s : s + n].T)
+        acc, tmp = bufs[-1][:, :n]
         blade = rows[0]
         for r in range(1, k):
-            dest = out[s : s + _CHUNK].T if r == k - 1 else partial[r + 1][:, :n]
+            dest = out[s : s + n].T if r == k - 1 else bufs[k + r - 1][:, :n]
             _run(_WEDGE[r], blade, rows[r], dest, acc, tmp)
             blade = dest
     return out.reshape(*shape, WIDTHS[k])

@@ -7,6 +7,8 @@ Workloads, at N = 1e3, 1e5 and 1e6 items (``--quick``: 1e3 and 1e4):
   ``(5, N)`` array coefficients (its generated code returns the same 11 coefficients).
 - **4-point outer product**: x1 ∧ x2 ∧ x3 ∧ x4 of conformal points. cga:
   ``cga.graded.wedge``; kingdon: ``x1 ^ x2 ^ x3 ^ x4``.
+  For these two, kingdon is also timed on the very ``(N, 5)`` arrays cga reads (``alg.vector``
+  of their transposed views, so its rows are strided): the like-for-like layout.
 - **embedding**: x -> x + ½|x|² e∞ + e0. cga: ``cga.graded.embed`` (``(N, 3)`` -> ``(N, 5)``);
   kingdon: its expression ``x + 0.5 * (x | x) * einf + e0`` on vector arrays, and the
   hand-written alternative ``alg.vector([x1, x2, x3, q - ½, q + ½])``; the faster counts.
@@ -122,24 +124,28 @@ def bench_products(
     pts = rng.uniform(-10, 10, (4, n, 3))
     vecs = graded.embed(pts)  # (4, N, 5)
     kvecs = [alg.vector(np.ascontiguousarray(v.T)) for v in vecs]
+    kviews = [alg.vector(v.T) for v in vecs]  # the same (N, 5) arrays cga reads, as views
     full = graded.to_multivector(vecs, 1)  # (4, N, 32)
     m = min(n, CLIFFORD_SAMPLE)
     cfull = [np.ascontiguousarray(f[:m]) for f in full]
     gmt, omt = layout.gmt_func, layout.omt_func
     rows = []
 
-    def row(name, ours, kingdon=None, clifford=None, extra=None):
+    def row(name, ours, kingdon=None, clifford=None, same_layout=None):
         t_ours = best_time(ours, n)
         entry = {"workload": name, "n": n, "cga_per_s": n / t_ours}
         if kingdon is not None:
             t_k = min(best_time(k, n) for k in kingdon)
             entry["kingdon_per_s"] = n / t_k
             entry["ratio_vs_kingdon"] = t_k / t_ours
+        if same_layout is not None:
+            t_s = best_time(same_layout, n)
+            entry["kingdon_same_layout_per_s"] = n / t_s
+            entry["ratio_vs_kingdon_same_layout"] = t_s / t_ours
         if clifford is not None and with_clifford:
             t_c = per_item_time(clifford, n)
             entry["clifford_per_s"] = 1.0 / t_c
             entry["ratio_vs_clifford"] = t_c * n / t_ours
-        entry.update(extra or {})
         rows.append(entry)
 
     row(
@@ -147,12 +153,14 @@ def bench_products(
         lambda: graded.vector_gp(vecs[0], vecs[1]),
         [lambda: kvecs[0] * kvecs[1]],
         lambda i: gmt(cfull[0][i], cfull[1][i]),
+        lambda: kviews[0] * kviews[1],
     )
     row(
         "4-point outer product",
         lambda: graded.wedge(vecs[0], vecs[1], vecs[2], vecs[3]),
         [lambda: kvecs[0] ^ kvecs[1] ^ kvecs[2] ^ kvecs[3]],
         lambda i: omt(omt(omt(cfull[0][i], cfull[1][i]), cfull[2][i]), cfull[3][i]),
+        lambda: kviews[0] ^ kviews[1] ^ kviews[2] ^ kviews[3],
     )
     comps = [np.ascontiguousarray(pts[0][:, j]) for j in range(3)]
 
@@ -263,6 +271,8 @@ def report(rows: list[dict]) -> None:
         line = f"{r['workload']:<40} N={r['n']:>8}  cga {r['cga_per_s'] / 1e6:8.2f} M/s"
         if "kingdon_per_s" in r:
             line += f"  kingdon {r['kingdon_per_s'] / 1e6:7.2f} M/s  x{r['ratio_vs_kingdon']:.2f}"
+        if "kingdon_same_layout_per_s" in r:
+            line += f" (on (N, 5) views x{r['ratio_vs_kingdon_same_layout']:.2f})"
         if "clifford_per_s" in r:
             line += (
                 f"  clifford {r['clifford_per_s'] / 1e6:6.3f} M/s  x{r['ratio_vs_clifford']:.0f}"
