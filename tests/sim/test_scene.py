@@ -269,3 +269,15 @@ def test_bad_arguments_are_rejected(tmp_path):
         export_scene(World(np.zeros((4, 4))), tmp_path / "missing")
     with pytest.raises(InputError, match="viscous_fraction"):
         VegetationDrag(viscous_fraction=2.0)
+
+
+def test_exported_scene_drives_like_the_built_one(tmp_path):
+    from sim.rollout import drive
+
+    world = _rocks(6, 0.12)
+    path = [[5.0, 10.0], [25.0, 12.0]]
+    exported = mujoco.MjModel.from_xml_path(str(export_scene(world, tmp_path)))
+    a, b = drive(world, path, scene=exported), drive(world, path)
+    assert a.verdict == b.verdict == "reached"
+    assert a.time_s == pytest.approx(b.time_s, abs=0.2)
+    np.testing.assert_allclose(a.trace["pos"][-1], b.trace["pos"][-1], atol=0.1)
