@@ -11,14 +11,17 @@ Each iteration ``t = 1, 2, ...`` with the current cost ``C_{t-1}``:
    cells where the two cancel carry zero weight and are dropped), weighted by ``|y|``;
 4. adds it with step ``η_t = η₀ / √t`` (``step_schedule="inv_sqrt"``) or ``η₀``
    (``"constant"``);
-5. logs the objective (eq. 7) ``Σ_d [Σ_example C − min_P Σ max(C − λ L_d, ε)]`` and the training
-   precision (both of ``C_{t-1}``, the planned paths being the loss-augmented ones) and the
-   validation precision of ``C_t`` (plain planning on the held-out validation demos).
+5. logs the objective (eq. 7) ``Σ_d [Σ_example C − min_P Σ max(C − λ L_d, ε)]`` (and the same
+   over ``Σ_d Σ_example C``, free of the cost's overall scale) and the training precision
+   (plain plans of the training demonstrations), both under ``C_{t-1}``, and the validation
+   precision of ``C_t`` (plain plans of the held-out validation demonstrations). Precisions
+   are means over demonstrations of :func:`learch.metrics.precision` and
+   :func:`learch.metrics.precision_within_one`.
 
 Choices the formulation leaves open, fixed here:
 
-- **Loss field** ``L_d``: ``1 − exp(−½ (d/σ)²)`` with ``d`` the distance (m) from the example's
-  cells (``scipy.ndimage.distance_transform_edt``) and ``σ = loss_sigma`` cells, or the 0/1
+- **Loss field** ``L_d``: ``1 − exp(−½ (d/σ)²)`` with ``d`` the distance in cells from the
+  example's cells (``scipy.ndimage.distance_transform_edt``), ``σ = loss_sigma`` cells, or the 0/1
   field (``loss="binary"``). The margin ``λ = margin`` is in cost units per metre, the units
   of ``C`` (``C₀ = 1`` on open ground at the start), so the objective is eq. 7 as written.
 - **Target normalisation**: the regressor fits ``sign(y)`` weighted by ``|y|``; in any

@@ -312,3 +312,25 @@ def test_feature_map_checks():
         FeatureMap("w", np.zeros((4, 3)))
     with pytest.raises(InputError, match="given twice"):
         train([FeatureMap("w", np.zeros((4, 4, 3)))] * 2, [Demo("w", [[2.0, 2.0], [6.0, 2.0]])])
+
+
+def test_cost_model_rules_by_hand():
+    from learch.costmodel import LOG_COST_CLIP
+    from learch.features import Normalizer
+    from learch.regressors import LinearRegressor
+
+    a, b = LinearRegressor(3), LinearRegressor(3)
+    a.weight[:], a.bias = [1.0, 0.0, 0.0], 0.5
+    b.weight[:], b.bias = [0.0, 2.0, 0.0], 0.0
+    norm = Normalizer((1.0, 0.0, 0.0), (2.0, 1.0, 1.0), "hybrid")
+    f = np.array([[[3.0, 1.0, 0.0], [1.0, 0.0, 0.0]]])  # normalised: [1, 1, 0], [0, 0, 0]
+    paper = CostModel("hybrid", norm, "paper", 2.0, [0.5, 0.25], [a, b], H)
+    # C0 + 0.5 (x0 + 0.5) + 0.25 (2 x1)
+    np.testing.assert_allclose(paper.cost(f), [[2.0 + 0.75 + 0.5, 2.0 + 0.25]])
+    expo = CostModel("hybrid", norm, "exponentiated", 2.0, [0.5, 0.25], [a, b], H)
+    np.testing.assert_allclose(expo.cost(f), 2.0 * np.exp([[1.25, 0.25]]))
+    np.testing.assert_allclose(expo.truncated(1).cost(f), 2.0 * np.exp([[0.75, 0.25]]))
+    huge = np.array([[[1e6, 0.0, 0.0]]])
+    assert expo.cost(huge)[0, 0] == pytest.approx(2.0 * np.exp(LOG_COST_CLIP))
+    with pytest.raises(InputError, match="NaN"):
+        expo.cost(np.full((1, 1, 3), np.nan))
