@@ -46,11 +46,17 @@ RIGHT_WHEELS = (1, 3)
 """Indices into :data:`WHEELS` of the right side."""
 
 IMU_ACCEL = _robot("imu_accel")
+"""Accelerometer at :data:`IMU_SITE` (3 values, m/s^2, site frame, gravity included)."""
 IMU_GYRO = _robot("imu_gyro")
+"""Gyroscope at :data:`IMU_SITE` (3 values, rad/s, site frame)."""
 IMU_QUAT = _robot("imu_quat")
+"""Orientation of :data:`IMU_SITE` (4 values, wxyz, world frame)."""
 IMU_VEL = _robot("imu_vel")
+"""Velocimeter at :data:`IMU_SITE` (3 values, m/s, site frame)."""
 WHEEL_VEL_SENSORS = tuple(_robot(f"{w}_wheel_vel") for w in WHEELS)
+"""Wheel speed sensors (rad/s), in :data:`WHEELS` order."""
 WHEEL_TORQUE_SENSORS = tuple(_robot(f"{w}_torque") for w in WHEELS)
+"""Wheel torque sensors (actuator force, N m), in :data:`WHEELS` order."""
 
 # --- robot geometry (must match assets/husky.xml) ----------------------------------------------
 WHEEL_RADIUS = 0.165

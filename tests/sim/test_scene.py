@@ -281,3 +281,31 @@ def test_exported_scene_drives_like_the_built_one(tmp_path):
     assert a.verdict == b.verdict == "reached"
     assert a.time_s == pytest.approx(b.time_s, abs=0.2)
     np.testing.assert_allclose(a.trace["pos"][-1], b.trace["pos"][-1], atol=0.1)
+
+
+def test_every_constant_names_an_element_of_the_scene():
+    model = build_scene(
+        _vegetation().replace(
+            rock_xy=[[5.0, 5.0]], rock_radius=[0.3], rock_height=[0.2], rock_seed=[0]
+        )
+    )
+    assert model.joint(C.ROOT_JOINT).type[0] == mujoco.mjtJoint.mjJNT_FREE
+    model.body(C.BASE_BODY), model.geom(C.CHASSIS_GEOM), model.site(C.IMU_SITE)
+    model.camera(C.CHASE_CAMERA), model.geom(C.TERRAIN_GEOM), model.geom(C.rock_name(0))
+    for name in (*C.WHEEL_JOINTS,):
+        assert model.joint(name).type[0] == mujoco.mjtJoint.mjJNT_HINGE
+    for name in C.WHEEL_GEOMS:
+        assert model.geom(name).size[0] == pytest.approx(C.WHEEL_RADIUS)
+    for name in C.WHEEL_ACTUATORS:
+        assert model.actuator(name).ctrlrange[1] == pytest.approx(C.MAX_WHEEL_SPEED)
+    sizes = {C.IMU_ACCEL: 3, C.IMU_GYRO: 3, C.IMU_QUAT: 4, C.IMU_VEL: 3}
+    sizes |= {n: 1 for n in (*C.WHEEL_VEL_SENSORS, *C.WHEEL_TORQUE_SENSORS)}
+    for name, dim in sizes.items():
+        assert model.sensor(name).dim[0] == dim
+    # The robot's geometry constants match its MJCF.
+    fl, fr, rl = (model.body(model.geom(g).bodyid[0]).pos for g in C.WHEEL_GEOMS[:3])
+    assert fl[1] - fr[1] == pytest.approx(C.TRACK) and fl[0] - rl[0] == pytest.approx(C.WHEELBASE)
+    data = mujoco.MjData(model)
+    ids = _place(model, data, World(np.zeros((N, N))))
+    mujoco.mj_step(model, data, nstep=200)
+    assert data.qpos[ids.qpos + 2] == pytest.approx(C.BASE_HEIGHT, abs=0.005)
