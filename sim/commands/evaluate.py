@@ -40,7 +40,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "evaluate",
         help="score learned cost models on held-out demonstrations (metrics.json + figures)",
-        description=__doc__.split("\n\n")[1],
+        description="Re-plan every held-out demonstration with each model and write "
+        "metrics.json (medians with bootstrap 95% intervals, per-trajectory lists) and the "
+        "figures (Fig. 1-3, training curves) into the run folder OUT. The folder is built "
+        "beside OUT and moved into place only when complete.",
     )
     p.add_argument(
         "--model",
@@ -79,7 +82,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "plan",
         help="plan one path on a model's learned cost map (GeoJSON out)",
         description="Plan the cheapest 8-connected path between two points (metres) on the "
-        "cost map a model assigns to a world, and write it as a GeoJSON LineString.",
+        "cost map a model assigns to a world, and write it as a GeoJSON LineString of cell "
+        "centres.",
+        epilog="Write a negative coordinate with '=', e.g. --start=-5,3.",
     )
     q.add_argument("--model", required=True, metavar="M/", help="a cost model folder")
     q.add_argument("--world", required=True, metavar="W.npz", help="the world to plan on")
