@@ -17,6 +17,7 @@ from learch.features import Normalizer, n_features
 from learch.generate import generate_world
 from learch.grid import cells_to_xy, xy_to_cells
 from learch.regressors import LinearRegressor
+from learch.train import FeatureMap, TrainConfig, train
 from learch.truecost import true_cost
 from learch.world import save_world
 from sim.cli import main
@@ -43,6 +44,8 @@ def setup(tmp_path_factory):
     _linear_model("hybrid", [1.0, 1.0, 1.0]).save(root / "hybrid")
     geo = n_features("geometric")
     _linear_model("geometric", np.linspace(-0.1, 0.1, geo)).save(root / "geometric")
+    config = TrainConfig(features="hybrid", iterations=2, validation_fraction=0.34)
+    train([FeatureMap.from_world(world, "hybrid", H)], demos, config).save(root / "trained")
     return root, world, demos
 
 
@@ -69,6 +72,7 @@ def test_evaluate_writes_metrics_and_figures(setup, capsys):
         "evaluate",
         "--model", str(root / "hybrid"),
         "--model", str(root / "geometric"),
+        "--model", str(root / "trained"),
         "--world", str(root / "w.npz"),
         "--demos", str(root / "d.geojson"),
         "--out", str(out),
@@ -77,7 +81,8 @@ def test_evaluate_writes_metrics_and_figures(setup, capsys):
     assert code == 0 and "hybrid: precision" in stdout
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["format"] == "roughnav.evaluation" and metrics["n_demos"] == len(demos)
-    assert set(metrics["learning"]) == {"hybrid", "geometric"}
+    assert set(metrics["learning"]) == {"hybrid", "geometric", "trained"}
+    assert metrics["models"]["trained"]["iterations"] == 2
     summary = metrics["learning"]["hybrid"]
     assert summary["precision"]["n"] + metrics["no_path"]["hybrid"] == len(demos)
     lo, hi = summary["precision"]["ci95"]
@@ -85,7 +90,12 @@ def test_evaluate_writes_metrics_and_figures(setup, capsys):
     per = metrics["per_trajectory"]["geometric"]
     assert len(per["precision"]) == len(per["mismatch"]) == len(demos)
     assert metrics["models"]["geometric"]["feature_space"] == "geometric"
-    expected = {"fig1_cost_maps.png", "fig2_cost_difference.png", "fig3_precision.png"}
+    expected = {
+        "fig1_cost_maps.png",
+        "fig2_cost_difference.png",
+        "fig3_precision.png",
+        "training_curves.png",  # only the trained model has a history
+    }
     assert set(metrics["figures"]) == expected
     assert {p.name for p in out.iterdir()} == expected | {"metrics.json"}
     for name in expected:
