@@ -394,7 +394,10 @@ def evaluate_paths(
     names = [m for m in METRICS if true_costs is not None or m != "cost_ratio"]
     table: dict[str, list[float]] = {m: [] for m in names}
     for i, (p, e) in enumerate(zip(planned, examples, strict=True)):
-        row = path_metrics(p, e, cell_size, None if true_costs is None else true_costs[i])
+        try:
+            row = path_metrics(p, e, cell_size, None if true_costs is None else true_costs[i])
+        except InputError as exc:
+            raise InputError(f"path {i}: {exc}") from None
         for m in names:
             table[m].append(row[m])
     return {

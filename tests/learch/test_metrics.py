@@ -154,6 +154,10 @@ def test_evaluate_paths_table_is_json_safe():
     assert "cost_ratio" not in without["summary"]
     with pytest.raises(InputError, match="pair up"):
         evaluate_paths([PLANNED], [], 4.0)
+    blocked = np.ones((5, 5))
+    blocked[2, 2] = np.inf  # on EXAMPLE itself: its true cost is not defined
+    with pytest.raises(InputError, match=r"path 1: example path crosses an impassable cell"):
+        evaluate_paths([EXAMPLE, PLANNED], [PLANNED, EXAMPLE], 4.0, true_costs=[cost, blocked])
 
 
 def test_cost_ratio_follows_the_planners_corner_rule():
