@@ -17,6 +17,16 @@ from learch.fileio import UMASK
 
 T = TypeVar("T")
 
+# Choices of CLI options, spelled out here so that building the parser imports neither torch nor
+# numba (``roughnav --help`` stays fast); tests/sim/test_cli_choices.py checks them against the
+# library's own tuples.
+FEATURE_SPACES = ("hybrid", "geometric5", "geometric")
+""":data:`learch.features.FEATURE_SPACES`."""
+RULES = ("paper", "exponentiated")
+""":data:`learch.costmodel.RULES`."""
+REGRESSORS = ("mlp-lm", "mlp-adam", "linear")
+""":data:`learch.regressors.REGRESSORS`."""
+
 
 def parse_xy(text: str, name: str) -> tuple[float, float]:
     """Parse ``"X,Y"`` (metres) into a pair of floats, or raise :class:`InputError`."""

@@ -8,7 +8,7 @@ import time
 import typing
 from pathlib import Path
 
-from sim.commands._common import field_docs, progress, staged_run_folder
+from sim.commands._common import RULES, field_docs, progress, staged_run_folder
 
 DESCRIPTION = """\
 Builds training and held-out worlds, makes expert demonstrations, trains a hybrid and a
@@ -43,8 +43,7 @@ def _config_options(parser: argparse.ArgumentParser) -> None:
                 help=f"{docs['features']} (default: {','.join(field.default)})",
             )
         elif field.name == "rule":
-            choices = ("paper", "exponentiated")
-            group.add_argument(flag, choices=choices, default=None, help=text)
+            group.add_argument(flag, choices=RULES, default=None, help=text)
         else:
             kind = hint if hint in (int, float, str) else int
             group.add_argument(flag, type=kind, default=None, help=text)

@@ -23,13 +23,10 @@ import logging
 from pathlib import Path
 
 from learch.errors import InputError
-from sim.commands._common import check_new_output, parse_xy, staged_run_folder
+from sim.commands._common import FEATURE_SPACES, check_new_output, parse_xy, staged_run_folder
 
 log = logging.getLogger(__name__)
 
-FEATURE_SPACES = ("hybrid", "geometric5", "geometric")
-"""The choices of ``--features`` (:data:`learch.features.FEATURE_SPACES`, not imported here so
-that ``roughnav --help`` stays fast)."""
 
 EVALUATION_FORMAT = "roughnav.evaluation"
 EVALUATION_VERSION = 1

@@ -17,6 +17,7 @@ import logging
 from pathlib import Path
 
 from learch.errors import InputError
+from sim.commands._common import FEATURE_SPACES, REGRESSORS, RULES
 
 log = logging.getLogger(__name__)
 
@@ -37,10 +38,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _register_train(subparsers: argparse._SubParsersAction) -> None:
-    from learch.costmodel import RULES
-    from learch.features import FEATURE_SPACES
-    from learch.regressors import REGRESSORS
-
     p = subparsers.add_parser(
         "train",
         help="learn a cost model from demonstrations (LEARCH)",

@@ -171,13 +171,6 @@ def test_plan_writes_a_path_between_the_cells_of_start_and_goal(setup, capsys):
     assert out.read_bytes() == before
 
 
-def test_feature_space_choices_match_the_library():
-    from learch.features import FEATURE_SPACES
-    from sim.commands import evaluate
-
-    assert evaluate.FEATURE_SPACES == FEATURE_SPACES
-
-
 def test_plan_bad_points(setup, capsys, tmp_path):
     root, world, _ = setup
     blocked = np.argwhere(~np.isfinite(true_cost(world, H)))[0]
