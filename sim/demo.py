@@ -7,8 +7,8 @@
 3. ``train``: one LEARCH cost model per feature space (:func:`learch.train.train`), saved under
    ``models/<space>/``;
 4. ``evaluate``: each model re-plans the held-out start/goal pairs
-   (:func:`learch.metrics.evaluate_model`); so does a naive baseline on uniform cost, the
-   shortest path;
+   (:func:`learch.metrics.evaluate_model`); so do a naive baseline on uniform cost (the
+   shortest path) and, as the oracle, the hidden true cost;
 5. ``drive``: the expert's paths and every planner's paths on the first ``rollouts`` held-out
    pairs are driven by the robot (:func:`sim.rollout.drive_batch`) and get verdicts;
 6. ``report``: figures, ``metrics.json``, ``run.rrd`` (rerun), ``report.md``, and the first
@@ -45,6 +45,10 @@ BASELINE = "shortest"
 EXPERT = "expert"
 """Name under which the expert's own paths are driven, as the reference."""
 
+ORACLE = "true-cost"
+"""Name of the oracle planner in the learning metrics: the hidden true cost itself. With a
+human-like expert it bounds what any learned cost can reach on the precision metrics."""
+
 
 @dataclass(frozen=True)
 class DemoConfig:
@@ -66,8 +70,9 @@ class DemoConfig:
     """Training demonstrations, shared evenly over the training worlds."""
     test_demos: int = 100
     """Held-out demonstrations, shared evenly over the held-out worlds."""
-    human_noise: bool = True
-    """Give the expert human-like imperfection (:class:`learch.demos.ExpertNoise`)."""
+    human_noise: bool = False
+    """Give the expert human-like imperfection (:class:`learch.demos.ExpertNoise`); off, the
+    demonstrations are exact optima of the hidden true cost, as in tools/reproduce_paper.py."""
     features: tuple[str, ...] = ("hybrid", "geometric")
     """Feature spaces to train a cost model on."""
     rule: str = "exponentiated"
@@ -181,8 +186,8 @@ def train_model(space: str, worlds: Sequence, demos: Sequence, config: DemoConfi
     return model
 
 
-def shortest_paths(worlds: Sequence, demos: Sequence, config: DemoConfig) -> list:
-    """The baseline: each demonstration's start and goal joined on a uniform cost grid."""
+def plan_pairs(worlds: Sequence, demos: Sequence, config: DemoConfig, cost_of) -> list:
+    """Each demonstration's start and goal joined on ``cost_of(world)``, an ``(R, C)`` grid."""
     from learch.demos import demo_cells
     from learch.planner import plan_many
 
@@ -192,14 +197,18 @@ def shortest_paths(worlds: Sequence, demos: Sequence, config: DemoConfig) -> lis
         if not idx:
             continue
         cells = [demo_cells(demos[i], world, config.cell_size) for i in idx]
-        rows, cols = (int(s // config.cell_size) for s in world.size_m[::-1])
         starts = np.array([c[0] for c in cells])
         goals = np.array([c[-1] for c in cells])
         results = plan_many(
-            np.ones((rows, cols)), starts, goals, config.cell_size, workers=config.workers
+            cost_of(world),
+            starts,
+            goals,
+            config.cell_size,
+            workers=config.workers,
+            on_no_path="none",
         )
-        for i, (path, _) in zip(idx, results, strict=True):
-            planned[i] = path
+        for i, result in zip(idx, results, strict=True):
+            planned[i] = None if result is None else result[0]
     return planned
 
 
@@ -292,12 +301,21 @@ def run_demo(
             models[space], test_worlds, test_demos, seed=config.seed, workers=config.workers
         )
     first = next(iter(evaluations.values()))
-    baseline = shortest_paths(test_worlds, test_demos, config)
-    true_of = [first.true_costs[d.world_id] for d in test_demos]
+    truth = first.true_costs
+    baseline = plan_pairs(
+        test_worlds, test_demos, config, lambda w: np.ones(truth[w.world_id].shape)
+    )
+    oracle = plan_pairs(test_worlds, test_demos, config, lambda w: truth[w.world_id])
     learning = {space: ev.metrics["summary"] for space, ev in evaluations.items()}
-    learning[BASELINE] = evaluate_paths(
-        baseline, first.examples, config.cell_size, true_of, seed=config.seed
-    )["summary"]
+    for name, planned in ((BASELINE, baseline), (ORACLE, oracle)):
+        kept = [i for i, p in enumerate(planned) if p is not None]
+        learning[name] = evaluate_paths(
+            [planned[i] for i in kept],
+            [first.examples[i] for i in kept],
+            config.cell_size,
+            [truth[test_demos[i].world_id] for i in kept],
+            seed=config.seed,
+        )["summary"]
     lap("evaluate")
 
     worlds_by_id = {w.world_id: w for w in test_worlds}

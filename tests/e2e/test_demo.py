@@ -44,7 +44,7 @@ def test_demo_writes_a_complete_run_folder(runs):
     for space in ("hybrid", "geometric"):
         assert (run / "models" / space / "model.safetensors").is_file()
     metrics = json.loads((run / "metrics.json").read_text())
-    assert set(metrics["learning"]) == {"hybrid", "geometric", "shortest"}
+    assert set(metrics["learning"]) == {"hybrid", "geometric", "shortest", "true-cost"}
     assert set(metrics["traversal"]) == {"expert", "hybrid", "geometric", "shortest"}
     for planner in metrics["traversal"].values():
         assert planner["n"] == 2
