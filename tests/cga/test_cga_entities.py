@@ -47,8 +47,10 @@ def test_points_on_sphere_through(ps):
     assume(np.abs(s[1:6]).max() > 1e-3 * (1 + np.abs(p).max()) ** 4)
     scale = np.abs(s).max() * (1 + np.abs(p).max()) ** 2
     np.testing.assert_allclose(inner(cga.up(p[:4]), s), 0.0, atol=1e-11 * scale)
-    c, r = cga.sphere_params(s)
-    np.testing.assert_allclose(np.linalg.norm(p[:4] - c, axis=-1), abs(r), rtol=1e-6)
+    # Coplanar quadruples give a plane (s0 = 0); otherwise the points are at the radius.
+    if abs(s[5] - s[4]) > 1e-6 * np.abs(s[1:6]).max():
+        c, r = cga.sphere_params(s)
+        np.testing.assert_allclose(np.linalg.norm(p[:4] - c, axis=-1), abs(r), rtol=1e-6)
 
 
 def test_sphere_inside_outside_and_params():
