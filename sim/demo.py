@@ -181,7 +181,7 @@ def train_model(space: str, worlds: Sequence, demos: Sequence, config: DemoConfi
         workers=config.workers,
     )
     folder.mkdir(parents=True, exist_ok=True)
-    model = train(maps, demos, settings, checkpoint=folder / "checkpoint.json", resume=False)
+    model = train(maps, demos, settings, checkpoint=folder / "checkpoint.safetensors")
     model.save(folder)
     return model
 
