@@ -8,7 +8,8 @@ Workloads, at N = 1e3, 1e5 and 1e6 items (``--quick``: 1e3 and 1e4):
 - **4-point outer product**: x1 ∧ x2 ∧ x3 ∧ x4 of conformal points. cga:
   ``cga.graded.wedge``; kingdon: ``x1 ^ x2 ^ x3 ^ x4``.
   For these two, kingdon is also timed on the very ``(N, 5)`` arrays cga reads (``alg.vector``
-  of their transposed views, so its rows are strided): the like-for-like layout.
+  of their transposed views, so its rows are strided): the like-for-like layout; for the
+  embedding, on the columns of cga's ``(N, 3)`` input.
 - **embedding**: x -> x + ½|x|² e∞ + e0. cga: ``cga.graded.embed`` (``(N, 3)`` -> ``(N, 5)``);
   kingdon: its expression ``x + 0.5 * (x | x) * einf + e0`` on vector arrays, and the
   hand-written alternative ``alg.vector([x1, x2, x3, q - ½, q + ½])``; the faster counts.
@@ -25,8 +26,9 @@ reused heap (``mallopt``), which removes the page faults of fresh >32 MiB result
 clifford runs its numba kernels (``layout.gmt_func``/``omt_func``) in a per-item loop over a
 sample of at most 2000 items; its time is extrapolated per item (it is far slower).
 
-Timings are the best of several runs; BLAS/OpenMP threads are pinned to 1, so every library
-runs on one core. Run: ``python tools/bench/cga.py [--quick] [--out PATH]``; it prints the
+Timings are the best of several rounds in which cga and kingdon run in turn (interleaved, so
+load changes on a shared machine hit both alike); BLAS/OpenMP threads are pinned to 1, so every
+library runs on one core. Run: ``python tools/bench/cga.py [--quick] [--out PATH]``; it prints the
 ratios and writes JSON (default ``tools/bench/results/cga.json``).
 """
 
@@ -60,26 +62,34 @@ HERE = Path(__file__).resolve().parent
 CLIFFORD_SAMPLE = 2000
 
 
-def best_time(fn: Callable[[], object], n_items: int, budget_s: float = 1.0) -> float:
-    """Best wall time of ``fn()`` over repeats that fit in about ``budget_s`` (at least 3)."""
-    fn()  # warm-up (and any code generation)
-    times: list[float] = []
-    start = time.perf_counter()
-    while len(times) < 3 or (time.perf_counter() - start < budget_s and len(times) < 50):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+def best_times(fns: list[Callable[[], object]], budget_s: float = 2.0) -> list[float]:
+    """Best wall time of each of ``fns``, timed in turn round after round (interleaved, so a
+    change of load on the shared machine hits all of them alike) for about ``budget_s``."""
+    for fn in fns:
+        fn()  # warm-up (and any code generation)
+    best = [float("inf")] * len(fns)
+    start, rounds = time.perf_counter(), 0
+    while rounds < 3 or (time.perf_counter() - start < budget_s and rounds < 50):
+        for k, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            fn()
+            best[k] = min(best[k], time.perf_counter() - t0)
+        rounds += 1
+    return best
 
 
-def per_item_time(fn: Callable[[int], object], n: int) -> float:
-    """Seconds per item of a per-item loop ``fn(i)`` over ``min(n, CLIFFORD_SAMPLE)`` items."""
+def per_item_time(fn: Callable[[int], object], n: int, loops: int = 3) -> float:
+    """Seconds per item of a per-item loop ``fn(i)`` over ``min(n, CLIFFORD_SAMPLE)`` items
+    (best of ``loops`` loops)."""
     m = min(n, CLIFFORD_SAMPLE)
     fn(0)
-    t0 = time.perf_counter()
-    for i in range(m):
-        fn(i)
-    return (time.perf_counter() - t0) / m
+    best = float("inf")
+    for _ in range(loops):
+        t0 = time.perf_counter()
+        for i in range(m):
+            fn(i)
+        best = min(best, (time.perf_counter() - t0) / m)
+    return best
 
 
 def make_kingdon():
@@ -132,16 +142,18 @@ def bench_products(
     rows = []
 
     def row(name, ours, kingdon=None, clifford=None, same_layout=None):
-        t_ours = best_time(ours, n)
+        kingdon = kingdon or []
+        extra = [same_layout] if same_layout is not None else []
+        times = best_times([ours, *kingdon, *extra])
+        t_ours = times[0]
         entry = {"workload": name, "n": n, "cga_per_s": n / t_ours}
-        if kingdon is not None:
-            t_k = min(best_time(k, n) for k in kingdon)
+        if kingdon:
+            t_k = min(times[1 : 1 + len(kingdon)])
             entry["kingdon_per_s"] = n / t_k
             entry["ratio_vs_kingdon"] = t_k / t_ours
-        if same_layout is not None:
-            t_s = best_time(same_layout, n)
-            entry["kingdon_same_layout_per_s"] = n / t_s
-            entry["ratio_vs_kingdon_same_layout"] = t_s / t_ours
+        if extra:
+            entry["kingdon_same_layout_per_s"] = n / times[-1]
+            entry["ratio_vs_kingdon_same_layout"] = times[-1] / t_ours
         if clifford is not None and with_clifford:
             t_c = per_item_time(clifford, n)
             entry["clifford_per_s"] = 1.0 / t_c
@@ -172,12 +184,19 @@ def bench_products(
         q = 0.5 * (comps[0] ** 2 + comps[1] ** 2 + comps[2] ** 2)
         return alg.vector([comps[0], comps[1], comps[2], q - 0.5, q + 0.5])
 
+    views = [pts[0][:, j] for j in range(3)]  # the (N, 3) array cga reads, as column views
+
+    def kingdon_up_by_hand_on_views():
+        q = 0.5 * (views[0] ** 2 + views[1] ** 2 + views[2] ** 2)
+        return alg.vector([views[0], views[1], views[2], q - 0.5, q + 0.5])
+
     cx = [np.concatenate([[0.0], p, np.zeros(28)]) for p in pts[0][:m]]
     row(
         "embedding",
         lambda: graded.embed(pts[0]),
         [kingdon_up_expression, kingdon_up_by_hand],
         lambda i: cx[i] + e0_c + 0.5 * gmt(gmt(cx[i], cx[i]), einf_c),
+        kingdon_up_by_hand_on_views,
     )
     # The full-multivector public API, for reference (exact dense products, (N, 32) out).
     if n <= 100_000 and with_clifford:
@@ -195,7 +214,7 @@ def bench_fits(cells: int, rng: np.random.Generator) -> list[dict]:
     pts = rng.normal(0, 1, (cells, 16, 3))
     rows = []
     for name, fn in (("fit_sphere", cga.fit_sphere), ("fit_plane", cga.fit_plane)):
-        t = best_time(lambda fn=fn: fn(pts), cells, budget_s=3.0)
+        (t,) = best_times([lambda fn=fn: fn(pts)], budget_s=3.0)
         rows.append(
             {
                 "workload": f"fit {cells} cells x 16 points: {name}",
@@ -272,7 +291,7 @@ def report(rows: list[dict]) -> None:
         if "kingdon_per_s" in r:
             line += f"  kingdon {r['kingdon_per_s'] / 1e6:7.2f} M/s  x{r['ratio_vs_kingdon']:.2f}"
         if "kingdon_same_layout_per_s" in r:
-            line += f" (on (N, 5) views x{r['ratio_vs_kingdon_same_layout']:.2f})"
+            line += f" (same layout x{r['ratio_vs_kingdon_same_layout']:.2f})"
         if "clifford_per_s" in r:
             line += (
                 f"  clifford {r['clifford_per_s'] / 1e6:6.3f} M/s  x{r['ratio_vs_clifford']:.0f}"
