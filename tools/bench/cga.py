@@ -121,9 +121,12 @@ def heap_for_large_arrays() -> bool:
     and their first-touch page faults cost about 0.4 ms per MiB in this VM. kingdon's separate
     (N,) coefficient arrays stay below that size and are already recycled.
     """
-    libc = ctypes.CDLL(ctypes.util.find_library("c"))
     m_trim_threshold, m_mmap_max = -1, -4
-    return bool(libc.mallopt(m_mmap_max, 0) and libc.mallopt(m_trim_threshold, 2**31 - 1))
+    try:
+        mallopt = ctypes.CDLL(ctypes.util.find_library("c")).mallopt
+    except (OSError, AttributeError, TypeError):  # not glibc: skip the [heap] pass
+        return False
+    return bool(mallopt(m_mmap_max, 0) and mallopt(m_trim_threshold, 2**31 - 1))
 
 
 def bench_products(
