@@ -218,27 +218,34 @@ def drive_all(
     demos: Sequence,
     executor: Executor,
     progress: ProgressFactory,
+    chunk: int = 16,
 ) -> dict[str, list]:
     """Drive every polyline of ``paths`` (planner name to one entry per demo, or None).
+
+    The rollouts go to :func:`sim.rollout.drive_batch` in chunks of ``chunk`` on one world, so
+    that ``progress`` can follow them.
 
     Returns, per planner, one rollout per demonstration index that had a path, as
     ``(demo_index, Rollout)`` pairs, in index order.
     """
     from sim.rollout import drive_batch
 
+    by_id = {w.world_id: w for w in worlds}
+    jobs = [
+        (demos[i].world_id, name, i, xy)
+        for name, per_demo in paths.items()
+        for i, xy in enumerate(per_demo)
+        if xy is not None
+    ]
+    groups = [[job for job in jobs if job[0] == wid] for wid in dict.fromkeys(j[0] for j in jobs)]
+    chunks = [group[k : k + chunk] for group in groups for k in range(0, len(group), chunk)]
     out: dict[str, list] = {name: [] for name in paths}
-    for world in progress(worlds, "drive"):
-        jobs = [
-            (name, i, xy)
-            for name, per_demo in paths.items()
-            for i, xy in enumerate(per_demo)
-            if xy is not None and demos[i].world_id == world.world_id
-        ]
-        if not jobs:
-            continue
-        rollouts = drive_batch(world, [xy for _, _, xy in jobs], executor=executor)
-        for (name, i, _), rollout in zip(jobs, rollouts, strict=True):
+    for batch in progress(chunks, f"drive ({len(jobs)} rollouts)"):
+        rollouts = drive_batch(by_id[batch[0][0]], [xy for *_, xy in batch], executor=executor)
+        for (_, name, i, _), rollout in zip(batch, rollouts, strict=True):
             out[name].append((i, rollout))
+    for pairs in out.values():
+        pairs.sort(key=lambda pair: pair[0])
     return out
 
 
