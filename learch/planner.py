@@ -31,6 +31,7 @@ cached on disk, so only the first process on a machine pays the compile time (a 
 
 from __future__ import annotations
 
+import functools
 import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import Literal
@@ -140,6 +141,12 @@ def _check_endpoints(cost: np.ndarray, cells: np.ndarray, name: str) -> np.ndarr
             f"{values[i]!r}); costs must be finite and > 0"
         )
     return r * cols + c
+
+
+@functools.cache
+def _pool(workers: int) -> ThreadPoolExecutor:
+    """One long-lived thread pool per worker count, so small batches do not pay thread start-up."""
+    return ThreadPoolExecutor(max_workers=workers, thread_name_prefix="learch-plan")
 
 
 def _endpoint(cost: np.ndarray, cell, name: str) -> np.ndarray:
@@ -348,9 +355,8 @@ def plan_many(
     else:
         # A few chunks per thread balance uneven queries; each chunk reuses one workspace.
         bounds = np.linspace(0, n, min(n, 4 * workers) + 1).astype(int)
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            parts = pool.map(chunk, bounds[:-1], bounds[1:])
-            results = [r for part in parts for r in part]
+        parts = _pool(workers).map(chunk, bounds[:-1], bounds[1:])
+        results = [r for part in parts for r in part]
     if on_no_path == "raise":
         for q, result in enumerate(results):
             if result is None:
