@@ -165,3 +165,58 @@ def test_world_file_is_never_overwritten_by_a_failed_run(tmp_path, world_file):
     assert_bad_input(result, "size")
     assert target.read_bytes() == before
     assert_only(tmp_path, {"w.npz"})
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory, world_file):
+    """A tiny hybrid model trained through the CLI on the fixture world, and its demos."""
+    folder = tmp_path_factory.mktemp("model")
+    demos = folder / "d.geojson"
+    done = roughnav(
+        "demos", "generate", "--world", str(world_file), "--n", "4", "--min-separation", "20",
+        "--out", str(demos), cwd=folder,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    done = roughnav(
+        "train", "--world", str(world_file), "--demos", str(demos), "--features", "hybrid",
+        "--rule", "exponentiated", "--regressor", "linear", "--iterations", "2",
+        "--out", str(folder / "M"), cwd=folder,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    return folder / "M", demos
+
+
+def test_model_for_another_feature_space(tmp_path, world_file, trained):
+    model, demos = trained
+    result = roughnav(
+        "evaluate", "--model", str(model), "--world", str(world_file), "--demos", str(demos),
+        "--features", "geometric", "--out", "E", cwd=tmp_path,
+    )  # fmt: skip
+    assert_bad_input(result, "hybrid", "geometric")
+    assert_only(tmp_path, set())
+
+
+def test_start_or_goal_inside_an_impassable_area(tmp_path, world_file, trained):
+    from learch.truecost import true_cost
+
+    model, _ = trained
+    world = load_world(world_file)
+    elevation = world.elevation.copy()
+    elevation[:8, :8] += 30.0 * np.arange(8)[None, :]  # a cliff in the south-west cell
+    world = world.replace(elevation=elevation)
+    world_file = tmp_path / "cliff.npz"
+    save_world(world, world_file)
+    cost = true_cost(world, 4.0)
+    blocked = np.argwhere(~np.isfinite(cost))
+    free = np.argwhere(np.isfinite(cost))
+    assert blocked[0].tolist() == [0, 0]
+    (r, c), (fr, fc) = blocked[0], free[-1]
+    start = f"{world.origin[0] + (c + 0.5) * 4.0},{world.origin[1] + (r + 0.5) * 4.0}"
+    goal = f"{world.origin[0] + (fc + 0.5) * 4.0},{world.origin[1] + (fr + 0.5) * 4.0}"
+    names = {p.name for p in tmp_path.iterdir()}
+    result = roughnav(
+        "plan", "--model", str(model), "--world", str(world_file), f"--start={start}",
+        f"--goal={goal}", "--out", "p.geojson", cwd=tmp_path,
+    )  # fmt: skip
+    assert_bad_input(result, "--start", "impassable")
+    assert_only(tmp_path, names)
