@@ -93,8 +93,19 @@ class DemoConfig:
         for name in ("rollouts", "record_rollouts"):
             if int(getattr(self, name)) < 0:
                 raise InputError(f"{name} must be >= 0, got {getattr(self, name)!r}")
-        if not self.features:
-            raise InputError("features must name at least one feature space")
+        from learch.features import FEATURE_SPACES
+        from learch.generate import WORLD_KINDS
+
+        unknown = [f for f in self.features if f not in FEATURE_SPACES]
+        if not self.features or unknown:
+            raise InputError(
+                f"features must name feature spaces among {FEATURE_SPACES}, got "
+                f"{tuple(self.features)!r}"
+            )
+        if self.rule not in ("paper", "exponentiated"):
+            raise InputError(f"rule must be 'paper' or 'exponentiated', got {self.rule!r}")
+        if self.kind not in WORLD_KINDS:
+            raise InputError(f"kind must be one of {WORLD_KINDS}, got {self.kind!r}")
         if not self.size_m > 0 or not self.cell_size > 0:
             raise InputError(
                 f"size_m and cell_size must be > 0 m, got {self.size_m!r} and {self.cell_size!r}"

@@ -64,3 +64,27 @@ def test_existing_run_folder_is_refused_without_force(runs):
     again = _demo(root / "a")
     assert again.returncode == 2 and "--force" in again.stderr
     assert (root / "a" / "metrics.json").read_bytes() == before
+
+
+def test_bad_settings_are_one_line_errors_before_any_work(tmp_path):
+    for flags, word in (
+        (["--train-demos", "0"], "train_demos"),
+        (["--features", "hybrid,colour"], "features"),
+        (["--kind", "moon"], "kind"),
+    ):
+        done = _demo(tmp_path / "run", *flags)
+        lines = [line for line in done.stderr.splitlines() if line.strip()]
+        assert done.returncode == 2 and len(lines) == 1, done.stderr
+        assert word in lines[0] and "Traceback" not in done.stderr
+        assert not any(tmp_path.iterdir())
+
+
+def test_demo_config_quick_is_smaller_and_validated():
+    from learch.errors import InputError
+    from sim.demo import DemoConfig
+
+    full, quick = DemoConfig(), DemoConfig.quick()
+    assert quick.train_demos < full.train_demos and quick.rollouts < full.rollouts
+    assert DemoConfig.quick(seed=3).seed == 3
+    with pytest.raises(InputError, match="rollouts"):
+        DemoConfig(rollouts=-1)
