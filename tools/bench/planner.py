@@ -12,7 +12,8 @@ Measures, on random cost grids ``1 + U[0, 1)`` (seeded), one query from corner t
 - the numba compile time of a first process against a second one that loads the cache.
 
 Run: ``python tools/bench/planner.py [--quick] [--out tools/bench/results/planner.json]``.
-It prints the ratios and writes JSON. Timings are medians of several runs in one process.
+It prints the ratios and writes JSON. Timings are medians of several runs in one process; the
+planners of one grid size run in turn, so that load from other processes hits them alike.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from learch.fileio import write_json
 from learch.planner import plan, plan_many
 
 HERE = Path(__file__).resolve().parent
-REPEATS = {64: 21, 256: 11, 1024: 5, 2048: 3}
+REPEATS = {64: 21, 256: 11, 1024: 7, 2048: 3}
 
 
 def _median_time(fn, repeats: int) -> tuple[float, object]:
@@ -46,6 +47,18 @@ def _median_time(fn, repeats: int) -> tuple[float, object]:
         result = fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times), result
+
+
+def _interleaved(fns: dict, repeats: int) -> tuple[dict, dict]:
+    """Median times of several callables run in turn, so load on the machine hits all alike."""
+    results = {name: fn() for name, fn in fns.items()}  # warm-up
+    times: dict[str, list[float]] = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            results[name] = fn()
+            times[name].append(time.perf_counter() - t0)
+    return {name: statistics.median(t) for name, t in times.items()}, results
 
 
 def _mcp(cost, start, goal):
@@ -60,11 +73,16 @@ def bench_grids(sizes, rng) -> list[dict]:
         cost = 1.0 + rng.random((n, n))
         start, goal = (0, 0), (n - 1, n - 1)
         reps = REPEATS.get(n, 5)
-        t_astar, (_, c_astar) = _median_time(lambda c=cost, s=start, g=goal: plan(c, s, g), reps)
-        t_dijk, (_, c_dijk) = _median_time(
-            lambda c=cost, s=start, g=goal: plan(c, s, g, heuristic=False), reps
+        t, r = _interleaved(
+            {
+                "astar": lambda c=cost, s=start, g=goal: plan(c, s, g),
+                "dijkstra": lambda c=cost, s=start, g=goal: plan(c, s, g, heuristic=False),
+                "mcp": lambda c=cost, s=start, g=goal: _mcp(c, s, g),
+            },
+            reps,
         )
-        t_mcp, (_, c_mcp) = _median_time(lambda c=cost, s=start, g=goal: _mcp(c, s, g), reps)
+        t_astar, t_dijk, t_mcp = t["astar"], t["dijkstra"], t["mcp"]
+        c_astar, c_dijk, c_mcp = r["astar"][1], r["dijkstra"][1], r["mcp"][1]
         agree = max(abs(c_astar - c_mcp), abs(c_dijk - c_mcp)) / c_mcp
         rows.append(
             {
