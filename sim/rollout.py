@@ -1,7 +1,8 @@
 """Drive one path headless in MuJoCo and judge it: reached, stuck, flipped, timeout, ...
 
-:func:`drive` builds (or takes) the scene of a world, sets the robot down at the path's start
-facing along it, lets it settle, then runs pure pursuit (:mod:`sim.control`) at
+:func:`drive` builds (or takes) the scene of a world, refines the path around the small
+obstacles of its corridor (:mod:`sim.local`, unless ``DriveConfig.local`` is None), sets the
+robot down at the path's start facing along it, lets it settle, then runs pure pursuit (:mod:`sim.control`) at
 ``control_period`` until one verdict of :data:`VERDICTS` holds. The checks run in this order
 at every control step:
 
@@ -43,6 +44,7 @@ from learch.errors import InputError
 from learch.world import World
 from sim import constants as C
 from sim.control import PurePursuit, PursuitConfig, check_path, smooth_path
+from sim.local import LocalConfig, refine_path
 from sim.robot import RobotIds, pose_on_ground
 from sim.scene import VegetationDrag, build_scene, terrain_extent, vegetation_resistance
 
@@ -87,8 +89,13 @@ class DriveConfig:
     """Period of the trace samples, seconds."""
     loose_rocks: float = 0.0
     """Fraction of rocks that are loose when :func:`drive` builds the scene itself."""
+    local: LocalConfig | None = field(default_factory=LocalConfig)
+    """The local planner that refines the path around small obstacles before it is smoothed
+    (:func:`sim.local.refine_path`); None drives the path as given."""
 
     def __post_init__(self) -> None:
+        if self.local is not None and not isinstance(self.local, LocalConfig):
+            raise InputError(f"DriveConfig.local must be a LocalConfig or None, got {self.local!r}")
         if not isinstance(self.control, PursuitConfig):
             raise InputError(f"DriveConfig.control must be a PursuitConfig, got {self.control!r}")
         if not isinstance(self.vegetation, VegetationDrag):
@@ -204,7 +211,8 @@ def drive(
     ----------
     world : learch.world.World
     path_xy : (K, 2) float64, metres
-        The path, K >= 2, every point inside the map.
+        The path, K >= 2, every point inside the map. Unless ``config.local`` is None, it is
+        first refined around the small obstacles of its corridor (:func:`sim.local.refine_path`).
     config : DriveConfig, optional
     seed : int
         Seed of the scene (which rocks are loose) when ``scene`` is None. The physics itself is
@@ -244,6 +252,8 @@ def drive(
             f"scene's terrain has {hfield.nrow[0]} x {hfield.ncol[0]} samples, the world "
             f"{world.shape[0]} x {world.shape[1]}: the scene was built from another world"
         )
+    if config.local is not None:
+        xy = refine_path(world, xy, config.local)
     path = smooth_path(xy, world, config.control)
     with _warnings_to_log():
         return _Run(model, ids, world, path, config).run()
