@@ -93,9 +93,7 @@ class LocalConfig:
         for name in ("half_width", "buffer", "buffer_cost", "deviation_cost", "trigger"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-                raise InputError(
-                    f"LocalConfig.{name} must be a finite number >= 0, got {value!r}"
-                )
+                raise InputError(f"LocalConfig.{name} must be a finite number >= 0, got {value!r}")
         if not self.max_slope < math.pi / 2:
             raise InputError(f"LocalConfig.max_slope must be < pi/2 rad, got {self.max_slope}")
         if not (math.isfinite(self.edge_margin) and self.edge_margin >= 0):
