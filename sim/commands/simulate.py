@@ -1,7 +1,9 @@
 """``roughnav simulate``: drive paths headless in MuJoCo and write their traversal verdicts.
 
 ``roughnav simulate --world W.npz --path P.geojson [--record] --out RUN/`` drives every LineString
-of ``P.geojson`` (map metres) on the world, in parallel, and writes into the run folder:
+of ``P.geojson`` (map metres) on the world, in parallel, each refined around the small obstacles
+of its corridor first (:mod:`sim.local`; ``--no-local`` drives them as given), and writes into
+the run folder:
 
 - ``scene/scene.xml`` with ``scene/terrain.bin`` and ``scene/meshes/``: the scene, which
   ``python -m mujoco.viewer --mjcf=RUN/scene/scene.xml`` opens;
@@ -62,6 +64,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--workers", type=int, default=None, help="worker processes (default: all cores)"
     )
+    parser.add_argument(
+        "--no-local",
+        action="store_true",
+        help="drive the paths as given, without refining them around small obstacles (sim.local)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -74,6 +81,7 @@ def read_paths(path: Path, world) -> list:
 
 
 def _config(args: argparse.Namespace):
+    from sim.local import LocalConfig
     from sim.rollout import DriveConfig
 
     if args.workers is not None and args.workers < 1:
@@ -84,6 +92,7 @@ def _config(args: argparse.Namespace):
         time_limit=args.time_limit,
         tilt_limit=math.radians(args.tilt_limit),
         loose_rocks=args.loose_rocks,
+        local=None if args.no_local else LocalConfig(),
     )
 
 

@@ -1,5 +1,6 @@
 """Local path refinement: dodge single rocks inside the corridor, never leave it."""
 
+import json
 import math
 
 import numpy as np
@@ -166,3 +167,24 @@ def test_bad_inputs_are_rejected():
         refine_path(ROCK, STRAIGHT, cost=np.ones((3, 3)))
     with pytest.raises(InputError, match="LocalConfig"):
         refine_path(ROCK, STRAIGHT, config=DriveConfig())
+
+
+def test_simulate_cli_refines_unless_told_not_to(tmp_path):
+    from learch.world import save_world
+    from sim.cli import main
+
+    save_world(ROCK, tmp_path / "w.npz")
+    line = {"type": "LineString", "coordinates": STRAIGHT.tolist()}
+    feature = {"type": "Feature", "properties": {}, "geometry": line}
+    (tmp_path / "p.geojson").write_text(
+        json.dumps({"type": "FeatureCollection", "features": [feature]})
+    )
+    argv = ["simulate", "--world", str(tmp_path / "w.npz"), "--path", str(tmp_path / "p.geojson")]
+    verdicts = {}
+    for flags in ([], ["--no-local"]):
+        out = tmp_path / ("run" + "".join(flags))
+        assert main([*argv, "--out", str(out), *flags]) == 0
+        summary = json.loads((out / "simulate.json").read_text())
+        verdicts[bool(flags)] = summary["verdicts"]
+        assert (summary["config"]["local"] is None) == bool(flags)
+    assert verdicts == {False: {"reached": 1}, True: {"stuck": 1}}
