@@ -20,6 +20,8 @@ _EXPORTS = {
     "VERDICTS": "sim.rollout",
     "drive": "sim.rollout",
     "drive_batch": "sim.rollout",
+    "LocalConfig": "sim.local",
+    "refine_path": "sim.local",
 }
 """Public names, imported lazily (so that ``import sim.cli`` does not pay for MuJoCo)."""
 
