@@ -67,7 +67,7 @@ _EXPORTS = {
     "cost_ratio": "learch.metrics",
     "summarize": "learch.metrics",
     "evaluate_paths": "learch.metrics",
-    "evaluate_model": "learch.metrics",
+    "evaluate_model": "learch.evaluation",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -7,7 +7,7 @@
 3. ``train``: one LEARCH cost model per feature space (:func:`learch.train.train`), saved under
    ``models/<space>/``;
 4. ``evaluate``: each model re-plans the held-out start/goal pairs
-   (:func:`learch.metrics.evaluate_model`); so do a naive baseline on uniform cost (the
+   (:func:`learch.evaluation.evaluate_model`); so do a naive baseline on uniform cost (the
    shortest path) and, as the oracle, the hidden true cost;
 5. ``drive``: the expert's paths and every planner's paths on the first ``rollouts`` held-out
    pairs are driven by the robot (:func:`sim.rollout.drive_batch`) and get verdicts;
@@ -283,8 +283,9 @@ def run_demo(
     dict
         The content written to ``metrics.json``.
     """
+    from learch.evaluation import evaluate_model
     from learch.fileio import write_json
-    from learch.metrics import evaluate_model, evaluate_paths
+    from learch.metrics import evaluate_paths
     from learch.planner import cells_to_polyline
     from sim.report import summarize_rollouts, write_report
     from sim.scene import export_scene
@@ -408,11 +409,13 @@ def write_figures(
     out: Path, world, models: dict, evaluations: dict, demos: Sequence, driven: dict, config
 ) -> list[str]:
     """Fig. 1-3, the training curves and the verdict map; returns the file names written."""
+    from learch.evaluation import write_evaluation_figures
     from learch.figures import grid_extent, verdict_map
-    from sim.commands.evaluate import _write_figures
 
     names = list(models)
-    written = _write_figures(out, names, list(models.values()), [world], demos, evaluations)
+    written = write_evaluation_figures(
+        out, names, list(models.values()), [world], demos, evaluations
+    )
     shown = {
         name: _on_world(world, demos, pairs, config.record_rollouts)
         for name, pairs in driven.items()

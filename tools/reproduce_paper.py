@@ -39,6 +39,7 @@ from scipy.stats import mannwhitneyu, spearmanr, wilcoxon
 from learch.aerial import render_aerial
 from learch.annotate import annotate
 from learch.demos import generate_demos
+from learch.evaluation import evaluate_model
 from learch.features import FEATURE_SPACES, Normalizer, compute_features, n_features
 from learch.figures import (
     cost_difference_figure,
@@ -49,7 +50,6 @@ from learch.figures import (
 )
 from learch.fileio import write_json, write_text
 from learch.generate import generate_world
-from learch.metrics import evaluate_model
 from learch.planner import cells_to_polyline
 from learch.regressors import MLPConfig, make_regressor
 from learch.train import FeatureMap, TrainConfig, train

@@ -150,26 +150,11 @@ def _load_worlds(paths: list[str]) -> list:
     return worlds
 
 
-def _aligned(ev, n: int) -> dict[str, list]:
-    """Per-demonstration lists over all ``n`` demos, ``None`` where the model found no path."""
-    table = ev.metrics["per_trajectory"]
-    out: dict[str, list] = {}
-    for key, values in table.items():
-        if key == "demo_index":
-            continue
-        column: list = [None] * n
-        for i, v in zip(table["demo_index"], values, strict=True):
-            column[i] = v
-        out[key] = column
-    out["planned"] = [p is not None for p in ev.planned]
-    return out
-
-
 def run_evaluate(args: argparse.Namespace) -> int:
     """Evaluate each ``--model`` on the held-out ``--demos``; write metrics and figures."""
     from learch.demos import load_geojson
+    from learch.evaluation import aligned_table, evaluate_model, write_evaluation_figures
     from learch.fileio import write_json
-    from learch.metrics import evaluate_model
 
     check_new_output(args.out, args.force)
     if args.n_boot < 1:
@@ -196,11 +181,13 @@ def run_evaluate(args: argparse.Namespace) -> int:
         "bootstrap": {"seed": args.seed, "n_boot": args.n_boot},
         "models": {n: _model_info(m, f) for n, m, f in zip(names, models, args.model, strict=True)},
         "learning": {n: ev.metrics["summary"] for n, ev in evaluations.items()},
-        "per_trajectory": {n: _aligned(ev, len(demos)) for n, ev in evaluations.items()},
+        "per_trajectory": {n: aligned_table(ev, len(demos)) for n, ev in evaluations.items()},
         "no_path": {n: ev.no_path for n, ev in evaluations.items()},
     }
     with staged_run_folder(args.out, args.force) as stage:
-        result["figures"] = _write_figures(stage, names, models, worlds, demos, evaluations)
+        result["figures"] = write_evaluation_figures(
+            stage, names, models, worlds, demos, evaluations
+        )
         write_json(stage / "metrics.json", result)
     for name in names:
         s = result["learning"][name]
@@ -215,84 +202,6 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
 def _fmt(value) -> str:
     return "n/a" if value is None else f"{value:.3f}"
-
-
-def _write_figures(stage: Path, names, models, worlds, demos, evaluations) -> list[str]:
-    """Fig. 1-3 and the training curves into ``stage``; returns the file names written."""
-    from learch.figures import (
-        cost_difference_figure,
-        cost_maps_figure,
-        grid_extent,
-        precision_figure,
-        training_curves_figure,
-    )
-    from learch.planner import cells_to_polyline
-
-    written = []
-    first = next(i for i, d in enumerate(demos) if d.world_id in evaluations[names[0]].cost_maps)
-    world = next(w for w in worlds if w.world_id == demos[first].world_id)
-    wid, ev0 = world.world_id, evaluations[names[0]]
-    h0 = models[0].cell_size
-    extent = grid_extent(ev0.cost_maps[wid].shape, h0, world.origin)
-    maps = {
-        f"{n} ({m.feature_space}) learned cost": evaluations[n].cost_maps[wid]
-        for n, m in zip(names, models, strict=True)
-        if evaluations[n].cost_maps[wid].shape == ev0.cost_maps[wid].shape
-    }
-    maps["true cost (hidden)"] = ev0.true_costs[wid]
-    paths = {"example": cells_to_polyline(ev0.examples[first], h0, world.origin)}
-    for n, m in zip(names, models, strict=True):
-        p = evaluations[n].planned[first]
-        if p is not None:
-            paths[f"{n} planned"] = cells_to_polyline(p, m.cell_size, world.origin)
-    cost_maps_figure(
-        stage / "fig1_cost_maps.png",
-        maps,
-        extent,
-        aerial=_aerial(world),
-        paths=paths,
-        title=f"world {wid}: learned and true costs, demonstration {first}",
-    )
-    written.append("fig1_cost_maps.png")
-
-    hybrid = next(
-        (n for n, m in zip(names, models, strict=True) if m.feature_space == "hybrid"), None
-    )
-    geometric = next(
-        (n for n, m in zip(names, models, strict=True) if m.feature_space.startswith("geometric")),
-        None,
-    )
-    if hybrid and geometric:
-        g, hy = evaluations[geometric].cost_maps[wid], evaluations[hybrid].cost_maps[wid]
-        if g.shape == hy.shape:
-            cost_difference_figure(
-                stage / "fig2_cost_difference.png", g, hy, extent, labels=(geometric, hybrid)
-            )
-            written.append("fig2_cost_difference.png")
-    else:
-        log.info("fig. 2 needs a hybrid and a geometric model; not drawn")
-
-    table = {n: _aligned(evaluations[n], len(demos)) for n in names}
-    precision_figure(stage / "fig3_precision.png", table)
-    written.append("fig3_precision.png")
-
-    histories = {
-        n: m.history for n, m in zip(names, models, strict=True) if getattr(m, "history", None)
-    }
-    if histories:
-        training_curves_figure(stage / "training_curves.png", histories)
-        written.append("training_curves.png")
-    return written
-
-
-def _aerial(world):
-    """The world's aerial image, or None when the renderer is not available."""
-    try:
-        from learch.aerial import render_aerial
-    except ImportError:
-        log.info("learch.aerial is not available; fig. 1 is drawn without the aerial image")
-        return None
-    return render_aerial(world, north_up=False)
 
 
 def run_plan(args: argparse.Namespace) -> int:
