@@ -18,14 +18,8 @@ from hypothesis import strategies as st
 
 from learch.errors import InputError
 from learch.world import World
-from sim.record import (
-    IMPASSABLE_COLOR,
-    RecordConfig,
-    cost_to_rgb,
-    lift_path,
-    planner_colors,
-    record_run,
-)
+from sim._record_arrays import IMPASSABLE_COLOR, cost_to_rgb, lift_path, planner_colors
+from sim.record import RecordConfig, record_run
 
 CELL = 4.0
 
