@@ -202,7 +202,12 @@ def learning_lines(metrics: Mapping[str, Any]) -> list[str]:
         rows.append(
             [METRIC_TITLES.get(m, m)] + [format_summary(learning[k].get(m)) for k in models]
         )
-    lines = ["Median over trajectories [bootstrap 95 % confidence interval].", ""]
+    lines = [
+        "Median over trajectories [bootstrap 95 % confidence interval]. `n/a` marks a value that "
+        "is not finite: for the cost ratio, planned paths that cross a cell impassable under the "
+        "true cost.",
+        "",
+    ]
     return lines + _table(["metric", *models], rows)
 
 
