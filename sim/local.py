@@ -64,7 +64,7 @@ class LocalConfig:
     """Rocks up to this tall are driven over (the chassis' ground clearance), metres."""
     half_width: float = 0.335
     """Half the robot's width, wheels included, metres: a rock's footprint is inflated by it."""
-    buffer: float = 0.4
+    buffer: float = 0.6
     """Width of the soft margin beyond an inflated rock, metres."""
     max_slope: float = math.radians(30.0)
     """Ground steeper than this is an obstacle, rad."""
