@@ -172,13 +172,12 @@ def _corridor(world: World, cells: np.ndarray, config: LocalConfig) -> np.ndarra
     on_path[cells[:, 0], cells[:, 1]] = False
     dist = ndimage.distance_transform_edt(on_path) * world.resolution
     xmin, ymin, xmax, ymax = terrain_extent(world)
-    h = world.resolution
+    h, m = world.resolution, config.edge_margin
     xs = world.origin[0] + (np.arange(world.shape[1]) + 0.5) * h
     ys = world.origin[1] + (np.arange(world.shape[0]) + 0.5) * h
-    m = config.edge_margin
-    near_edge = ((xs < xmin + m) | (xs > xmax - m))[None, :] | ((ys < ymin + m) | (ys > ymax - m))[
-        :, None
-    ]
+    bad_x = (xs < xmin + m) | (xs > xmax - m)
+    bad_y = (ys < ymin + m) | (ys > ymax - m)
+    near_edge = bad_y[:, None] | bad_x[None, :]
     dist[(dist > config.corridor) | near_edge] = np.inf
     return dist
 
@@ -203,9 +202,11 @@ def refine_path(
     Returns
     -------
     (M, 2) float64, metres
-        The refined path: the same start and goal (exactly), cell centres in between. The input
-        itself (as float64) when it touches no hazard above ``config.trigger``, or when no path
-        joins its ends inside the corridor (which only the terrain's edge can cause).
+        The refined path: the same start and goal (exactly) and, in between, the centres of the
+        fine cells it crosses, projected onto the global path where they are the global path's
+        own cells. The input itself (as float64) when it touches no hazard above
+        ``config.trigger``, or when no path joins its ends inside the corridor (which only the
+        terrain's edge can cause).
 
     Raises
     ------
@@ -228,6 +229,8 @@ def refine_path(
     config = LocalConfig() if config is None else config
     if not isinstance(config, LocalConfig):
         raise InputError(f"config must be a LocalConfig, got {type(config).__name__}")
+    if not isinstance(world, World):
+        raise InputError(f"world must be a learch.world.World, got {type(world).__name__}")
     xy = check_path(path_xy)
     h, origin = world.resolution, world.origin
     cells = polyline_to_cells(xy, h, origin, world.shape)
