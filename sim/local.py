@@ -17,7 +17,8 @@ builds a fine cost per metre of ``1 + hazards``:
 - **slopes**: an elevation sample whose gradient is steeper than ``max_slope`` costs
   ``obstacle_cost``;
 - **vegetation** adds its resistance (:func:`sim.scene.vegetation_resistance`, N) divided by
-  ``vegetation_scale``.
+  ``vegetation_scale``, and costs ``obstacle_cost`` from ``vegetation_limit`` on, where it
+  stalls the robot.
 
 :func:`refine_path` leaves a path that touches no hazard above ``trigger`` as it is. Otherwise
 it makes every sample farther than ``corridor`` from the path (or closer than ``edge_margin`` to
@@ -74,6 +75,9 @@ class LocalConfig:
     """Cost at the inner edge of the soft margin, falling linearly to 0 at its outer edge."""
     vegetation_scale: float = 100.0
     """Vegetation resistance that adds a cost of 1, newtons."""
+    vegetation_limit: float = 700.0
+    """Vegetation resistance from which the robot stalls, costed as an obstacle, newtons (it
+    pushes about 390 N; 600 N of resistance slows it 3.5x, 700 N stops it)."""
     deviation_cost: float = 1.0
     """Cost added at the corridor's edge; ``deviation_cost * (d / corridor)^2`` at distance ``d``
     from the global path."""
@@ -86,7 +90,14 @@ class LocalConfig:
     """The vegetation force law whose resistance field is costed; None for the default."""
 
     def __post_init__(self) -> None:
-        for name in ("corridor", "step_height", "max_slope", "obstacle_cost", "vegetation_scale"):
+        for name in (
+            "corridor",
+            "step_height",
+            "max_slope",
+            "obstacle_cost",
+            "vegetation_scale",
+            "vegetation_limit",
+        ):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise InputError(f"LocalConfig.{name} must be a finite number > 0, got {value!r}")
@@ -155,13 +166,14 @@ def obstacle_cost(world: World, config: LocalConfig | None = None) -> np.ndarray
         raise InputError(f"world must be a learch.world.World, got {type(world).__name__}")
     reach = config.half_width + config.buffer
     clearance = _rock_clearance(world, config, reach)
-    cost = 1.0 + vegetation_resistance(world, config.vegetation) / config.vegetation_scale
+    resistance = vegetation_resistance(world, config.vegetation)
+    cost = 1.0 + resistance / config.vegetation_scale
     if config.buffer > 0:
         ramp = np.clip((reach - clearance) / config.buffer, 0.0, 1.0)
         cost += config.buffer_cost * ramp
     gy, gx = np.gradient(world.elevation, world.resolution)
     steep = np.hypot(gx, gy) > math.tan(config.max_slope)
-    lethal = steep | (clearance <= config.half_width)
+    lethal = steep | (clearance <= config.half_width) | (resistance >= config.vegetation_limit)
     cost[lethal] = np.maximum(cost[lethal], config.obstacle_cost)
     return cost
 

@@ -9,9 +9,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from learch.errors import InputError
+from learch.paths import polyline_to_cells
 from learch.world import World
 from sim.local import LocalConfig, obstacle_cost, refine_path
 from sim.rollout import DriveConfig, drive
+from sim.scene import vegetation_resistance
 
 N = 60  # 30 m at 0.5 m
 STRAIGHT = np.array([[4.0, 15.0], [26.0, 15.0]])
@@ -76,6 +78,22 @@ def test_obstacle_cost_of_slopes_and_vegetation():
     assert np.all(c[:, x < 14.0] == 1.0)
     grass = obstacle_cost(FLAT.replace(grass=np.full((N, N), 0.5)), LocalConfig())
     np.testing.assert_allclose(grass, 1.0 + 0.5 * 40.0 / 100.0)  # 20 N of grass at 100 N / unit
+
+
+def test_a_bush_that_stalls_the_robot_is_dodged():
+    # A dense bush 1.2 m tall of radius 1 m: 1200 N at its centre, past the 700 N stall limit.
+    bush = FLAT.replace(
+        plant_xy=[[15.0, 15.0]], plant_radius=[1.0], plant_height=[1.2], plant_density=[1.0]
+    )
+    config = LocalConfig()
+    c = obstacle_cost(bush, config)
+    assert c[30, 30] == config.obstacle_cost  # the sample at (15.25, 15.25)
+    refined = refine_path(bush, STRAIGHT, config)
+    resistance = vegetation_resistance(bush)
+    cells = polyline_to_cells(refined, 0.5, (0.0, 0.0))
+    assert resistance[cells[:, 0], cells[:, 1]].max() < config.vegetation_limit
+    assert drive(bush, STRAIGHT).verdict == "reached"
+    assert drive(bush, STRAIGHT, DriveConfig(local=None)).verdict == "stuck"
 
 
 def test_straight_path_on_free_ground_is_unchanged():
