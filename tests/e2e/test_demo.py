@@ -88,3 +88,23 @@ def test_demo_config_quick_is_smaller_and_validated():
     assert DemoConfig.quick(seed=3).seed == 3
     with pytest.raises(InputError, match="rollouts"):
         DemoConfig(rollouts=-1)
+
+
+def test_review_prints_the_demo_run_summary(runs):
+    root, _ = runs
+    done = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "review", str(root / "a"), "--no-viewer"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    metrics = json.loads((root / "a" / "metrics.json").read_text())
+    assert "run.rrd" in done.stdout
+    header = next(line for line in done.stdout.splitlines() if line.startswith("| cost function"))
+    columns = [c.strip() for c in header.strip("|").split("|")]
+    for planner, summary in metrics["traversal"].items():
+        row = next(line for line in done.stdout.splitlines() if line.startswith(f"| {planner} |"))
+        cells = dict(zip(columns, (c.strip() for c in row.strip("|").split("|")), strict=True))
+        assert int(cells["n"]) == summary["n"]
+        assert int(cells["reached"]) == summary["verdicts"]["reached"]
