@@ -124,6 +124,21 @@ def _cmap(name: str):
     return colormaps[name].with_extremes(bad=_IMPASSABLE)
 
 
+def _cost_image(fig, ax, c: np.ndarray, ext, cmap, label: str) -> None:
+    """Draw cost grid ``c`` (row 0 south) with robust colour limits and a labelled colour bar."""
+    lo, hi = _robust_limits(c)
+    im = ax.imshow(
+        np.ma.masked_invalid(c),
+        origin="lower",
+        extent=ext,
+        cmap=cmap,
+        vmin=lo,
+        vmax=hi,
+        interpolation="nearest",
+    )
+    fig.colorbar(im, ax=ax, shrink=0.8, label=label)
+
+
 def _robust_limits(c: np.ndarray) -> tuple[float, float]:
     finite = c[np.isfinite(c)]
     if finite.size == 0:
@@ -196,17 +211,7 @@ def cost_maps_figure(
     cmap = _cmap("viridis")
     for ax, (name, cost) in zip(axes[i:], cost_maps.items(), strict=True):
         c = _grid(cost, f"cost_maps[{name!r}]")
-        lo, hi = _robust_limits(c)
-        im = ax.imshow(
-            np.ma.masked_invalid(c),
-            origin="lower",
-            extent=ext,
-            cmap=cmap,
-            vmin=lo,
-            vmax=hi,
-            interpolation="nearest",
-        )
-        fig.colorbar(im, ax=ax, shrink=0.8, label="cost (grey: impassable)")
+        _cost_image(fig, ax, c, ext, cmap, "cost (grey: impassable)")
         _map_axes(ax, name, ext)
         _draw_paths(ax, paths)
     if title:
@@ -390,19 +395,9 @@ def verdict_map(
         ax.imshow(bg, origin="lower", extent=ext, interpolation="nearest")
     else:
         c = _grid(bg, "background")
-        lo, hi = _robust_limits(c)
         levels = np.linspace(0.95, 0.35, 256)[:, None].repeat(3, axis=1)
         grey = ListedColormap(levels).with_extremes(bad="0.15")
-        im = ax.imshow(
-            np.ma.masked_invalid(c),
-            origin="lower",
-            extent=ext,
-            cmap=grey,
-            vmin=lo,
-            vmax=hi,
-            interpolation="nearest",
-        )
-        fig.colorbar(im, ax=ax, shrink=0.8, label=f"{background_label} (black: impassable)")
+        _cost_image(fig, ax, c, ext, grey, f"{background_label} (black: impassable)")
     seen: dict[str, int] = {}
     for xy, verdict in zip(paths, verdicts, strict=True):
         xy = np.asarray(xy, dtype=np.float64)
