@@ -5,7 +5,8 @@ along +x, and row 0 lies at the southern edge (MuJoCo's hfield order). The cell 
 size ``h`` on a grid whose south-west corner is ``(x0, y0)`` has its centre at
 ``(x0 + (c + 1/2) h, y0 + (r + 1/2) h)``.
 
-Elevation samples of a :class:`learch.world.World` follow the same rule with ``h`` equal to the
+Elevation samples of a :class:`learch.world.world.World` follow the same rule with ``h`` equal to
+the
 world's resolution: sample ``(r, c)`` is the height at the centre of its square.
 """
 

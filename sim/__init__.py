@@ -17,9 +17,9 @@ _EXPORTS = {
     "PursuitConfig": "sim.control",
     "DriveConfig": "sim.rollout",
     "Rollout": "sim.rollout",
-    "VERDICTS": "sim.rollout",
+    "VERDICTS": "sim.outcomes",
     "drive": "sim.rollout",
-    "drive_batch": "sim.rollout",
+    "drive_batch": "sim.batch",
     "LocalConfig": "sim.local",
     "refine_path": "sim.local",
 }

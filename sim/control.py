@@ -22,7 +22,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from learch.errors import InputError
-from learch.world import World
+from learch.world.world import World
 from sim import constants as C
 
 

@@ -24,7 +24,8 @@ builds a fine cost per metre of ``1 + hazards``:
 it makes every sample farther than ``corridor`` from the path (or closer than ``edge_margin`` to
 the edge of the terrain) impassable, adds ``deviation_cost * (d / corridor)^2`` at distance
 ``d`` from the path (which keeps the refined path on the global one where nothing is in the
-way), plans start to goal with :func:`learch.planner.plan` and returns the cells' centres with
+way), plans start to goal with :func:`learch.planning.planner.plan` and returns the cells' centres
+with
 the exact start and goal. All costs are finite inside the corridor, so a refined path always
 exists there and crosses an obstacle only where the corridor holds no way around it: a path
 across a wall of rocks or down a ravine still fails, as it should.
@@ -41,9 +42,9 @@ from scipy import ndimage
 
 from learch.errors import InputError, NoPathError
 from learch.grid import xy_to_cells
-from learch.paths import cells_to_polyline, polyline_to_cells
-from learch.planner import plan
-from learch.world import World
+from learch.planning.paths import cells_to_polyline, polyline_to_cells
+from learch.planning.planner import plan
+from learch.world.world import World
 from sim.control import check_path
 from sim.scene import VegetationDrag, terrain_extent, vegetation_resistance
 
@@ -143,7 +144,7 @@ def obstacle_cost(world: World, config: LocalConfig | None = None) -> np.ndarray
 
     Parameters
     ----------
-    world : learch.world.World
+    world : learch.world.world.World
     config : LocalConfig, optional
 
     Returns
@@ -163,7 +164,7 @@ def obstacle_cost(world: World, config: LocalConfig | None = None) -> np.ndarray
     if not isinstance(config, LocalConfig):
         raise InputError(f"config must be a LocalConfig, got {type(config).__name__}")
     if not isinstance(world, World):
-        raise InputError(f"world must be a learch.world.World, got {type(world).__name__}")
+        raise InputError(f"world must be a learch.world.world.World, got {type(world).__name__}")
     reach = config.half_width + config.buffer
     clearance = _rock_clearance(world, config, reach)
     resistance = vegetation_resistance(world, config.vegetation)
@@ -204,7 +205,7 @@ def refine_path(
 
     Parameters
     ----------
-    world : learch.world.World
+    world : learch.world.world.World
     path_xy : (K, 2) float64, metres
         The global path, K >= 2, every vertex on the world's grid.
     config : LocalConfig, optional
@@ -242,7 +243,7 @@ def refine_path(
     if not isinstance(config, LocalConfig):
         raise InputError(f"config must be a LocalConfig, got {type(config).__name__}")
     if not isinstance(world, World):
-        raise InputError(f"world must be a learch.world.World, got {type(world).__name__}")
+        raise InputError(f"world must be a learch.world.world.World, got {type(world).__name__}")
     xy = check_path(path_xy)
     h, origin = world.resolution, world.origin
     cells = polyline_to_cells(xy, h, origin, world.shape)

@@ -32,11 +32,9 @@ from pathlib import Path
 from typing import Any
 
 from learch.errors import InputError
+from learch.evaluation.metrics import METRICS, summarize
 from learch.fileio import write_text
-from learch.metrics import METRICS, summarize
-
-VERDICTS = ("reached", "stuck", "flipped", "timeout", "left_map", "unstable", "error")
-"""Rollout verdicts in the order tables list them: those of :mod:`sim.rollout` (a test checks)."""
+from sim.outcomes import VERDICTS
 
 METRIC_TITLES = {
     "precision": "precision",
@@ -46,7 +44,8 @@ METRIC_TITLES = {
     "modified_hausdorff_m": "modified Hausdorff (m)",
     "cost_ratio": "cost ratio",
 }
-"""Row titles of the learning metrics of :data:`learch.metrics.METRICS`; others keep their key."""
+"""Row titles of the learning metrics of :data:`learch.evaluation.metrics.METRICS`; others keep
+their key."""
 
 REPORT_NAME = "report.md"
 
@@ -65,13 +64,14 @@ def summarize_rollouts(
         Per planner (cost function) name, objects with ``verdict``, ``time_s`` (s) and
         ``energy_j`` (J), as :class:`sim.rollout.Rollout`.
     seed, n_boot :
-        Bootstrap settings of :func:`learch.metrics.summarize`.
+        Bootstrap settings of :func:`learch.evaluation.metrics.summarize`.
 
     Returns
     -------
     dict, JSON-safe
         Per planner ``{"n", "success_rate", "verdicts", "time_s", "energy_j"}``. ``verdicts``
-        counts every verdict of :data:`VERDICTS` (zeros included) and any other one met. The time
+        counts every verdict of :data:`sim.outcomes.VERDICTS` (zeros included) and any other one
+        met. The time
         and energy summaries are over the rollouts that reached their goal only (their ``n``);
         ``success_rate`` is ``None`` for a planner without rollouts.
 

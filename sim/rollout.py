@@ -3,7 +3,8 @@
 :func:`drive` builds (or takes) the scene of a world, refines the path around the small
 obstacles of its corridor (:mod:`sim.local`, unless ``DriveConfig.local`` is None), sets the
 robot down at the path's start facing along it, lets it settle, then runs pure pursuit
-(:mod:`sim.control`) at ``control_period`` until one verdict of :data:`VERDICTS` holds. The
+(:mod:`sim.control`) at ``control_period`` until one verdict of :data:`sim.outcomes.VERDICTS`
+holds. The
 checks run in this order at every control step:
 
 1. ``unstable``: MuJoCo raised a warning (it resets the state on a bad acceleration) or the state
@@ -16,8 +17,8 @@ checks run in this order at every control step:
    ``stuck_time`` seconds;
 6. ``timeout``: the time limit is spent.
 
-``error`` is the seventh verdict, given only by :func:`drive_batch` to a rollout whose worker
-raised or died.
+``error`` is the seventh verdict, given only by :func:`sim.batch.drive_batch` to a rollout whose
+worker raised or died. The verdicts and trace keys are defined once, in :mod:`sim.outcomes`.
 
 Vegetation acts through the force law of :class:`sim.scene.VegetationDrag`, applied to the
 chassis through ``xfrc_applied`` at ground level under its centre of mass (like a rolling
@@ -28,31 +29,21 @@ that is numerically stable and at every physics step where the vegetation is sti
 from __future__ import annotations
 
 import contextlib
-import dataclasses
-import hashlib
 import logging
 import math
-import os
-from collections.abc import Sequence
-from concurrent.futures import BrokenExecutor, Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
 from learch.errors import InputError
-from learch.world import World
+from learch.world.world import World
 from sim import constants as C
 from sim.control import PurePursuit, PursuitConfig, check_path, smooth_path
 from sim.local import LocalConfig, refine_path
+from sim.outcomes import TRACE_KEYS
 from sim.robot import RobotIds, pose_on_ground
 from sim.scene import VegetationDrag, build_scene, terrain_extent, vegetation_resistance
-
-VERDICTS = ("reached", "stuck", "flipped", "timeout", "left_map", "unstable", "error")
-"""Every verdict a :class:`Rollout` can carry."""
-
-TRACE_KEYS = ("t", "pos", "quat_wxyz", "speed", "tilt", "wheel_torque", "energy", "distance")
-"""Keys of :attr:`Rollout.trace`."""
 
 logger = logging.getLogger(__name__)
 
@@ -132,7 +123,8 @@ class DriveConfig:
 class Rollout:
     """The outcome of driving one path.
 
-    ``trace`` maps each of :data:`TRACE_KEYS` to an array sampled every ``record_period``:
+    ``trace`` maps each of :data:`sim.outcomes.TRACE_KEYS` to an array sampled every
+    ``record_period``:
     ``t (N,)`` s, ``pos (N, 3)`` m, ``quat_wxyz (N, 4)``, ``speed (N,)`` m/s (horizontal),
     ``tilt (N,)`` rad, ``wheel_torque (N, 4)`` N m (in :data:`sim.constants.WHEELS` order),
     ``energy (N,)`` J (cumulative actuator work, the integral of sum |torque * wheel speed|) and
@@ -141,7 +133,7 @@ class Rollout:
     """
 
     verdict: str
-    """One of :data:`VERDICTS`."""
+    """One of :data:`sim.outcomes.VERDICTS`."""
     time_s: float
     """Simulated time until the verdict, seconds."""
     distance_m: float
@@ -169,7 +161,7 @@ def empty_trace() -> dict[str, np.ndarray]:
     return {k: np.zeros((0, _TRACE_WIDTH[k]) if k in _TRACE_WIDTH else 0) for k in TRACE_KEYS}
 
 
-def _check_inside(world: World, xy: np.ndarray, margin: float) -> None:
+def check_inside(world: World, xy: np.ndarray, margin: float) -> None:
     xmin, ymin, xmax, ymax = terrain_extent(world)
     out = (
         (xy[:, 0] < xmin + margin)
@@ -209,7 +201,7 @@ def drive(
 
     Parameters
     ----------
-    world : learch.world.World
+    world : learch.world.world.World
     path_xy : (K, 2) float64, metres
         The path, K >= 2, every point inside the map. Unless ``config.local`` is None, it is
         first refined around the small obstacles of its corridor (:func:`sim.local.refine_path`).
@@ -234,9 +226,9 @@ def drive(
     if not isinstance(config, DriveConfig):
         raise InputError(f"config must be a DriveConfig, got {type(config).__name__}")
     if not isinstance(world, World):
-        raise InputError(f"world must be a learch.world.World, got {type(world).__name__}")
+        raise InputError(f"world must be a learch.world.world.World, got {type(world).__name__}")
     xy = check_path(path_xy)
-    _check_inside(world, xy, config.map_margin)
+    check_inside(world, xy, config.map_margin)
     model = (
         build_scene(world, loose_rocks=config.loose_rocks, seed=seed, visuals=False)
         if scene is None
@@ -449,123 +441,3 @@ class _Run:
 def error_rollout(message: str) -> Rollout:
     """The ``error`` verdict of a rollout whose worker failed, with an empty trace."""
     return Rollout("error", 0.0, 0.0, 0.0, message, empty_trace())
-
-
-# --- batches ---------------------------------------------------------------------------------
-
-_SCENES: dict[tuple, mujoco.MjModel] = {}
-"""Per-process cache of the last scene built by a batch worker, keyed by world and scene seed."""
-
-
-def world_key(world: World) -> str:
-    """A digest of everything in ``world`` that shapes its scene (hex string)."""
-    h = hashlib.blake2b(digest_size=16)
-    h.update(repr((world.resolution, world.origin, world.world_id)).encode())
-    for f in dataclasses.fields(world):
-        value = getattr(world, f.name)
-        if isinstance(value, np.ndarray):
-            h.update(f.name.encode())
-            h.update(np.ascontiguousarray(value).tobytes())
-    return h.hexdigest()
-
-
-def _drive_task(world: World, key: str, path: np.ndarray, config: DriveConfig, seed: int):
-    """One rollout of a batch, in a worker: reuse the worker's scene of this world if any."""
-    cache = (key, config.loose_rocks, seed)
-    scene = _SCENES.get(cache)
-    if scene is None:
-        _SCENES.clear()
-        scene = _SCENES[cache] = build_scene(
-            world, loose_rocks=config.loose_rocks, seed=seed, visuals=False
-        )
-    return drive(world, path, config, seed, scene=scene)
-
-
-def _failure(exc: BaseException) -> Rollout:
-    return error_rollout(f"worker failed: {type(exc).__name__}: {exc}")
-
-
-def drive_batch(
-    world: World,
-    paths: Sequence[np.ndarray],
-    config: DriveConfig | None = None,
-    executor: Executor | None = None,
-    seed: int = 0,
-) -> list[Rollout]:
-    """Drive every path of ``paths`` on ``world``, in parallel; one :class:`Rollout` each, in order.
-
-    Parameters
-    ----------
-    world : learch.world.World
-    paths : sequence of (K, 2) float64 arrays, metres
-    config : DriveConfig, optional
-        Shared by every rollout.
-    executor : concurrent.futures.Executor, optional
-        Where the rollouts run: any executor (a process pool, Dask's ``Client.get_executor()``,
-        a thread pool, ...). None runs a process pool over all cores, shut down on return.
-    seed : int
-        Scene seed, the same for every rollout, so that ``drive_batch(w, ps)[i]`` equals
-        ``drive(w, ps[i])``.
-
-    Returns
-    -------
-    list of Rollout
-        A rollout whose worker raised gets the ``error`` verdict and the exception as its
-        message. When a worker process dies, which breaks a process pool and every rollout
-        pending on it, each broken rollout is run again alone in a fresh process; one that
-        kills that process too gets ``error``. The batch itself never fails on a worker.
-
-    Raises
-    ------
-    InputError
-        If a path is malformed or leaves the map (checked before anything runs).
-    """
-    config = DriveConfig() if config is None else config
-    if not isinstance(config, DriveConfig):
-        raise InputError(f"config must be a DriveConfig, got {type(config).__name__}")
-    checked = []
-    for i, p in enumerate(paths):
-        xy = check_path(p, f"paths[{i}]")
-        try:
-            _check_inside(world, xy, config.map_margin)
-        except InputError as exc:
-            raise InputError(f"paths[{i}]: {exc}") from None
-        checked.append(xy)
-    if not checked:
-        return []
-    key = world_key(world)
-    own = executor is None
-    if own:
-        executor = ProcessPoolExecutor(max_workers=min(len(checked), os.cpu_count() or 1))
-    context = getattr(executor, "_mp_context", None)
-    results: list[Rollout | None] = [None] * len(checked)
-    broken: list[int] = []
-    try:
-        futures = []
-        for xy in checked:
-            try:
-                futures.append(executor.submit(_drive_task, world, key, xy, config, seed))
-            except BrokenExecutor:
-                futures.append(None)
-        for i, future in enumerate(futures):
-            try:
-                if future is None:
-                    raise BrokenExecutor("executor broken before submission")
-                results[i] = future.result()
-            except BrokenExecutor:
-                broken.append(i)
-            except Exception as exc:
-                results[i] = _failure(exc)
-    finally:
-        if own:
-            executor.shutdown(wait=True, cancel_futures=True)
-    for i in broken:
-        logger.warning("rollout %d: its worker process died; running it again alone", i)
-        with ProcessPoolExecutor(max_workers=1, mp_context=context) as alone:
-            try:
-                results[i] = alone.submit(
-                    _drive_task, world, key, checked[i], config, seed
-                ).result()
-            except Exception as exc:
-                results[i] = _failure(exc)
-    return results

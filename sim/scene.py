@@ -32,7 +32,7 @@ from scipy import ndimage
 
 from learch.errors import InputError
 from learch.fileio import atomic_write, write_text
-from learch.world import World
+from learch.world.world import World
 from sim import constants as C
 from sim.robot import attach_robot
 
@@ -208,7 +208,7 @@ def scene_spec(
 ) -> mujoco.MjSpec:
     """The scene of ``world`` as an uncompiled :class:`mujoco.MjSpec` (see :func:`build_scene`)."""
     if not isinstance(world, World):
-        raise InputError(f"world must be a learch.world.World, got {type(world).__name__}")
+        raise InputError(f"world must be a learch.world.world.World, got {type(world).__name__}")
     loose_rocks = float(loose_rocks)
     if not 0.0 <= loose_rocks <= 1.0:
         raise InputError(f"loose_rocks must be a fraction in [0, 1], got {loose_rocks!r}")
@@ -243,7 +243,7 @@ def build_scene(
 
     Parameters
     ----------
-    world : learch.world.World
+    world : learch.world.world.World
         The ground truth: elevation, rocks, plants and grass.
     loose_rocks : float in [0, 1]
         Fraction of the rocks, drawn with ``seed``, that are free bodies instead of fixed ones.

@@ -36,12 +36,9 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import mannwhitneyu, spearmanr, wilcoxon
 
-from learch.aerial import render_aerial
-from learch.annotate import annotate
-from learch.demos import generate_demos
-from learch.evaluation import evaluate_model
-from learch.features import FEATURE_SPACES, Normalizer, compute_features, n_features
-from learch.figures import (
+from learch.demonstrations.expert import generate_demos
+from learch.evaluation.evaluate import evaluate_model
+from learch.evaluation.figures import (
     cost_difference_figure,
     cost_maps_figure,
     grid_extent,
@@ -49,11 +46,15 @@ from learch.figures import (
     training_curves_figure,
 )
 from learch.fileio import write_json, write_text
-from learch.generate import generate_world
-from learch.planner import cells_to_polyline
-from learch.regressors import MLPConfig, make_regressor
-from learch.train import FeatureMap, TrainConfig, train
-from learch.truecost import true_cost
+from learch.learning.regressors import MLPConfig, make_regressor
+from learch.learning.train import FeatureMap, TrainConfig, train
+from learch.names import FEATURE_SPACES
+from learch.planning.planner import cells_to_polyline
+from learch.terrain.annotate import annotate
+from learch.terrain.features import Normalizer, compute_features, n_features
+from learch.terrain.truecost import true_cost
+from learch.world.aerial import render_aerial
+from learch.world.generate import generate_world
 
 log = logging.getLogger("reproduce_paper")
 
@@ -71,7 +72,7 @@ class Setup:
     cell_size: float = 4.0
     """Cell edge, metres (the paper's 4 m: a 50 x 50 grid)."""
     kind: str = "mixed"
-    """World preset of :func:`learch.generate.generate_world`."""
+    """World preset of :func:`learch.world.generate.generate_world`."""
     train_worlds: int = 4
     """Number of training worlds (seeds 0, 1, ...)."""
     test_worlds: int = 4

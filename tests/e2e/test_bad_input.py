@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from learch.fileio import save_npz
-from learch.world import load_world, save_world
+from learch.world.world import load_world, save_world
 
 ENV = {**os.environ, "MUJOCO_GL": "egl"}
 
@@ -197,7 +197,7 @@ def test_model_for_another_feature_space(tmp_path, world_file, trained):
 
 
 def test_start_or_goal_inside_an_impassable_area(tmp_path, world_file, trained):
-    from learch.truecost import true_cost
+    from learch.terrain.truecost import true_cost
 
     model, _ = trained
     world = load_world(world_file)

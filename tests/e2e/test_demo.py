@@ -81,7 +81,7 @@ def test_bad_settings_are_one_line_errors_before_any_work(tmp_path):
 
 def test_demo_config_quick_is_smaller_and_validated():
     from learch.errors import InputError
-    from sim.demo import DemoConfig
+    from sim.pipeline import DemoConfig
 
     full, quick = DemoConfig(), DemoConfig.quick()
     assert quick.train_demos < full.train_demos and quick.rollouts < full.rollouts

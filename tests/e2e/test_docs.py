@@ -32,7 +32,7 @@ def test_ci_runs_the_readme_test_command():
 
 def test_every_command_module_is_documented_in_architecture():
     arch = (ROOT / "docs" / "architecture.md").read_text()
-    from sim.cli import COMMAND_MODULES
+    from sim.cli.main import COMMAND_MODULES
 
     for module in COMMAND_MODULES:
         assert module.rsplit(".", 1)[1] in arch

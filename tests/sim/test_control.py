@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from learch.errors import InputError
-from learch.world import World
+from learch.world.world import World
 from sim import constants as C
 from sim.control import PurePursuit, PursuitConfig, diff_drive, smooth_path
 

@@ -9,8 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from learch.errors import InputError
-from learch.paths import polyline_to_cells
-from learch.world import World
+from learch.planning.paths import polyline_to_cells
+from learch.world.world import World
 from sim.local import LocalConfig, obstacle_cost, refine_path
 from sim.rollout import DriveConfig, drive
 from sim.scene import vegetation_resistance
@@ -188,7 +188,7 @@ def test_bad_inputs_are_rejected():
 
 
 def test_simulate_cli_refines_unless_told_not_to(tmp_path):
-    from learch.world import save_world
+    from learch.world.world import save_world
     from sim.cli import main
 
     save_world(ROCK, tmp_path / "w.npz")

@@ -10,8 +10,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from learch.errors import InputError
+from learch.evaluation.metrics import METRICS, summarize
 from learch.fileio import write_json
-from learch.metrics import METRICS, summarize
 from sim.report import (
     VERDICTS,
     format_number,
@@ -217,12 +217,6 @@ def test_format_number_special_values():
         "n/a",
         "-inf",
     ]
-
-
-def test_verdict_columns_are_the_rollout_verdicts():
-    from sim.rollout import VERDICTS as ROLLOUT_VERDICTS
-
-    assert VERDICTS == ROLLOUT_VERDICTS
 
 
 def test_figure_lists_and_top_level_settings_are_accepted(run_dir):

@@ -12,8 +12,10 @@ import pytest
 
 import sim.rollout
 from learch.errors import InputError
-from learch.world import World
-from sim.rollout import TRACE_KEYS, VERDICTS, DriveConfig, drive, drive_batch
+from learch.world.world import World
+from sim.batch import drive_batch
+from sim.outcomes import TRACE_KEYS, VERDICTS
+from sim.rollout import DriveConfig, drive
 from sim.scene import build_scene
 
 N = 60  # 30 m at 0.5 m
@@ -137,7 +139,11 @@ def test_timeout_and_unstable_verdicts():
     scene = build_scene(FLAT, visuals=False)
     scene.actuator_gainprm[0, 0] = np.nan  # a broken model: NaN wheel torque
     r = drive(FLAT, STRAIGHT, scene=scene)
-    assert r.verdict == "unstable" and "BADQACC" in r.message
+    assert r.verdict == "unstable"
+    # Which warning MuJoCo raises for a NaN torque is the engine's choice (BADQACC in 3.x,
+    # BADQPOS in 4.x); the verdict's message must name one of its "bad state" warnings.
+    bad_state = [n for n in dir(mujoco.mjtWarning) if n.startswith("mjWARN_BAD")]
+    assert any(name in r.message for name in bad_state), r.message
     assert set(VERDICTS) >= {"reached", "stuck", "flipped", "timeout", "left_map", "unstable"}
 
 
@@ -216,7 +222,7 @@ def test_a_dead_worker_process_does_not_kill_the_batch(monkeypatch):
 
 
 def test_simulate_cli_writes_the_run_folder(tmp_path):
-    from learch.world import save_world
+    from learch.world.world import save_world
     from sim.cli import main
 
     save_world(FLAT, tmp_path / "w.npz")

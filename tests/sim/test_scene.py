@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from learch.errors import InputError
-from learch.world import World
+from learch.world.world import World
 from sim import constants as C
 from sim.robot import RobotIds, pose_on_ground
 from sim.scene import (
@@ -55,7 +55,7 @@ def _hills() -> World:
 
 
 def _generated(kind: str):
-    from learch.generate import generate_world
+    from learch.world.generate import generate_world
 
     return lambda: generate_world(3, size_m=30.0, kind=kind)
 

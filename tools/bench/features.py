@@ -27,12 +27,13 @@ from pathlib import Path
 
 import numpy as np
 
-from learch.aerial import render_aerial
-from learch.annotate import annotate
-from learch.cells import cell_stats
-from learch.features import FEATURE_SPACES, compute_features
 from learch.fileio import write_json
-from learch.generate import generate_world
+from learch.names import FEATURE_SPACES
+from learch.terrain.annotate import annotate
+from learch.terrain.cells import cell_stats
+from learch.terrain.features import compute_features
+from learch.world.aerial import render_aerial
+from learch.world.generate import generate_world
 
 HERE = Path(__file__).resolve().parent
 

@@ -2,7 +2,7 @@
 
 Measures, on random cost grids ``1 + U[0, 1)`` (seeded), one query from corner to corner:
 
-- median wall time of ``learch.planner.plan`` (A*, the default, and Dijkstra) and of
+- median wall time of ``learch.planning.planner.plan`` (A*, the default, and Dijkstra) and of
   ``MCP_Geometric(cost).find_costs(start, end)`` plus its ``traceback`` (the same edge
   convention, so the optimal costs must agree), at 64², 256², 1024² and 2048²;
 - the paper's scale: 50 × 50 per-query time of ``plan`` and of ``plan_many``;
@@ -33,7 +33,7 @@ import skimage
 from skimage.graph import MCP_Geometric
 
 from learch.fileio import write_json
-from learch.planner import plan, plan_many
+from learch.planning.planner import plan, plan_many
 
 HERE = Path(__file__).resolve().parent
 REPEATS = {64: 21, 256: 11, 1024: 7, 2048: 3}
@@ -195,7 +195,8 @@ def bench_memory(rng, n: int) -> dict:
 
 
 _FIRST_CALL = (
-    "import time; t = time.perf_counter(); import numpy as np; from learch.planner import plan; "
+    "import time; t = time.perf_counter(); import numpy as np; "
+    "from learch.planning.planner import plan; "
     "plan(np.ones((8, 8)), (0, 0), (7, 7)); print(time.perf_counter() - t)"
 )
 

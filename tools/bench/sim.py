@@ -18,7 +18,7 @@ Usage::
    the rate of the whole rollout loop (controller, vegetation force and verdict checks
    included) are reported.
 2. **A batch of long rollouts.** ``--rollouts`` paths of about 200 m, planned on the world's true
-   cost between random far-apart cells, are driven with :func:`sim.rollout.drive_batch` over a
+   cost between random far-apart cells, are driven with :func:`sim.batch.drive_batch` over a
    process pool of ``--workers``; the wall time, the workers' CPU time and the verdicts are
    reported (on a shared machine, CPU time / workers is the wall time the batch would take on
    free cores).
@@ -49,12 +49,13 @@ import mujoco
 import numpy as np
 
 from learch.fileio import write_json
-from learch.generate import generate_world
-from learch.paths import cells_to_polyline
-from learch.planner import plan_many
-from learch.truecost import true_cost
-from learch.world import World
-from sim.rollout import DriveConfig, drive, drive_batch
+from learch.planning.paths import cells_to_polyline
+from learch.planning.planner import plan_many
+from learch.terrain.truecost import true_cost
+from learch.world.generate import generate_world
+from learch.world.world import World
+from sim.batch import drive_batch
+from sim.rollout import DriveConfig, drive
 from sim.scene import build_scene
 
 CELL = 4.0

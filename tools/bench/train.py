@@ -1,4 +1,5 @@
-"""Benchmark of LEARCH training (:func:`learch.train.train`) and of its Levenberg–Marquardt fit.
+"""Benchmark of LEARCH training (:func:`learch.learning.train.train`) and of its
+Levenberg–Marquardt fit.
 
 Workloads:
 
@@ -9,7 +10,8 @@ Workloads:
 - **512²**: 100 demonstrations on one 512 m world with 1 m cells (a 512 × 512 grid), a few
   iterations; seconds per iteration. Target: under 5 s.
 - **LM against scipy**: one weighted fit of the size LEARCH makes at the paper's scale
-  (3000 cells, 3 features, 5 hidden units, sign targets) by :func:`learch.lm.fit_module` (with
+  (3000 cells, 3 features, 5 hidden units, sign targets) by :func:`learch.learning.lm.fit_module`
+  (with
   the training default of 50 iterations, and with 500) and by
   ``scipy.optimize.least_squares(method="lm")`` (MINPACK, finite-difference Jacobian, default
   tolerances) from the same start; wall times and final losses side by side.
@@ -41,12 +43,12 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 
-from learch.demos import generate_demos  # noqa: E402
+from learch.demonstrations.tracks import generate_demos  # noqa: E402
 from learch.fileio import write_json  # noqa: E402
-from learch.generate import generate_world  # noqa: E402
-from learch.lm import LMConfig, fit_module, flat_parameters  # noqa: E402
-from learch.regressors import MLPConfig, MLPRegressor  # noqa: E402
-from learch.train import FeatureMap, TrainConfig, train  # noqa: E402
+from learch.learning.lm import LMConfig, fit_module, flat_parameters  # noqa: E402
+from learch.learning.regressors import MLPConfig, MLPRegressor  # noqa: E402
+from learch.learning.train import FeatureMap, TrainConfig, train  # noqa: E402
+from learch.world.generate import generate_world  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 

@@ -1,0 +1,2 @@
+"""Demonstrations: track records and their files (:mod:`.tracks`) and the synthetic expert
+(:mod:`.expert`)."""

@@ -1,0 +1,22 @@
+"""The names shared across the project, defined once and free of dependencies.
+
+Library modules, the CLI's option choices and the experiment driver all read these tuples, so
+``roughnav --help`` lists them without importing torch or numba.
+
+>>> "geometric" in FEATURE_SPACES and "exponentiated" in RULES
+True
+"""
+
+__all__ = ["FEATURE_SPACES", "REGRESSORS", "RULES", "WORLD_KINDS"]
+
+FEATURE_SPACES = ("hybrid", "geometric5", "geometric")
+"""Feature spaces of :func:`learch.terrain.features.compute_features`."""
+
+RULES = ("paper", "exponentiated")
+"""The LEARCH update rules of :class:`learch.learning.costmodel.CostModel`."""
+
+REGRESSORS = ("mlp-lm", "mlp-adam", "linear")
+"""Regressors of :func:`learch.learning.regressors.make_regressor`."""
+
+WORLD_KINDS = ("flat", "slopes", "rubble", "vegetation", "mixed")
+"""World presets of :func:`learch.world.generate.generate_world`."""

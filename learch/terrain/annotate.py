@@ -1,0 +1,285 @@
+"""The annotator: a world becomes the per-cell map a person would code from its aerial image.
+
+The paper's maps were coded by hand, cell by cell, with vegetation density, rubble present or
+not, and slope steepness. :func:`annotate` codes them from the ground truth instead, through
+:func:`learch.terrain.cells.cell_stats`, and adds the entity parameters of each cell (ground plane,
+vegetation sphere, rubble sphere, all in the cell-local frame) that the geometric feature
+spaces are built from. :class:`AnnotatorNoise` optionally imitates a person: seeded errors, then
+quantisation to the coarse steps a person would use.
+
+Coding rules (noise-free):
+
+- ``vegetation`` is the cell's mean vegetation density (grass and canopies), in [0, 1];
+- ``rubble`` is 1 where rocks cover at least :data:`RUBBLE_MIN_COVER` of the cell or stand at
+  least :data:`RUBBLE_MIN_HEIGHT` tall in it, else 0. Where ``rubble`` is 0 the rubble sphere is
+  the point at the local origin (radius 0), so the two codings agree;
+- ``slope`` is the angle of the cell's best-fit ground plane, rad.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from learch.errors import FormatError, InputError
+from learch.fileio import load_npz, save_npz
+from learch.grid import check_cell_size
+from learch.terrain.cells import CellStats, cell_stats
+from learch.world.world import World
+
+RUBBLE_MIN_COVER = 0.03
+"""Rock cover (fraction of the cell) from which a cell is coded as rubble."""
+RUBBLE_MIN_HEIGHT = 0.3
+"""Rock height (m) from which a cell is coded as rubble, whatever its cover."""
+ANNOTATIONS_FORMAT = "roughnav.annotations"
+ANNOTATIONS_VERSION = 1
+
+_ARRAYS = (
+    "vegetation",
+    "rubble",
+    "slope",
+    "plane_normal",
+    "plane_d",
+    "veg_center",
+    "veg_radius",
+    "rubble_center",
+    "rubble_radius",
+)
+
+
+@dataclass(frozen=True)
+class AnnotatorNoise:
+    """Errors of a human annotator; each is applied independently per cell, then quantised."""
+
+    vegetation_std: float = 0.1
+    """Standard deviation of the vegetation density error (density units)."""
+    vegetation_step: float = 0.1
+    """Quantisation step of the coded density (0 for none)."""
+    rubble_flip: float = 0.05
+    """Probability that a cell's rubble flag is coded wrongly."""
+    slope_std: float = 0.05
+    """Standard deviation of the slope error, rad (about 3 degrees)."""
+    slope_step: float = float(np.radians(5.0))
+    """Quantisation step of the coded slope, rad (0 for none)."""
+    position_std: float = 0.2
+    """Standard deviation of each coordinate of the sphere centres, m."""
+    radius_rel_std: float = 0.1
+    """Relative standard deviation of the sphere radii."""
+
+    def __post_init__(self) -> None:
+        for name in (
+            "vegetation_std",
+            "vegetation_step",
+            "slope_std",
+            "slope_step",
+            "position_std",
+            "radius_rel_std",
+        ):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value < 0:
+                raise InputError(f"AnnotatorNoise.{name} must be a finite number >= 0, got {value}")
+        if not 0.0 <= self.rubble_flip <= 1.0:
+            raise InputError(
+                f"AnnotatorNoise.rubble_flip must lie in [0, 1], got {self.rubble_flip}"
+            )
+
+
+@dataclass(frozen=True, eq=False)
+class Annotations:
+    """Per-cell coded map; ``(R, C)`` float64 arrays unless stated, entities in cell-local frames.
+
+    A cell-local frame has its origin at the cell centre, at the mean ground height of the
+    cell, and the world's axes (x east, y north, z up).
+    """
+
+    vegetation: np.ndarray
+    """Vegetation density in [0, 1]."""
+    rubble: np.ndarray
+    """Rubble present: 0.0 or 1.0."""
+    slope: np.ndarray
+    """Slope steepness, rad."""
+    plane_normal: np.ndarray
+    """(R, C, 3) unit normal of the ground plane, n_z > 0."""
+    plane_d: np.ndarray
+    """Distance of the ground plane from the local origin, m."""
+    veg_center: np.ndarray
+    """(R, C, 3) centre of the vegetation sphere, m."""
+    veg_radius: np.ndarray
+    """Radius of the vegetation sphere, m (0: no vegetation)."""
+    rubble_center: np.ndarray
+    """(R, C, 3) centre of the rubble sphere, m."""
+    rubble_radius: np.ndarray
+    """Radius of the rubble sphere, m (0: no rubble)."""
+    cell_size: float = 4.0
+    """Cell edge, metres."""
+    origin: tuple[float, float] = (0.0, 0.0)
+    """South-west corner of the grid, metres."""
+    world_id: str = "world"
+    """Id of the annotated world."""
+
+    def __post_init__(self) -> None:
+        slope = np.asarray(self.slope)
+        if slope.ndim != 2:
+            raise InputError(f"Annotations.slope must be (R, C), got shape {slope.shape}")
+        for name in _ARRAYS:
+            value = np.array(getattr(self, name), dtype=np.float64)
+            want = (*slope.shape, 3) if name.endswith(("center", "normal")) else slope.shape
+            if value.shape != want:
+                raise InputError(f"Annotations.{name} has shape {value.shape}, expected {want}")
+            if not np.all(np.isfinite(value)):
+                raise InputError(f"Annotations.{name} holds NaN or infinite values")
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        if self.vegetation.size and (self.vegetation.min() < 0 or self.vegetation.max() > 1):
+            raise InputError("Annotations.vegetation must lie in [0, 1]")
+        if not np.all((self.rubble == 0) | (self.rubble == 1)):
+            raise InputError("Annotations.rubble must be 0 or 1")
+        for name in ("veg_radius", "rubble_radius"):
+            if np.any(getattr(self, name) < 0):
+                raise InputError(f"Annotations.{name} must be >= 0 m")
+        object.__setattr__(self, "cell_size", check_cell_size(self.cell_size))
+        object.__setattr__(self, "origin", tuple(float(v) for v in self.origin))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(R, C), the number of cell rows and columns."""
+        return self.slope.shape
+
+
+def annotate(
+    world: World,
+    cell_size: float = 4.0,
+    noise: AnnotatorNoise | None = None,
+    seed: int | None = None,
+) -> Annotations:
+    """Code ``world`` into per-cell annotations.
+
+    Parameters
+    ----------
+    world : World
+    cell_size : float
+        Cell edge, metres; a whole multiple of the resolution that divides the map.
+    noise : AnnotatorNoise, optional
+        Imitate a person; None codes the ground truth exactly.
+    seed : int, optional
+        Seed of the noise (0 when ``noise`` is given without one); unused without noise.
+
+    Returns
+    -------
+    Annotations
+
+    Examples
+    --------
+    >>> y = (np.arange(8) + 0.5) * 0.5
+    >>> w = World(elevation=np.repeat(0.5 * y[:, None], 8, axis=1), resolution=0.5)
+    >>> a = annotate(w, cell_size=2.0)
+    >>> a.shape, round(float(np.degrees(a.slope[0, 0])), 4), float(a.rubble.max())
+    ((2, 2), 26.5651, 0.0)
+    """
+    stats = cell_stats(world, cell_size)
+    return annotate_stats(stats, world.world_id, noise=noise, seed=seed)
+
+
+def annotate_stats(
+    stats: CellStats,
+    world_id: str = "world",
+    noise: AnnotatorNoise | None = None,
+    seed: int | None = None,
+) -> Annotations:
+    """:func:`annotate` from already computed :class:`learch.terrain.cells.CellStats`."""
+    rubble = (stats.rock_cover >= RUBBLE_MIN_COVER) | (stats.rock_height_max >= RUBBLE_MIN_HEIGHT)
+    coded = {
+        "vegetation": stats.veg_density.copy(),
+        "rubble": rubble.astype(np.float64),
+        "slope": stats.slope.copy(),
+        "plane_normal": stats.plane_normal.copy(),
+        "plane_d": stats.plane_d.copy(),
+        "veg_center": stats.veg_center.copy(),
+        "veg_radius": stats.veg_radius.copy(),
+        "rubble_center": np.where(rubble[..., None], stats.rubble_center, 0.0),
+        "rubble_radius": np.where(rubble, stats.rubble_radius, 0.0),
+    }
+    if noise is not None:
+        _add_noise(coded, stats, noise, np.random.default_rng(0 if seed is None else seed))
+    return Annotations(
+        **coded, cell_size=stats.cell_size, origin=stats.origin, world_id=str(world_id)
+    )
+
+
+def _quantise(x: np.ndarray, step: float) -> np.ndarray:
+    return np.round(np.round(x / step) * step, 12) if step > 0 else x
+
+
+def _add_noise(
+    coded: dict[str, np.ndarray], stats: CellStats, noise: AnnotatorNoise, rng: np.random.Generator
+) -> None:
+    shape = stats.shape
+    veg = coded["vegetation"] + noise.vegetation_std * rng.standard_normal(shape)
+    coded["vegetation"] = np.clip(_quantise(np.clip(veg, 0, 1), noise.vegetation_step), 0, 1)
+
+    true_rubble = coded["rubble"] > 0
+    rubble = true_rubble ^ (rng.random(shape) < noise.rubble_flip)
+    # A cell wrongly coded as rubble gets the mass sphere of one small rock at its centre: a
+    # hemisphere of RUBBLE_MIN_HEIGHT, volume (2/3) pi h^3, so radius h / cbrt(2), at h / 2.
+    invented = rubble & ~true_rubble
+    small = RUBBLE_MIN_HEIGHT / np.cbrt(2.0)
+    radius = np.where(invented, small, np.where(rubble, coded["rubble_radius"], 0.0))
+    centre = np.where(invented[..., None], [0.0, 0.0, RUBBLE_MIN_HEIGHT / 2], 0.0)
+    centre = np.where((rubble & true_rubble)[..., None], coded["rubble_center"], centre)
+    coded["rubble"] = rubble.astype(np.float64)
+
+    slope = coded["slope"] + noise.slope_std * rng.standard_normal(shape)
+    slope = np.clip(_quantise(np.abs(slope), noise.slope_step), 0.0, np.radians(89.0))
+    n = coded["plane_normal"]
+    azimuth = np.arctan2(n[..., 1], n[..., 0])
+    coded["slope"] = slope
+    coded["plane_normal"] = np.stack(
+        [np.sin(slope) * np.cos(azimuth), np.sin(slope) * np.sin(azimuth), np.cos(slope)], axis=-1
+    )
+
+    for name, c, r in (
+        ("veg", coded["veg_center"], coded["veg_radius"]),
+        ("rubble", centre, radius),
+    ):
+        present = r > 0
+        jitter = noise.position_std * rng.standard_normal((*shape, 3))
+        scale = np.maximum(1.0 + noise.radius_rel_std * rng.standard_normal(shape), 0.0)
+        coded[f"{name}_center"] = np.where(present[..., None], c + jitter, c)
+        coded[f"{name}_radius"] = r * scale
+
+
+def save_annotations(annotations: Annotations, path: str | os.PathLike) -> None:
+    """Atomically write ``annotations`` to an ``.npz`` (format ``roughnav.annotations`` v1)."""
+    meta = {
+        "format": ANNOTATIONS_FORMAT,
+        "version": ANNOTATIONS_VERSION,
+        "cell_size": annotations.cell_size,
+        "origin": list(annotations.origin),
+        "world_id": annotations.world_id,
+        "units": {"length": "m", "angle": "rad", "density": "1"},
+    }
+    save_npz(path, {name: getattr(annotations, name) for name in _ARRAYS}, meta)
+
+
+def load_annotations(path: str | os.PathLike) -> Annotations:
+    """Read annotations written by :func:`save_annotations`; errors name the file and field."""
+    arrays, meta = load_npz(path)
+    if meta.get("format") != ANNOTATIONS_FORMAT or meta.get("version") != ANNOTATIONS_VERSION:
+        raise FormatError(
+            f"{path}: field format/version: expected {ANNOTATIONS_FORMAT!r} v"
+            f"{ANNOTATIONS_VERSION}, got {meta.get('format')!r} v{meta.get('version')!r}"
+        )
+    missing = [name for name in _ARRAYS if name not in arrays]
+    if missing:
+        raise FormatError(f"{path}: field {missing[0]}: missing")
+    try:
+        return Annotations(
+            **{name: arrays[name] for name in _ARRAYS},
+            cell_size=meta.get("cell_size", 4.0),
+            origin=tuple(meta.get("origin", (0.0, 0.0))),
+            world_id=str(meta.get("world_id", "world")),
+        )
+    except (InputError, TypeError, ValueError) as exc:
+        raise FormatError(f"{path}: {exc}") from None

@@ -1,0 +1,2 @@
+"""Worlds: the ground truth at 0.5 m (:mod:`.world`), its generator (:mod:`.generate`), DEM
+import (:mod:`.dem`) and the aerial image (:mod:`.aerial`)."""

@@ -1,0 +1,281 @@
+"""Real elevation as worlds: ``.npz`` DEMs and 16-bit PNG/TIFF heightmaps, resampled.
+
+Sources
+-------
+- ``.npz``: an elevation array under one of :data:`ELEVATION_KEYS` and, optionally, its spacing
+  under ``dx``/``dy`` (or ``spacing``/``pixel_size``/``resolution``, or the ``resolution`` of
+  the JSON metadata of a roughnav ``.npz``). When the file also carries
+  geographic bounds ``xmin, xmax, ymin, ymax`` (longitude and latitude in degrees) and a spacing
+  below 0.01, the spacing is read as degrees and converted to metres on the mean Earth sphere:
+  ``dy_m = dy * R pi / 180`` and ``dx_m = dx * R pi / 180 * cos(latitude)`` at the mid
+  latitude, ``R =`` :data:`EARTH_RADIUS`. matplotlib's sample ``jacksboro_fault_dem.npz`` is
+  such a file: 344 x 403 samples of 3 arc-seconds, about 92.7 m north-south by 74.5 m east-west,
+  elevation in metres.
+- images (``.png``, ``.tif``, ``.tiff``): one channel of 8 or 16 bits (or a float TIFF), read
+  with OpenCV, times ``vertical_scale`` metres per pixel unit. Their pixel size defaults to the
+  target resolution.
+
+Both are taken to be in raster order, row 0 at the *northern* edge, as GIS rasters and images
+are; they are flipped to the project's convention (row 0 south). A roughnav world file (whose
+metadata says ``roughnav.world``) is already in that order and keeps it. The imported world's origin
+is its south-west corner, (0, 0) unless given.
+
+Resampling and slopes
+---------------------
+The source is resampled bilinearly onto the world's sample grid; when the target is coarser, it
+is first filtered with a centred box of about the ratio of the spacings (the next odd number
+of samples), so that the coarse samples are averages, not aliased picks. Slopes are gradients,
+height over horizontal distance, so the horizontal scale matters:
+
+- Declaring a spacing ``s'`` for a source whose true spacing is ``s`` multiplies every gradient
+  by ``s / s'``: ``tan(theta') = (s / s') tan(theta)``. A 90 m DEM read as 0.5 m pixels is 180x
+  steeper, and almost everything in it becomes a cliff. The vertical scale acts directly:
+  gradients are proportional to ``vertical_scale``.
+- Resampling at the *true* scale keeps the slopes of features longer than both spacings and
+  smooths those shorter than the coarser spacing: slopes measured on a coarse grid are lower
+  than the ground's (a 90 m DEM knows hillsides, not banks). On ``jacksboro_fault_dem.npz``
+  the mean sample slope is 13.3 deg at its own 74 x 93 m spacing, 13.3 deg resampled to
+  50 m, 12.5 deg at 100 m and 10.3 deg at 200 m. Upsampling adds no detail: bilinear
+  interpolation is linear along x and along y between source samples, so it adds no slope
+  the source did not have.
+- Cell slopes (:mod:`learch.terrain.cells`) are those of the plane fitted over a cell, an average
+  over
+  the cell: they are lower than, or equal to, the steepest sample-scale slope inside it.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from learch.errors import FormatError, InputError
+from learch.fileio import load_npz
+from learch.grid import check_cell_size
+from learch.world.world import World
+
+ELEVATION_KEYS = ("elevation", "z", "dem", "height", "heights", "heightmap")
+"""Array names searched, in order, for the elevation of an ``.npz`` DEM."""
+EARTH_RADIUS = 6371008.8
+"""Mean Earth radius (m), for DEMs spaced in degrees."""
+IMAGE_SUFFIXES = (".png", ".tif", ".tiff")
+MAX_SAMPLES = 4096 * 4096
+"""Largest resampled grid (samples) :func:`import_heightmap` builds."""
+
+
+def read_heightmap(
+    path: str | os.PathLike,
+    pixel_size: float | tuple[float, float] | None = None,
+    vertical_scale: float | None = None,
+) -> tuple[np.ndarray, tuple[float, float]]:
+    """Read a DEM or heightmap file.
+
+    Parameters
+    ----------
+    path : path-like
+        ``.npz`` DEM, or ``.png``/``.tif``/``.tiff`` heightmap.
+    pixel_size : float or (float, float), optional
+        Source spacing ``(dx, dy)`` in metres; overrides what the file says. Required for images
+        unless the caller supplies a default.
+    vertical_scale : float, optional
+        Metres per stored unit (default 1).
+
+    Returns
+    -------
+    elevation : (H, W) float64, metres, row 0 south
+    spacing : (dx, dy) metres
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: file does not exist")
+    scale = 1.0 if vertical_scale is None else _positive(vertical_scale, "vertical_scale", path)
+    suffix = path.suffix.lower()
+    if suffix == ".npz":
+        raw, spacing = _read_npz(path)
+    elif suffix in IMAGE_SUFFIXES:
+        raw, spacing = _read_image(path), None
+    else:
+        raise FormatError(f"{path}: not a heightmap (expected .npz, {', '.join(IMAGE_SUFFIXES)})")
+    if pixel_size is not None:
+        dx, dy = np.broadcast_to(np.asarray(pixel_size, dtype=np.float64), (2,))
+        spacing = (_positive(dx, "pixel_size", path), _positive(dy, "pixel_size", path))
+    if spacing is None:
+        raise InputError(f"{path}: field pixel_size: the file gives no spacing; pass pixel_size")
+    if raw.ndim != 2 or min(raw.shape) < 2:
+        raise FormatError(f"{path}: field elevation: expected a 2-D array, got shape {raw.shape}")
+    elevation = raw.astype(np.float64) * scale
+    if not np.all(np.isfinite(elevation)):
+        bad = int(np.count_nonzero(~np.isfinite(elevation)))
+        raise InputError(f"{path}: field elevation: {bad} NaN or infinite values")
+    return np.ascontiguousarray(elevation), spacing
+
+
+def _positive(value: float, name: str, path: Path) -> float:
+    value = float(value)
+    if not np.isfinite(value) or value <= 0:
+        raise InputError(f"{path}: field {name}: must be a finite number > 0, got {value!r}")
+    return value
+
+
+def _read_npz(path: Path) -> tuple[np.ndarray, tuple[float, float] | None]:
+    arrays, meta = load_npz(path)
+    key = next((k for k in ELEVATION_KEYS if k in arrays), None)
+    if key is None:
+        raise FormatError(
+            f"{path}: field elevation: none of {', '.join(ELEVATION_KEYS)} in {sorted(arrays)}"
+        )
+    raw = arrays[key]
+    if not np.issubdtype(raw.dtype, np.number):
+        raise FormatError(f"{path}: field {key}: not numeric ({raw.dtype})")
+    if meta.get("format") != "roughnav.world" and raw.ndim == 2:
+        raw = raw[::-1]  # raster order (row 0 north) to the project's (row 0 south)
+
+    def scalar(name: str) -> float | None:
+        if name not in arrays or arrays[name].size not in (1, 2):
+            return None
+        return arrays[name]
+
+    dx, dy = scalar("dx"), scalar("dy")
+    if dx is None:
+        both = next(
+            (scalar(k) for k in ("spacing", "pixel_size", "resolution") if scalar(k) is not None),
+            None,
+        )
+        if both is None:
+            both = meta.get("resolution")  # a roughnav .npz (a world) says it in its metadata
+        if both is None:
+            return raw, None
+        dx, dy = np.broadcast_to(np.asarray(both, np.float64).ravel(), (2,))
+    dx = _positive(np.ravel(dx)[0], "dx", path)
+    dy = _positive(np.ravel(dx if dy is None else dy)[0], "dy", path)
+    bounds = [scalar(k) for k in ("xmin", "xmax", "ymin", "ymax")]
+    if all(b is not None for b in bounds) and max(dx, dy) < 0.01:
+        lon = np.array([float(np.ravel(b)[0]) for b in bounds[:2]])
+        lat = np.array([float(np.ravel(b)[0]) for b in bounds[2:]])
+        if np.all(np.abs(lon) <= 180) and np.all(np.abs(lat) <= 90):
+            metres_per_degree = EARTH_RADIUS * np.pi / 180.0
+            dy = dy * metres_per_degree
+            dx = dx * metres_per_degree * float(np.cos(np.radians(lat.mean())))
+    return raw, (float(dx), float(dy))
+
+
+def _read_image(path: Path) -> np.ndarray:
+    import cv2
+
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED | cv2.IMREAD_ANYDEPTH)
+    if image is None:
+        raise FormatError(f"{path}: not a readable image")
+    if image.ndim == 3:
+        if image.shape[2] != 1:
+            raise FormatError(
+                f"{path}: field channels: a heightmap has one channel, got {image.shape[2]}"
+            )
+        image = image[..., 0]
+    if image.dtype not in (np.uint8, np.uint16, np.int16, np.float32, np.float64):
+        raise FormatError(f"{path}: field dtype: unsupported pixel type {image.dtype}")
+    return image[::-1]  # image rows run north to south
+
+
+def resample(elevation: np.ndarray, spacing: tuple[float, float], resolution: float) -> np.ndarray:
+    """Resample a grid of ``spacing`` ``(dx, dy)`` (m) onto square samples of ``resolution`` (m).
+
+    Sample centres follow :mod:`learch.grid` on both grids, from the same south-west corner. The
+    output covers whole samples only: ``floor(W dx / resolution)`` columns and likewise rows.
+
+    Examples
+    --------
+    >>> z = np.arange(4.0)[None, :].repeat(4, axis=0)   # 1 m per metre east, 1 m spacing
+    >>> resample(z, (1.0, 1.0), 0.5)[0].tolist()
+    [0.0, 0.25, 0.75, 1.25, 1.75, 2.25, 2.75, 3.0]
+    """
+    from scipy import ndimage
+
+    resolution = check_cell_size(resolution, "resolution")
+    dx, dy = spacing
+    rows = int(np.floor(elevation.shape[0] * dy / resolution + 1e-9))
+    cols = int(np.floor(elevation.shape[1] * dx / resolution + 1e-9))
+    if rows < 2 or cols < 2:
+        raise InputError(
+            f"resolution {resolution} m leaves fewer than 2 x 2 samples of a "
+            f"{elevation.shape[1] * dx:g} x {elevation.shape[0] * dy:g} m source"
+        )
+    if rows * cols > MAX_SAMPLES:
+        raise InputError(
+            f"resolution {resolution} m makes {rows} x {cols} samples, more than {MAX_SAMPLES}; "
+            "choose a coarser resolution"
+        )
+    # A centred (odd) box of about the spacing ratio, so that a plane stays where it is.
+    box = tuple(2 * int(resolution / (2 * d)) + 1 for d in (dy, dx))
+    source = elevation
+    if box != (1, 1):
+        source = ndimage.uniform_filter(elevation, size=box, mode="nearest")
+    fr = (np.arange(rows) + 0.5) * resolution / dy - 0.5
+    fc = (np.arange(cols) + 0.5) * resolution / dx - 0.5
+    grid = np.meshgrid(fr, fc, indexing="ij")
+    return ndimage.map_coordinates(source, grid, order=1, mode="nearest")
+
+
+def import_heightmap(
+    path: str | os.PathLike,
+    resolution: float = 0.5,
+    pixel_size: float | tuple[float, float] | None = None,
+    vertical_scale: float | None = None,
+    origin: tuple[float, float] = (0.0, 0.0),
+    world_id: str | None = None,
+    crop_to: float | None = None,
+) -> World:
+    """Import a DEM or heightmap file as a bare :class:`World` (no rocks, no plants).
+
+    Parameters
+    ----------
+    path : path-like
+        ``.npz`` DEM or ``.png``/``.tif``/``.tiff`` heightmap (see the module doc).
+    resolution : float
+        Sample spacing of the world, metres.
+    pixel_size : float or (float, float), optional
+        The source's metres per pixel. Default: what the file says, else ``resolution``.
+    vertical_scale : float, optional
+        Metres per stored unit, default 1.
+    origin : (float, float)
+        South-west corner of the world, metres.
+    world_id : str, optional
+        Default: the file's stem.
+    crop_to : float, optional
+        Crop the east and north edges so that the map is a whole number of ``crop_to``-metre
+        cells (a whole multiple of ``resolution``), ready for annotation at that cell size.
+
+    Examples
+    --------
+    >>> import matplotlib.cbook
+    >>> dem = matplotlib.cbook.get_sample_data("jacksboro_fault_dem.npz", asfileobj=False)
+    >>> w = import_heightmap(dem, resolution=100.0, crop_to=400.0)
+    >>> w.shape, w.world_id
+    ((316, 296), 'jacksboro_fault_dem')
+    """
+    path = Path(path)
+    resolution = check_cell_size(resolution, "resolution")
+    is_image = path.suffix.lower() in IMAGE_SUFFIXES
+    if pixel_size is None and is_image:
+        pixel_size = resolution
+    elevation, spacing = read_heightmap(path, pixel_size, vertical_scale)
+    try:
+        grid = resample(elevation, spacing, resolution)
+        if crop_to is not None:
+            k = round(check_cell_size(crop_to, "crop_to") / resolution)
+            if k < 1 or abs(k * resolution - crop_to) > 1e-9 * crop_to:
+                raise InputError(
+                    f"crop_to {crop_to} m must be a whole multiple of the resolution {resolution} m"
+                )
+            rows, cols = (grid.shape[0] // k) * k, (grid.shape[1] // k) * k
+            if rows == 0 or cols == 0:
+                raise InputError(f"crop_to {crop_to} m is larger than the map")
+            grid = grid[:rows, :cols]
+        return World(
+            elevation=grid,
+            resolution=resolution,
+            origin=origin,
+            world_id=path.stem if world_id is None else world_id,
+        )
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from None

@@ -1,0 +1,100 @@
+"""``roughnav demo``: the whole pipeline on the bundled defaults (see :data:`DESCRIPTION`)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+import typing
+from pathlib import Path
+
+from learch.names import RULES
+from sim.cli._checks import field_docs, progress, staged_run_folder
+
+DESCRIPTION = """\
+Builds training and held-out worlds, makes expert demonstrations, trains a hybrid and a
+geometric LEARCH cost model, evaluates them on the held-out demonstrations against the
+shortest-path baseline, drives every planned path and the expert's own in MuJoCo, and writes
+metrics.json, the figures, run.rrd (rerun), report.md and the MuJoCo scene into the run folder.
+
+Every field of the demo configuration is also an option (--train-demos 50, --features
+hybrid,geometric5, --no-human-noise, ...); options given with --quick change the quick
+configuration."""
+
+
+def _config_options(parser: argparse.ArgumentParser) -> None:
+    """One option per :class:`DemoConfig` field, generated from the dataclass."""
+    from sim.pipeline import DemoConfig
+
+    hints = typing.get_type_hints(DemoConfig)
+    docs = field_docs(DemoConfig)
+    group = parser.add_argument_group("settings (DemoConfig fields; defaults: the full demo)")
+    for field in dataclasses.fields(DemoConfig):
+        flag = "--" + field.name.replace("_", "-")
+        hint = hints[field.name]
+        text = f"{docs.get(field.name, '')} (default: {field.default})"
+        if hint is bool:
+            group.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=text)
+        elif field.name == "features":
+            group.add_argument(
+                flag,
+                type=lambda text: tuple(t for t in text.split(",") if t),
+                default=None,
+                metavar="A,B",
+                help=f"{docs['features']} (default: {','.join(field.default)})",
+            )
+        elif field.name == "rule":
+            group.add_argument(flag, choices=RULES, default=None, help=text)
+        else:
+            kind = hint if hint in (int, float, str) else int
+            group.add_argument(flag, type=kind, default=None, help=text)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``demo`` command."""
+    p = subparsers.add_parser(
+        "demo",
+        help="run the whole pipeline on the bundled defaults (train, evaluate, drive, report)",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--quick", action="store_true", help="a reduced run (a few minutes at most)")
+    p.add_argument("--out", default="runs/demo", metavar="RUN/", help="run folder (runs/demo)")
+    p.add_argument("--force", action="store_true", help="replace an existing run folder")
+    _config_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``roughnav demo``."""
+    from sim.pipeline import BASELINE, EXPERT, DemoConfig, run_demo
+
+    changes = {
+        f.name: getattr(args, f.name)
+        for f in dataclasses.fields(DemoConfig)
+        if getattr(args, f.name) is not None
+    }
+    config = DemoConfig.quick(**changes) if args.quick else DemoConfig(**changes)
+    out = Path(args.out)
+    if not out.parent.exists():
+        out.parent.mkdir(parents=True)
+    started = time.perf_counter()
+    with staged_run_folder(out, args.force) as stage:
+        metrics = run_demo(config, stage, progress=progress)
+    minutes = (time.perf_counter() - started) / 60
+    print(f"roughnav demo finished in {minutes:.1f} min -> {out}/")
+    for name, summary in metrics["learning"].items():
+        p1 = _fmt(summary["precision_within_one"]["median"], ".2f")
+        cr = _fmt(summary.get("cost_ratio", {}).get("median"), ".3f")
+        print(f"  {name:>10}: held-out precision within one cell {p1}, true-cost ratio {cr}")
+    for name in (EXPERT, *config.features, BASELINE):
+        t = metrics["traversal"].get(name)
+        if t and t["n"]:
+            print(f"  {name:>10}: {t['success_rate']:.0%} of {t['n']} rollouts reached the goal")
+    print(f"  report: {out}/report.md   recording: rerun {out}/run.rrd")
+    return 0
+
+
+def _fmt(value, spec: str) -> str:
+    """A number for the summary; ``None`` (a non-finite value in metrics.json) reads "inf"."""
+    return "inf" if value is None else format(value, spec)

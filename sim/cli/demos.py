@@ -1,0 +1,109 @@
+"""``roughnav demos generate``: expert demonstrations on one or more worlds, as GeoJSON.
+
+``--n`` is the total number of demonstrations, shared evenly over the worlds in the order given
+(the first worlds take one more when it does not divide). Each world gets its own seed, drawn
+from ``--seed`` by ``numpy.random.SeedSequence``, so the same command writes the same file.
+``--noise none`` plans exact optima of the hidden true cost; ``--noise human`` adds the seeded,
+human-like imperfection of :class:`learch.demonstrations.expert.ExpertNoise` with its defaults.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+from learch.errors import InputError
+
+log = logging.getLogger(__name__)
+
+GENERATE_HELP = """\
+Plan expert demonstrations on the hidden true cost of one or more worlds and write them as a
+GeoJSON FeatureCollection of LineStrings in map metres.
+
+--n is the total, shared evenly over the worlds in the order given (the first worlds take one
+more when it does not divide). Each world gets its own seed drawn from --seed, so the same
+command writes the same file. --noise none plans exact optima of the true cost; --noise human
+adds seeded, human-like imperfection (noisy route choice, small detours, smoothing).
+"""
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``demos`` command group."""
+    parser = subparsers.add_parser(
+        "demos", help="generate expert demonstrations", description="Expert demonstrations."
+    )
+    actions = parser.add_subparsers(dest="demos_command", metavar="ACTION", required=True)
+    gen = actions.add_parser(
+        "generate",
+        help="plan expert demonstrations on the hidden true cost of worlds",
+        description=GENERATE_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    gen.add_argument(
+        "--world", action="append", required=True, type=Path, metavar="W.npz", help="a world file"
+    )
+    gen.add_argument("--n", type=int, default=100, help="total demonstrations (default 100)")
+    gen.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    gen.add_argument(
+        "--cell-size", type=float, default=4.0, metavar="M", help="cell edge, m (default 4)"
+    )
+    gen.add_argument(
+        "--min-separation",
+        type=float,
+        default=100.0,
+        metavar="M",
+        help="least straight-line distance from start to goal, m (default 100)",
+    )
+    gen.add_argument(
+        "--noise",
+        choices=("none", "human"),
+        default="none",
+        help="none: exact optima of the true cost; human: seeded human-like imperfection",
+    )
+    gen.add_argument("--out", required=True, type=Path, metavar="D.geojson", help="output file")
+    gen.add_argument("--force", action="store_true", help="replace an existing output file")
+    gen.set_defaults(func=generate)
+
+
+def generate(args: argparse.Namespace) -> int:
+    """Run ``roughnav demos generate``."""
+    import numpy as np
+
+    from learch.demonstrations.expert import ExpertNoise, generate_demos
+    from learch.demonstrations.tracks import save_geojson
+    from learch.world.world import load_world
+    from sim.cli._checks import progress
+
+    out: Path = args.out
+    if out.exists() and not args.force:
+        raise InputError(f"{out}: output file exists; pass --force to replace it")
+    if out.is_dir():
+        raise InputError(f"{out}: output is a folder; expected a .geojson file path")
+    if args.n < 1:
+        raise InputError(f"--n must be >= 1, got {args.n}")
+    worlds = [load_world(path) for path in args.world]
+    ids = [w.world_id for w in worlds]
+    if len(set(ids)) != len(ids):
+        raise InputError(f"--world: the worlds must have distinct world ids, got {ids}")
+    counts = [args.n // len(worlds) + (i < args.n % len(worlds)) for i in range(len(worlds))]
+    seeds = np.random.SeedSequence(args.seed).spawn(len(worlds))
+    noise = ExpertNoise() if args.noise == "human" else None
+    demos = []
+    for world, count, seed in progress(
+        list(zip(worlds, counts, seeds, strict=True)), "worlds", total=len(worlds)
+    ):
+        if count == 0:
+            continue
+        demos += generate_demos(
+            world,
+            count,
+            np.random.default_rng(seed),
+            args.cell_size,
+            noise=noise,
+            min_separation_m=args.min_separation,
+        )
+        log.info("%s: %d demonstrations", world.world_id, count)
+    save_geojson(demos, out)
+    print(f"wrote {len(demos)} demonstrations on {len(worlds)} world(s) to {out}")
+    return 0

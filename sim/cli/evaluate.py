@@ -1,0 +1,263 @@
+"""``roughnav evaluate`` and ``roughnav plan``: score learned cost models, plan with one.
+
+``roughnav evaluate --model M/ [--model M2/ ...] --world W.npz [--world ...] --demos D.geojson
+--out E/`` re-plans every held-out demonstration with each model and writes, into the run
+folder ``E/`` (built in a staged sibling and moved into place only when complete):
+
+- ``metrics.json``: ``learning`` (model name to metric to median, bootstrap 95 % interval,
+  mean and count), ``per_trajectory`` (model name to per-demonstration lists, ``None`` where a
+  model found no path or a value is not finite), ``models``, ``no_path`` and the inputs;
+- ``fig1_cost_maps.png`` (aerial image, each model's cost, the true cost, with one demonstration
+  and its planned paths), ``fig2_cost_difference.png`` (when a hybrid and a geometric model are
+  both given), ``fig3_precision.png`` and, when the models carry training logs,
+  ``training_curves.png``.
+
+``roughnav plan --model M/ --world W.npz --start X,Y --goal X,Y --out path.geojson`` plans one
+path on the model's cost map and writes it as a GeoJSON LineString of cell centres in metres.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+from learch.errors import InputError
+from learch.names import FEATURE_SPACES
+from sim.cli._checks import check_new_output, parse_xy, staged_run_folder
+
+log = logging.getLogger(__name__)
+
+
+EVALUATION_FORMAT = "roughnav.evaluation"
+EVALUATION_VERSION = 1
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``evaluate`` and ``plan`` commands."""
+    p = subparsers.add_parser(
+        "evaluate",
+        help="score learned cost models on held-out demonstrations (metrics.json + figures)",
+        description="Re-plan every held-out demonstration with each model and write "
+        "metrics.json (medians with bootstrap 95% intervals, per-trajectory lists) and the "
+        "figures (Fig. 1-3, training curves) into the run folder OUT. The folder is built "
+        "beside OUT and moved into place only when complete.",
+    )
+    p.add_argument(
+        "--model",
+        action="append",
+        required=True,
+        metavar="M/",
+        help="a cost model folder (repeat to compare models)",
+    )
+    p.add_argument(
+        "--world",
+        action="append",
+        required=True,
+        metavar="W.npz",
+        help="a held-out world (repeat for several)",
+    )
+    p.add_argument(
+        "--demos",
+        required=True,
+        metavar="D.geojson",
+        help="held-out demonstrations on those worlds",
+    )
+    p.add_argument("--out", required=True, metavar="E/", help="run folder to write")
+    p.add_argument("--force", action="store_true", help="replace an existing run folder")
+    p.add_argument(
+        "--features",
+        choices=FEATURE_SPACES,
+        default=None,
+        help="refuse models trained on another feature space",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap intervals")
+    p.add_argument("--n-boot", type=int, default=2000, help="bootstrap resamples (>= 1)")
+    p.add_argument("--workers", type=int, default=None, help="planner threads (default: all)")
+    p.set_defaults(func=run_evaluate)
+
+    q = subparsers.add_parser(
+        "plan",
+        help="plan one path on a model's learned cost map (GeoJSON out)",
+        description="Plan the cheapest 8-connected path between two points (metres) on the "
+        "cost map a model assigns to a world, and write it as a GeoJSON LineString of cell "
+        "centres.",
+        epilog="Write a negative coordinate with '=', e.g. --start=-5,3.",
+    )
+    q.add_argument("--model", required=True, metavar="M/", help="a cost model folder")
+    q.add_argument("--world", required=True, metavar="W.npz", help="the world to plan on")
+    q.add_argument("--start", required=True, metavar="X,Y", help="start point, metres")
+    q.add_argument("--goal", required=True, metavar="X,Y", help="goal point, metres")
+    q.add_argument("--out", required=True, metavar="path.geojson", help="file to write")
+    q.add_argument("--force", action="store_true", help="replace an existing output file")
+    q.add_argument(
+        "--features",
+        choices=FEATURE_SPACES,
+        default=None,
+        help="refuse a model trained on another feature space",
+    )
+    q.set_defaults(func=run_plan)
+
+
+def _model_names(folders: list[str]) -> list[str]:
+    """Short, distinct names for model folders: the folder name, suffixed on a clash."""
+    names: list[str] = []
+    for folder in folders:
+        base = Path(folder).resolve().name or "model"
+        name, k = base, 2
+        while name in names:
+            name, k = f"{base}-{k}", k + 1
+        names.append(name)
+    return names
+
+
+def _load_model(folder: str, feature_space: str | None):
+    """Load a cost model; with ``feature_space``, refuse one trained on another space."""
+    from learch.learning.costmodel import CostModel
+
+    model = CostModel.load(folder)
+    if feature_space is not None and model.feature_space != feature_space:
+        raise InputError(
+            f"--model {folder}: trained on feature space {model.feature_space!r}, but --features "
+            f"asks for {feature_space!r}"
+        )
+    return model
+
+
+def _model_info(model, folder: str) -> dict:
+    return {
+        "path": str(folder),
+        "feature_space": model.feature_space,
+        "rule": model.rule,
+        "cell_size": model.cell_size,
+        "n_terms": model.n_terms,
+        "iterations": len(model.history),
+    }
+
+
+def _load_worlds(paths: list[str]) -> list:
+    from learch.world.world import load_world
+
+    worlds, seen = [], {}
+    for path in paths:
+        world = load_world(path)
+        if world.world_id in seen:
+            raise InputError(
+                f"--world {path}: world_id {world.world_id!r} is also the id of "
+                f"{seen[world.world_id]}"
+            )
+        seen[world.world_id] = path
+        worlds.append(world)
+    return worlds
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    """Evaluate each ``--model`` on the held-out ``--demos``; write metrics and figures."""
+    from learch.demonstrations.tracks import load_geojson
+    from learch.evaluation.evaluate import aligned_table, evaluate_model, write_evaluation_figures
+    from learch.fileio import write_json
+
+    check_new_output(args.out, args.force)
+    if args.n_boot < 1:
+        raise InputError(f"--n-boot must be >= 1, got {args.n_boot}")
+    names = _model_names(args.model)
+    models = [_load_model(folder, args.features) for folder in args.model]
+    worlds = _load_worlds(args.world)
+    demos = load_geojson(args.demos, worlds, cell_size=min(m.cell_size for m in models))
+    evaluations = {}
+    for name, model in zip(names, models, strict=True):
+        log.info("evaluating %s (%s) on %d demonstrations", name, model.feature_space, len(demos))
+        try:
+            evaluations[name] = evaluate_model(
+                model, worlds, demos, seed=args.seed, n_boot=args.n_boot, workers=args.workers
+            )
+        except InputError as exc:
+            raise InputError(f"--model {name} with --demos {args.demos}: {exc}") from None
+    result = {
+        "format": EVALUATION_FORMAT,
+        "version": EVALUATION_VERSION,
+        "demos": str(args.demos),
+        "n_demos": len(demos),
+        "worlds": [w.world_id for w in worlds],
+        "bootstrap": {"seed": args.seed, "n_boot": args.n_boot},
+        "models": {n: _model_info(m, f) for n, m, f in zip(names, models, args.model, strict=True)},
+        "learning": {n: ev.metrics["summary"] for n, ev in evaluations.items()},
+        "per_trajectory": {n: aligned_table(ev, len(demos)) for n, ev in evaluations.items()},
+        "no_path": {n: ev.no_path for n, ev in evaluations.items()},
+    }
+    with staged_run_folder(args.out, args.force) as stage:
+        result["figures"] = write_evaluation_figures(
+            stage, names, models, worlds, demos, evaluations
+        )
+        write_json(stage / "metrics.json", result)
+    for name in names:
+        s = result["learning"][name]
+        print(
+            f"{name}: precision {_fmt(s['precision']['median'])}, within one "
+            f"{_fmt(s['precision_within_one']['median'])}, cost ratio "
+            f"{_fmt(s['cost_ratio']['median'])} (medians over {s['precision']['n']})"
+        )
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _fmt(value) -> str:
+    return "n/a" if value is None else f"{value:.3f}"
+
+
+def run_plan(args: argparse.Namespace) -> int:
+    """Plan one path from ``--start`` to ``--goal`` on the model's cost map of ``--world``."""
+    import numpy as np
+
+    from learch.demonstrations.tracks import Demo, save_geojson
+    from learch.grid import inside, xy_to_cells
+    from learch.planning.planner import cells_to_polyline, plan
+    from learch.terrain.truecost import true_cost
+    from learch.world.world import load_world
+
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise InputError(f"{out}: output exists; pass --force to replace it")
+    start, goal = parse_xy(args.start, "--start"), parse_xy(args.goal, "--goal")
+    model = _load_model(args.model, args.features)
+    world = load_world(args.world)
+    h = model.cell_size
+    cost = np.asarray(model.world_cost(world))
+    truth = np.asarray(true_cost(world, h))
+    x0, y0 = world.origin
+    x1, y1 = x0 + cost.shape[1] * h, y0 + cost.shape[0] * h
+    cells = []
+    for name, xy in (("--start", start), ("--goal", goal)):
+        cell = xy_to_cells(np.array(xy), h, world.origin)
+        if not inside(cell, cost.shape):
+            raise InputError(
+                f"{name} {xy} m lies outside the map of {args.world}: x must be in "
+                f"[{x0:g}, {x1:g}) and y in [{y0:g}, {y1:g}) m"
+            )
+        r, c = (int(v) for v in cell)
+        if not np.isfinite(truth[r, c]) or not np.isfinite(cost[r, c]) or cost[r, c] <= 0:
+            raise InputError(
+                f"{name} {xy} m lies in an impassable area of {args.world} (cell ({r}, {c}) of "
+                f"{h:g} m); choose a passable point"
+            )
+        cells.append((r, c))
+    path, total = plan(cost, cells[0], cells[1], h)
+    xy = cells_to_polyline(path, h, world.origin)
+    save_geojson([Demo(world.world_id, xy)], out)
+    print(
+        f"wrote {out}: {len(path)} cells, {_length(xy):.1f} m, learned cost {total:.3g}, "
+        f"true cost {_true(truth, path, h)}"
+    )
+    return 0
+
+
+def _length(xy) -> float:
+    import numpy as np
+
+    return float(np.linalg.norm(np.diff(xy, axis=0), axis=1).sum())
+
+
+def _true(truth, path, h) -> str:
+    from learch.planning.planner import path_cost
+
+    return f"{path_cost(truth, path, h):.3g}"

@@ -1,0 +1,100 @@
+"""The ``roughnav`` command line.
+
+Each command group lives in its own module of :mod:`sim.cli`; a module exposes
+``register(subparsers)``, which adds its parsers and sets ``func`` on them. Command modules
+import their heavy dependencies inside the functions they run, so ``roughnav --help`` is fast.
+
+Every :class:`learch.errors.RoughnavError` (and every ``OSError`` about a file) that reaches this
+edge is printed as one line on stderr, and the process exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import os
+import sys
+from importlib.metadata import PackageNotFoundError, version
+
+from learch.errors import RoughnavError
+
+COMMAND_MODULES = (
+    "sim.cli.world",
+    "sim.cli.demos",
+    "sim.cli.train",
+    "sim.cli.evaluate",
+    "sim.cli.simulate",
+    "sim.cli.review",
+    "sim.cli.demo",
+)
+"""Modules that register subcommands, in the order ``--help`` lists them."""
+
+EXIT_BAD_INPUT = 2
+
+
+def _version() -> str:
+    try:
+        return version("roughnav")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+class OneLineErrorParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose usage errors are one line on stderr, then exit status 2."""
+
+    def error(self, message: str):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full argument parser, with every command module that is present registered."""
+    parser = OneLineErrorParser(
+        prog="roughnav",
+        description=(
+            "Learn rough-terrain cost functions from demonstrations (LEARCH over CGA features) "
+            "and check the planned paths in MuJoCo physics."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"roughnav {_version()}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
+            continue
+        module.register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; returns the exit status (0 success, 2 bad input)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args.func(args) or 0)
+    except RoughnavError as exc:
+        print(f"roughnav: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"roughnav: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("roughnav: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

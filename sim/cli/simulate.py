@@ -1,0 +1,166 @@
+"""``roughnav simulate``: drive paths headless in MuJoCo and write their traversal verdicts.
+
+``roughnav simulate --world W.npz --path P.geojson [--record] --out RUN/`` drives every LineString
+of ``P.geojson`` (map metres) on the world, in parallel, each refined around the small obstacles
+of its corridor first (:mod:`sim.local`; ``--no-local`` drives them as given), and writes into
+the run folder:
+
+- ``scene/scene.xml`` with ``scene/terrain.bin`` and ``scene/meshes/``: the scene, which
+  ``python -m mujoco.viewer --mjcf=RUN/scene/scene.xml`` opens;
+- ``rollouts/NNN.json``: one record per path, ``{"verdict", "time_s", "distance_m", "energy_j",
+  "message", "path_index"}``;
+- ``rollouts/NNN_trace.npz``: that path's trace (the arrays of :attr:`sim.rollout.Rollout.trace`);
+- ``simulate.json``: the inputs, the configuration and the count of each verdict;
+- with ``--record``, ``run.rrd``: a rerun recording of the world, the paths and the rollouts.
+
+The folder is staged and appears only once complete; an existing one is replaced only with
+``--force``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import math
+from pathlib import Path
+
+from learch.errors import InputError
+
+logger = logging.getLogger(__name__)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``simulate`` command."""
+    parser = subparsers.add_parser(
+        "simulate",
+        help="drive paths in MuJoCo and write traversal verdicts",
+        description=(
+            "Drive every LineString of a GeoJSON file on a world with the Husky-like robot, "
+            "headless, and write the scene (MJCF), one JSON record and one trace per path, and "
+            "optionally a rerun recording, into a new run folder."
+        ),
+    )
+    parser.add_argument("--world", required=True, type=Path, help="world file (.npz)")
+    parser.add_argument(
+        "--path", required=True, type=Path, help="GeoJSON LineStrings in map metres"
+    )
+    parser.add_argument("--out", required=True, type=Path, help="run folder to create")
+    parser.add_argument("--record", action="store_true", help="also write a rerun run.rrd")
+    parser.add_argument("--force", action="store_true", help="replace an existing run folder")
+    parser.add_argument("--seed", type=int, default=0, help="scene seed (loose rocks) (0)")
+    parser.add_argument(
+        "--loose-rocks", type=float, default=0.0, help="fraction of loose rocks, 0-1 (0)"
+    )
+    parser.add_argument(
+        "--time-limit",
+        type=float,
+        default=None,
+        help="seconds per path (default: 30 s + 3x the path's length at cruise speed)",
+    )
+    parser.add_argument(
+        "--tilt-limit", type=float, default=60.0, help="flipped beyond this tilt, degrees (60)"
+    )
+    parser.add_argument(
+        "--workers", type=int, default=None, help="worker processes (default: all cores)"
+    )
+    parser.add_argument(
+        "--no-local",
+        action="store_true",
+        help="drive the paths as given, without refining them around small obstacles (sim.local)",
+    )
+    parser.set_defaults(func=run)
+
+
+def read_paths(path: Path, world) -> list:
+    """The LineStrings of ``path`` as ``(K, 2)`` float64 arrays (metres), in file order."""
+    from learch.demonstrations.tracks import load_geojson
+
+    demos = load_geojson(path, world, max_gap_m=math.inf)
+    return [demo.xy for demo in demos]
+
+
+def _config(args: argparse.Namespace):
+    from sim.local import LocalConfig
+    from sim.rollout import DriveConfig
+
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be >= 1, got {args.workers}")
+    if not 0.0 < args.tilt_limit < 180.0:
+        raise InputError(f"--tilt-limit must lie in (0, 180) degrees, got {args.tilt_limit}")
+    return DriveConfig(
+        time_limit=args.time_limit,
+        tilt_limit=math.radians(args.tilt_limit),
+        loose_rocks=args.loose_rocks,
+        local=None if args.no_local else LocalConfig(),
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """``roughnav simulate``."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from learch.fileio import save_npz, write_json
+    from learch.world.world import load_world
+    from sim.batch import drive_batch
+    from sim.cli._checks import check_new_output, staged_run_folder
+    from sim.scene import export_scene
+
+    check_new_output(args.out, args.force)
+    world = load_world(args.world)
+    paths = read_paths(args.path, world)
+    config = _config(args)
+    logger.info("driving %d path(s) on %s", len(paths), world.world_id)
+    if args.workers is None:
+        rollouts = drive_batch(world, paths, config, seed=args.seed)
+    else:
+        with ProcessPoolExecutor(max_workers=args.workers) as pool:
+            rollouts = drive_batch(world, paths, config, executor=pool, seed=args.seed)
+    with staged_run_folder(args.out, args.force) as stage:
+        (stage / "scene").mkdir()
+        export_scene(world, stage / "scene", loose_rocks=config.loose_rocks, seed=args.seed)
+        (stage / "rollouts").mkdir()
+        counts: dict[str, int] = {}
+        for i, rollout in enumerate(rollouts):
+            record = dict(rollout.to_json(), path_index=i)
+            write_json(stage / "rollouts" / f"{i:03d}.json", record)
+            save_npz(stage / "rollouts" / f"{i:03d}_trace.npz", rollout.trace, {"path_index": i})
+            counts[rollout.verdict] = counts.get(rollout.verdict, 0) + 1
+        summary = {
+            "world": str(args.world),
+            "world_id": world.world_id,
+            "paths": str(args.path),
+            "seed": args.seed,
+            "config": _jsonable(dataclasses.asdict(config)),
+            "verdicts": counts,
+            "rollouts": [f"rollouts/{i:03d}.json" for i in range(len(rollouts))],
+        }
+        if args.record:
+            _record(stage / "run.rrd", world, paths, rollouts)
+            summary["recording"] = "run.rrd"
+        write_json(stage / "simulate.json", summary)
+    for i, rollout in enumerate(rollouts):
+        print(
+            f"path {i}: {rollout.verdict} after {rollout.time_s:.1f} s, "
+            f"{rollout.distance_m:.1f} m, {rollout.energy_j:.0f} J"
+        )
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _record(path: Path, world, paths, rollouts) -> None:
+    try:
+        from sim.record.recording import record_run
+    except ImportError as exc:
+        raise InputError(
+            f"--record needs sim.record.recording, which cannot be imported ({exc})"
+        ) from None
+    record_run(path, world, paths={"path": paths}, rollouts={"path": rollouts})
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return value

@@ -1,0 +1,162 @@
+"""``roughnav train``: learn a cost model by LEARCH from worlds and demonstrations.
+
+The output folder ``M/`` receives ``checkpoint.safetensors`` after every iteration (written
+atomically, so a killed run loses at most one iteration) and, at the end, the cost model:
+``model.safetensors`` and ``config.json`` (see :mod:`learch.learning.costmodel`). Re-running the
+same
+command with ``--resume`` continues from the checkpoint and ends with the same model as an
+uninterrupted run; ``--iterations`` may be raised on resume to train further.
+
+``evaluate`` and ``plan`` live in :mod:`sim.cli.evaluate`. Further learning commands
+belong here, each added by its own ``_register_<name>(subparsers)`` call in :func:`register`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+from learch.errors import InputError
+from learch.names import FEATURE_SPACES, REGRESSORS, RULES
+
+log = logging.getLogger(__name__)
+
+CHECKPOINT_FILE = "checkpoint.safetensors"
+
+TRAIN_HELP = """\
+Learn a cost function from demonstrations by LEARCH (FORMULATION.md section 2): each iteration
+plans every demonstration loss-augmented, fits a regressor to the functional gradient and adds
+it to the cost, until --iterations, early stopping on held-out validation demonstrations, or a
+zero gradient. The folder --out gets a checkpoint after every iteration and the final model
+(model.safetensors + config.json). --resume continues an interrupted run exactly.
+"""
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the learning commands (``train``)."""
+    _register_train(subparsers)
+
+
+def _register_train(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "train",
+        help="learn a cost model from demonstrations (LEARCH)",
+        description=TRAIN_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--world", action="append", required=True, type=Path, metavar="W.npz",
+        help="a training world (repeat for several)",
+    )  # fmt: skip
+    p.add_argument("--demos", required=True, type=Path, metavar="D.geojson", help="demonstrations")
+    p.add_argument("--features", required=True, choices=FEATURE_SPACES, help="feature space")
+    p.add_argument("--rule", required=True, choices=RULES, help="LEARCH update rule")
+    p.add_argument("--out", required=True, type=Path, metavar="M/", help="model folder to write")
+    p.add_argument("--resume", action="store_true", help="continue from M/checkpoint.safetensors")
+    p.add_argument("--force", action="store_true", help="start afresh in a non-empty M/")
+    p.add_argument("--iterations", type=int, default=50, help="iteration cap (default 50)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--regressor", choices=REGRESSORS, default="mlp-lm", help="default mlp-lm")
+    p.add_argument(
+        "--hidden", type=str, default="5", metavar="N[,N...]",
+        help="hidden layer widths of the MLP (default 5)",
+    )  # fmt: skip
+    p.add_argument(
+        "--activation", choices=("tanh", "logistic"), default="tanh", help="MLP hidden units"
+    )
+    p.add_argument("--step-size", type=float, default=None, metavar="ETA0", help="first step η₀")
+    p.add_argument("--margin", type=float, default=None, help="loss scale λ, cost per metre")
+    p.add_argument(
+        "--validation-fraction", type=float, default=None, metavar="F",
+        help="share of demonstrations held out for early stopping (default 0.2)",
+    )  # fmt: skip
+    p.add_argument("--patience", type=int, default=None, help="early-stopping patience")
+    p.add_argument(
+        "--cell-size", type=float, default=4.0, metavar="M", help="cell edge, m (default 4)"
+    )
+    p.set_defaults(func=run_train)
+
+
+def _config(args: argparse.Namespace):
+    from learch.learning.regressors import MLPConfig
+    from learch.learning.train import TrainConfig
+
+    try:
+        hidden = tuple(int(v) for v in args.hidden.split(","))
+    except ValueError:
+        raise InputError(
+            f"--hidden must be integers separated by commas, got {args.hidden!r}"
+        ) from None
+    optional = {
+        "step_size": args.step_size,
+        "margin": args.margin,
+        "validation_fraction": args.validation_fraction,
+        "patience": args.patience,
+    }
+    return TrainConfig(
+        features=args.features,
+        rule=args.rule,
+        regressor=args.regressor,
+        mlp=MLPConfig(hidden=hidden, activation=args.activation),
+        iterations=args.iterations,
+        seed=args.seed,
+        **{k: v for k, v in optional.items() if v is not None},
+    )
+
+
+def _prepare_out(out: Path, resume: bool, force: bool) -> Path:
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: output exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not (resume or force):
+        raise InputError(
+            f"{out}: model folder exists and is not empty; pass --resume to continue its "
+            "training or --force to start afresh"
+        )
+    if not out.resolve().parent.is_dir():
+        raise InputError(f"{out}: parent folder {out.resolve().parent} does not exist")
+    out.mkdir(exist_ok=True)
+    return out
+
+
+def run_train(args: argparse.Namespace) -> int:
+    """Run ``roughnav train``."""
+    import sys
+
+    from tqdm import tqdm
+
+    from learch.demonstrations.tracks import load_geojson
+    from learch.learning.train import FeatureMap, train
+    from learch.world.world import load_world
+
+    config = _config(args)
+    worlds = [load_world(path) for path in args.world]
+    demos = load_geojson(args.demos, worlds, cell_size=args.cell_size)
+    maps = [FeatureMap.from_world(w, config.features, args.cell_size) for w in worlds]
+    out = _prepare_out(args.out, args.resume, args.force)
+    ckpt = out / CHECKPOINT_FILE
+    if args.force and not args.resume and ckpt.exists():
+        ckpt.unlink()
+    log.info("training on %d demonstrations over %d worlds", len(demos), len(worlds))
+    with tqdm(total=config.iterations, desc="train", file=sys.stderr, leave=False) as bar:
+
+        def progress(entry, total: int) -> None:
+            bar.n = entry.iteration
+            val = entry.val_precision_within_one
+            bar.set_postfix(
+                objective=f"{entry.objective:.4g}",
+                val=f"{val:.3f}" if val is not None else "-",
+            )
+
+        model = train(maps, demos, config, checkpoint=ckpt, resume=args.resume, progress=progress)
+    model.save(out)
+    info = model.training
+    best = info["best_iteration"]
+    hist = info["history"]
+    val = hist[best - 1]["val_precision_within_one"] if best and hist else None
+    val_text = f", validation precision within one cell {val:.3f}" if val is not None else ""
+    print(
+        f"{out}: {model.n_terms} terms after {info['iterations_run']} iterations "
+        f"({info['stop_reason']}){val_text}"
+    )
+    return 0

@@ -1,0 +1,155 @@
+"""``roughnav world generate|import|show``: make, import and look at worlds.
+
+- ``generate --seed S [--size 200] [--kind mixed] [--resolution 0.5] --out W.npz``
+- ``import FILE --resolution 0.5 [--vertical-scale M] [--pixel-size M] [--origin X,Y]
+  [--crop-to H] --out W.npz``
+- ``show W.npz --out W.png [--cell-size 4]``: the aerial image and the annotation layers
+  (vegetation density, rubble, slope) side by side.
+
+Every output is written atomically: a failed command leaves no file behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import sys
+from pathlib import Path
+
+from learch.errors import InputError
+from sim.cli._checks import parse_xy
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``world`` command group to the top-level CLI."""
+    from learch.names import WORLD_KINDS
+
+    world = subparsers.add_parser("world", help="generate, import and show worlds")
+    commands = world.add_subparsers(dest="world_command", metavar="ACTION", required=True)
+
+    gen = commands.add_parser("generate", help="generate a procedural world")
+    gen.add_argument("--seed", type=int, required=True, help="random seed (integer >= 0)")
+    gen.add_argument("--size", type=float, default=200.0, help="map edge in metres (200)")
+    gen.add_argument("--kind", choices=WORLD_KINDS, default="mixed", help="preset (mixed)")
+    gen.add_argument("--resolution", type=float, default=0.5, help="sample spacing, m (0.5)")
+    gen.add_argument("--out", required=True, help="world file to write (.npz)")
+    gen.set_defaults(func=run_generate)
+
+    imp = commands.add_parser("import", help="import a DEM (.npz) or a PNG/TIFF heightmap")
+    imp.add_argument("file", help="DEM .npz, or 8/16-bit .png/.tif/.tiff heightmap")
+    imp.add_argument("--resolution", type=float, default=0.5, help="world sample spacing, m")
+    imp.add_argument("--vertical-scale", type=float, default=None, help="metres per pixel unit (1)")
+    imp.add_argument(
+        "--pixel-size",
+        type=float,
+        default=None,
+        help="source metres per pixel (default: from the file, else --resolution)",
+    )
+    imp.add_argument("--origin", default=None, help="south-west corner X,Y in metres (0,0)")
+    imp.add_argument("--id", default=None, help="world id (default: the file name)")
+    imp.add_argument(
+        "--crop-to",
+        type=float,
+        default=None,
+        metavar="H",
+        help="crop the east and north edges to a whole number of H-metre cells",
+    )
+    imp.add_argument("--out", required=True, help="world file to write (.npz)")
+    imp.set_defaults(func=run_import)
+
+    show = commands.add_parser("show", help="draw a world's aerial image and annotations")
+    show.add_argument("world", help="world file (.npz)")
+    show.add_argument("--cell-size", type=float, default=4.0, help="annotation cell, m (4)")
+    show.add_argument("--out", required=True, help="PNG file to write")
+    show.set_defaults(func=run_show)
+
+
+def _summary(world, out: str) -> str:
+    rows, cols = world.shape
+    return (
+        f"wrote {out}: {world.world_id}, {cols} x {rows} samples of {world.resolution:g} m, "
+        f"{len(world.rock_xy)} rocks, {len(world.plant_xy)} plants"
+    )
+
+
+def run_generate(args: argparse.Namespace) -> int:
+    """``roughnav world generate``."""
+    from learch.world.generate import generate_world
+    from learch.world.world import save_world
+
+    world = generate_world(args.seed, size_m=args.size, kind=args.kind, resolution=args.resolution)
+    save_world(world, args.out)
+    print(_summary(world, args.out), file=sys.stdout)
+    return 0
+
+
+def run_import(args: argparse.Namespace) -> int:
+    """``roughnav world import``."""
+    from learch.world.dem import import_heightmap
+    from learch.world.world import save_world
+
+    origin = (0.0, 0.0) if args.origin is None else parse_xy(args.origin, "--origin")
+    world = import_heightmap(
+        args.file,
+        resolution=args.resolution,
+        pixel_size=args.pixel_size,
+        vertical_scale=args.vertical_scale,
+        origin=origin,
+        world_id=args.id,
+        crop_to=args.crop_to,
+    )
+    save_world(world, args.out)
+    print(_summary(world, args.out), file=sys.stdout)
+    return 0
+
+
+def run_show(args: argparse.Namespace) -> int:
+    """``roughnav world show``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from learch.fileio import atomic_write
+    from learch.terrain.annotate import annotate
+    from learch.world.aerial import render_aerial
+    from learch.world.world import load_world
+
+    world = load_world(args.world)
+    try:
+        ann = annotate(world, cell_size=args.cell_size)
+    except InputError as exc:
+        raise InputError(f"{args.world}: {exc}") from None
+    x0, y0, x1, y1 = world.bounds
+    extent = (x0, x1, y0, y1)
+    layers = (
+        ("vegetation density", ann.vegetation, "Greens", (0.0, 1.0)),
+        ("rubble", ann.rubble, "Greys", (0.0, 1.0)),
+        ("slope (deg)", np.degrees(ann.slope), "magma", (0.0, 60.0)),
+    )
+    fig, axes = plt.subplots(1, 4, figsize=(17, 4.6), constrained_layout=True)
+    axes[0].imshow(render_aerial(world), extent=extent, origin="upper", interpolation="nearest")
+    axes[0].set_title(f"aerial: {world.world_id}")
+    for ax, (title, data, cmap, (lo, hi)) in zip(axes[1:], layers, strict=True):
+        image = ax.imshow(
+            data,
+            extent=extent,
+            origin="lower",
+            cmap=cmap,
+            vmin=lo,
+            vmax=hi,
+            interpolation="nearest",
+        )
+        ax.set_title(f"{title}, {ann.cell_size:g} m cells")
+        fig.colorbar(image, ax=ax, shrink=0.8)
+    for ax in axes:
+        ax.set_xlabel("x (m, east)")
+    axes[0].set_ylabel("y (m, north)")
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=90)
+    plt.close(fig)
+    with atomic_write(Path(args.out), "wb") as handle:
+        handle.write(buffer.getvalue())
+    print(f"wrote {args.out}", file=sys.stdout)
+    return 0

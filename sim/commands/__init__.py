@@ -1,1 +1,0 @@
-"""Subcommands of the ``roughnav`` CLI, one module per command group."""
