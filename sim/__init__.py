@@ -1,14 +1,19 @@
 """Physics: MuJoCo scenes from worlds, the wheeled robot, path execution, recordings and the CLI.
 
 Importing :mod:`sim` sets ``MUJOCO_GL=egl`` (unless already set) so that offscreen rendering,
-when asked for, works headless; nothing here requires rendering.
+when asked for, works headless; nothing here requires rendering. It also pins the numeric
+kernels of numpy, torch and their BLAS libraries (:mod:`learch.numerics`), unless the
+environment already chooses them, so that the CLI gives the same numbers on every x86-64
+machine.
 """
 
+import importlib
 import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+from learch.numerics import pin_at_startup
 
-import importlib
+os.environ.setdefault("MUJOCO_GL", "egl")
+pin_at_startup()  # before anything loads numpy or torch
 
 _EXPORTS = {
     "build_scene": "sim.scene",
