@@ -7,7 +7,7 @@ Library modules, the CLI's option choices and the experiment driver all read the
 True
 """
 
-__all__ = ["FEATURE_SPACES", "REGRESSORS", "RULES", "WORLD_KINDS"]
+__all__ = ["ACTIVATIONS", "FEATURE_SPACES", "REGRESSORS", "RULES", "WORLD_KINDS"]
 
 FEATURE_SPACES = ("hybrid", "geometric5", "geometric")
 """Feature spaces of :func:`learch.terrain.features.compute_features`."""
@@ -20,3 +20,6 @@ REGRESSORS = ("mlp-lm", "mlp-adam", "linear")
 
 WORLD_KINDS = ("flat", "slopes", "rubble", "vegetation", "mixed")
 """World presets of :func:`learch.world.generate.generate_world`."""
+
+ACTIVATIONS = ("tanh", "logistic")
+"""Hidden-unit nonlinearities of :class:`learch.learning.regressors.MLPRegressor`."""

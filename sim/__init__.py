@@ -18,14 +18,14 @@ pin_at_startup()  # before anything loads numpy or torch
 _EXPORTS = {
     "build_scene": "sim.scene",
     "export_scene": "sim.scene",
-    "VegetationDrag": "sim.scene",
+    "VegetationDrag": "sim.vegetation",
     "PursuitConfig": "sim.control",
-    "DriveConfig": "sim.rollout",
+    "DriveConfig": "sim.configs",
     "Rollout": "sim.rollout",
     "VERDICTS": "sim.outcomes",
     "drive": "sim.rollout",
     "drive_batch": "sim.batch",
-    "LocalConfig": "sim.local",
+    "LocalConfig": "sim.configs",
     "refine_path": "sim.local",
 }
 """Public names, imported lazily (so that ``import sim.cli`` does not pay for MuJoCo)."""

@@ -16,7 +16,7 @@ builds a fine cost per metre of ``1 + hazards``:
   them after smoothing); lower rocks are driven over and cost nothing;
 - **slopes**: an elevation sample whose gradient is steeper than ``max_slope`` costs
   ``obstacle_cost``;
-- **vegetation** adds its resistance (:func:`sim.scene.vegetation_resistance`, N) divided by
+- **vegetation** adds its resistance (:func:`sim.vegetation.vegetation_resistance`, N) divided by
   ``vegetation_scale``, and costs ``obstacle_cost`` from ``vegetation_limit`` on, where it
   stalls the robot.
 
@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
@@ -45,75 +44,12 @@ from learch.grid import xy_to_cells
 from learch.planning.paths import cells_to_polyline, polyline_to_cells
 from learch.planning.planner import plan
 from learch.world.world import World
+from sim.configs import LocalConfig
 from sim.control import check_path
-from sim.scene import VegetationDrag, terrain_extent, vegetation_resistance
+from sim.scene import terrain_extent
+from sim.vegetation import vegetation_resistance
 
 logger = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class LocalConfig:
-    """Parameters of the local refinement. Lengths in metres, angles in rad, costs per metre.
-
-    The defaults fit the robot of ``assets/husky.xml``: 0.67 m wide with its wheels, 0.13 m of
-    ground clearance, tipping over statically at about 45 deg.
-    """
-
-    corridor: float = 3.0
-    """Half-width of the corridor around the global path that the refined path keeps to,
-    metres; about three quarters of a 4 m global cell either side."""
-    step_height: float = 0.13
-    """Rocks up to this tall are driven over (the chassis' ground clearance), metres."""
-    half_width: float = 0.335
-    """Half the robot's width, wheels included, metres: a rock's footprint is inflated by it."""
-    buffer: float = 0.6
-    """Width of the soft margin beyond an inflated rock, metres."""
-    max_slope: float = math.radians(30.0)
-    """Ground steeper than this is an obstacle, rad."""
-    obstacle_cost: float = 1000.0
-    """Cost of an inflated rock footprint or a too steep sample (finite: crossed if unavoidable)."""
-    buffer_cost: float = 20.0
-    """Cost at the inner edge of the soft margin, falling linearly to 0 at its outer edge."""
-    vegetation_scale: float = 100.0
-    """Vegetation resistance that adds a cost of 1, newtons."""
-    vegetation_limit: float = 700.0
-    """Vegetation resistance from which the robot stalls, costed as an obstacle, newtons (it
-    pushes about 390 N; 600 N of resistance slows it 3.5x, 700 N stops it)."""
-    deviation_cost: float = 1.0
-    """Cost added at the corridor's edge; ``deviation_cost * (d / corridor)^2`` at distance ``d``
-    from the global path."""
-    trigger: float = 0.5
-    """A path whose samples all have a hazard cost (cost - 1) at most this is left unchanged."""
-    edge_margin: float = 0.5
-    """Samples closer than this to the edge of the terrain are impassable, metres; keep it at
-    least :attr:`sim.rollout.DriveConfig.map_margin`."""
-    vegetation: VegetationDrag | None = None
-    """The vegetation force law whose resistance field is costed; None for the default."""
-
-    def __post_init__(self) -> None:
-        for name in (
-            "corridor",
-            "step_height",
-            "max_slope",
-            "obstacle_cost",
-            "vegetation_scale",
-            "vegetation_limit",
-        ):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise InputError(f"LocalConfig.{name} must be a finite number > 0, got {value!r}")
-        for name in ("half_width", "buffer", "buffer_cost", "deviation_cost", "trigger"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-                raise InputError(f"LocalConfig.{name} must be a finite number >= 0, got {value!r}")
-        if not self.max_slope < math.pi / 2:
-            raise InputError(f"LocalConfig.max_slope must be < pi/2 rad, got {self.max_slope}")
-        if not (math.isfinite(self.edge_margin) and self.edge_margin >= 0):
-            raise InputError(f"LocalConfig.edge_margin must be >= 0 m, got {self.edge_margin!r}")
-        if self.vegetation is not None and not isinstance(self.vegetation, VegetationDrag):
-            raise InputError(
-                f"LocalConfig.vegetation must be a VegetationDrag or None, got {self.vegetation!r}"
-            )
 
 
 def _rock_clearance(world: World, config: LocalConfig, reach: float) -> np.ndarray:

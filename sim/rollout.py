@@ -20,7 +20,7 @@ checks run in this order at every control step:
 ``error`` is the seventh verdict, given only by :func:`sim.batch.drive_batch` to a rollout whose
 worker raised or died. The verdicts and trace keys are defined once, in :mod:`sim.outcomes`.
 
-Vegetation acts through the force law of :class:`sim.scene.VegetationDrag`, applied to the
+Vegetation acts through the force law of :class:`sim.vegetation.VegetationDrag`, applied to the
 chassis through ``xfrc_applied`` at ground level under its centre of mass (like a rolling
 resistance, so it does not pitch the robot). The force is refreshed at every control step where
 that is numerically stable and at every physics step where the vegetation is stiffer.
@@ -39,84 +39,17 @@ import numpy as np
 from learch.errors import InputError
 from learch.world.world import World
 from sim import constants as C
-from sim.control import PurePursuit, PursuitConfig, check_path, smooth_path
-from sim.local import LocalConfig, refine_path
+from sim.configs import DriveConfig
+from sim.control import PurePursuit, check_path, smooth_path
+from sim.local import refine_path
 from sim.outcomes import TRACE_KEYS
 from sim.robot import RobotIds, pose_on_ground
-from sim.scene import VegetationDrag, build_scene, terrain_extent, vegetation_resistance
+from sim.scene import build_scene, terrain_extent
+from sim.vegetation import vegetation_resistance
 
 logger = logging.getLogger(__name__)
 
 _TRACE_WIDTH = {"pos": 3, "quat_wxyz": 4, "wheel_torque": 4}
-
-
-@dataclass(frozen=True)
-class DriveConfig:
-    """Thresholds and rates of a rollout. Times in seconds, lengths in metres, angles in rad."""
-
-    control: PursuitConfig = field(default_factory=PursuitConfig)
-    """The path follower."""
-    vegetation: VegetationDrag = field(default_factory=VegetationDrag)
-    """The vegetation force law."""
-    goal_tolerance: float = 1.0
-    """``reached`` once the robot's centre is this close to the goal, metres."""
-    stuck_time: float = 10.0
-    """Window over which progress is judged, seconds."""
-    stuck_progress: float = 1.0
-    """``stuck`` if the progress along the path grew less than this in ``stuck_time``, metres."""
-    tilt_limit: float = math.radians(60.0)
-    """``flipped`` beyond this angle between the chassis' up axis and vertical, rad. The robot
-    tips over statically at about 45-48 deg; 60 deg leaves no doubt."""
-    time_limit: float | None = None
-    """``timeout`` after this long, seconds; None for 30 s plus three times the path's length
-    at cruise speed."""
-    map_margin: float = 0.5
-    """``left_map`` within this distance of the height field's edge, metres."""
-    settle_time: float = 0.5
-    """Time given to the robot to settle on its wheels before the clock starts, seconds."""
-    control_period: float = 0.02
-    """Period of the controller and of the verdict checks, seconds."""
-    record_period: float = 0.1
-    """Period of the trace samples, seconds."""
-    loose_rocks: float = 0.0
-    """Fraction of rocks that are loose when :func:`drive` builds the scene itself."""
-    local: LocalConfig | None = field(default_factory=LocalConfig)
-    """The local planner that refines the path around small obstacles before it is smoothed
-    (:func:`sim.local.refine_path`); None drives the path as given."""
-
-    def __post_init__(self) -> None:
-        if self.local is not None and not isinstance(self.local, LocalConfig):
-            raise InputError(f"DriveConfig.local must be a LocalConfig or None, got {self.local!r}")
-        if not isinstance(self.control, PursuitConfig):
-            raise InputError(f"DriveConfig.control must be a PursuitConfig, got {self.control!r}")
-        if not isinstance(self.vegetation, VegetationDrag):
-            raise InputError(
-                f"DriveConfig.vegetation must be a VegetationDrag, got {self.vegetation!r}"
-            )
-        for name in (
-            "goal_tolerance",
-            "stuck_time",
-            "stuck_progress",
-            "tilt_limit",
-            "control_period",
-            "record_period",
-        ):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise InputError(f"DriveConfig.{name} must be a finite number > 0, got {value!r}")
-        for name in ("map_margin", "settle_time"):
-            if not getattr(self, name) >= 0:
-                raise InputError(f"DriveConfig.{name} must be >= 0, got {getattr(self, name)!r}")
-        if self.time_limit is not None and not self.time_limit > 0:
-            raise InputError(f"DriveConfig.time_limit must be > 0 s or None, got {self.time_limit}")
-        if not 0.0 <= self.loose_rocks <= 1.0:
-            raise InputError(f"DriveConfig.loose_rocks must lie in [0, 1], got {self.loose_rocks}")
-
-    def limit_for(self, length: float) -> float:
-        """The time limit (s) of a path of ``length`` metres."""
-        if self.time_limit is not None:
-            return float(self.time_limit)
-        return 30.0 + 3.0 * length / self.control.cruise_speed
 
 
 @dataclass(frozen=True, eq=False)

@@ -13,8 +13,8 @@ The model, built through :class:`mujoco.MjSpec`:
   A fraction ``loose_rocks`` of them become free bodies of granite density.
 - **Vegetation.** Plants are non-colliding visuals (a stem and a canopy each, geom group
   :data:`sim.constants.VISUAL_GROUP`). Their resistance to motion is a force field, see
-  :class:`VegetationDrag`, which :func:`sim.rollout.drive` applies to the chassis through
-  ``xfrc_applied``. Colliding stems would block the robot like posts, and jointed stems cost
+  :class:`sim.vegetation.VegetationDrag`, which :func:`sim.rollout.drive` applies to the chassis
+  through ``xfrc_applied``. Colliding stems would block the robot like posts, and jointed stems cost
   about 5x in speed; the force field costs nothing measurable.
 """
 
@@ -22,13 +22,11 @@ from __future__ import annotations
 
 import math
 import struct
-from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import trimesh
-from scipy import ndimage
 
 from learch.errors import InputError
 from learch.fileio import atomic_write, write_text
@@ -45,117 +43,6 @@ ROCK_DENSITY = 2600.0
 FRICTION = (0.8, 0.005, 0.0001)
 """Sliding, torsional and rolling friction of the ground and the rocks."""
 _ROCK_POINTS = 24
-
-
-@dataclass(frozen=True)
-class VegetationDrag:
-    """The vegetation proxy: a resistance field and the force law it exerts on the robot.
-
-    Every plant adds, over its canopy disc, ``density * force_per_m * min(height, height_cap)``
-    newtons of resistance ``R``; grass adds ``grass * grass_force``. The field is averaged over
-    the robot's footprint and capped at ``max_force``. Moving at speed ``v`` through resistance
-    ``R`` costs a force opposed to the motion of
-
-        ``R * ((1 - a) * min(v / speed_scale, 1) + a * v / reference_speed)``,
-
-    with ``a = viscous_fraction``: a stem-bending part that holds even at a crawl (regularised
-    Coulomb friction) and a part that grows with speed. The robot's wheels push at most about
-    360 N, so with the defaults dense vegetation a metre or more tall (``R`` of 1000 N and more)
-    stops it, a shrub of density 0.5 and 1 m tall (500 N) halves its speed, and sparse grass
-    (tens of newtons) barely slows it.
-    """
-
-    force_per_m: float = 1000.0
-    """Resistance of fully dense vegetation per metre of plant height, N/m."""
-    height_cap: float = 1.2
-    """Plant height above which the robot meets no more foliage, metres."""
-    grass_force: float = 40.0
-    """Resistance of grass of density 1, N."""
-    viscous_fraction: float = 0.5
-    """Share ``a`` of the resistance that grows linearly with speed, in [0, 1]."""
-    speed_scale: float = 0.1
-    """Speed below which the static part fades out linearly, m/s."""
-    reference_speed: float = 1.0
-    """Speed at which the resistance equals ``R``, m/s."""
-    footprint: float = 0.8
-    """Diameter of the square the field is averaged over (about the robot's width), metres."""
-    max_force: float = 3000.0
-    """Cap of ``R``, N: far beyond what the robot can push, and low enough for the force to be
-    integrated stably at the physics timestep."""
-
-    def __post_init__(self) -> None:
-        for name in ("force_per_m", "height_cap", "grass_force"):
-            if not getattr(self, name) >= 0:
-                raise InputError(f"VegetationDrag.{name} must be >= 0, got {getattr(self, name)}")
-        if not 0 <= self.viscous_fraction <= 1:
-            raise InputError(
-                f"VegetationDrag.viscous_fraction must lie in [0, 1], got {self.viscous_fraction}"
-            )
-        for name in ("speed_scale", "reference_speed", "footprint", "max_force"):
-            if not getattr(self, name) > 0:
-                raise InputError(f"VegetationDrag.{name} must be > 0, got {getattr(self, name)}")
-
-    def force(self, resistance: float, speed: float) -> float:
-        """Magnitude (N) of the drag at ``speed`` (m/s, >= 0) through ``resistance`` (N).
-
-        Examples
-        --------
-        >>> drag = VegetationDrag()
-        >>> round(drag.force(100.0, 1.0), 9), round(drag.force(100.0, 0.05), 9)
-        (100.0, 27.5)
-        """
-        a = self.viscous_fraction
-        return resistance * (
-            (1.0 - a) * min(speed / self.speed_scale, 1.0) + a * speed / self.reference_speed
-        )
-
-    def stiffness(self, resistance: float) -> float:
-        """Largest d(force)/d(speed) of the law at ``resistance`` (N), in N s/m."""
-        a = self.viscous_fraction
-        return resistance * ((1.0 - a) / self.speed_scale + a / self.reference_speed)
-
-
-def vegetation_resistance(world: World, drag: VegetationDrag | None = None) -> np.ndarray:
-    """The vegetation resistance field on the world's elevation grid.
-
-    Returns
-    -------
-    (H, W) float64, newtons
-        ``R`` of :class:`VegetationDrag` at each elevation sample, averaged over the robot's
-        footprint.
-
-    Examples
-    --------
-    >>> w = World(np.zeros((8, 8)), plant_xy=[[2.0, 2.0]], plant_radius=[1.0],
-    ...           plant_height=[0.5], plant_density=[0.5])
-    >>> r = vegetation_resistance(w, VegetationDrag(footprint=0.1))
-    >>> float(r[3, 3]), float(r[0, 7])
-    (250.0, 0.0)
-    """
-    drag = VegetationDrag() if drag is None else drag
-    h = world.resolution
-    field = world.grass * drag.grass_force
-    rows, cols = world.shape
-    x0, y0 = world.origin
-    strength = (
-        world.plant_density * drag.force_per_m * np.minimum(world.plant_height, drag.height_cap)
-    )
-    for (px, py), radius, s in zip(world.plant_xy, world.plant_radius, strength, strict=True):
-        # Samples whose centres (x0 + (c + 1/2) h) fall within the disc's bounding box.
-        c0 = max(math.ceil((px - radius - x0) / h - 0.5), 0)
-        c1 = min(math.floor((px + radius - x0) / h - 0.5) + 1, cols)
-        r0 = max(math.ceil((py - radius - y0) / h - 0.5), 0)
-        r1 = min(math.floor((py + radius - y0) / h - 0.5) + 1, rows)
-        if c0 >= c1 or r0 >= r1:
-            continue
-        xs = x0 + (np.arange(c0, c1) + 0.5) * h
-        ys = y0 + (np.arange(r0, r1) + 0.5) * h
-        inside = (xs[None, :] - px) ** 2 + (ys[:, None] - py) ** 2 <= radius**2
-        field[r0:r1, c0:c1] += s * inside
-    size = round(drag.footprint / h)
-    if size > 1:
-        field = ndimage.uniform_filter(field, size=size, mode="nearest")
-    return np.minimum(field, drag.max_force)
 
 
 def rock_mesh(radius: float, height: float, seed: int, sink: float = 0.0) -> trimesh.Trimesh:

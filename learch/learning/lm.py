@@ -39,53 +39,10 @@ import torch
 from torch.func import functional_call, jacfwd, jacrev, vmap
 
 from learch.errors import InputError
+from learch.learning.config import LMConfig
 
 STOP_REASONS = ("gradient", "step", "loss", "damping", "max_iterations")
 """Every value :attr:`LMResult.reason` can take."""
-
-
-@dataclass(frozen=True)
-class LMConfig:
-    """Settings of :func:`levenberg_marquardt`; the defaults suit small MLPs on normalised data."""
-
-    max_iterations: int = 100
-    """Cap on the number of Jacobian evaluations (outer iterations), >= 1."""
-    mu_init: float = 1e-3
-    """Initial damping μ, > 0 (dimensionless: it scales ``diag(JᵀWJ)``)."""
-    mu_increase: float = 10.0
-    """Factor by which μ grows after a failed step, > 1."""
-    mu_decrease: float = 10.0
-    """Divisor by which μ shrinks after a successful step, > 1."""
-    mu_min: float = 1e-12
-    """Lower bound on μ, > 0."""
-    mu_max: float = 1e12
-    """μ above this ends the run with reason ``"damping"``."""
-    gtol: float = 1e-10
-    """Stop when ``‖JᵀWr‖_∞ <= gtol`` (units of the loss per unit parameter), >= 0."""
-    xtol: float = 1e-10
-    """Stop when ``‖δ‖₂ <= xtol (‖θ‖₂ + xtol)``, >= 0."""
-    ftol: float = 1e-10
-    """Stop when an accepted step lowers the loss by less than ``ftol`` of it, >= 0."""
-    diag_floor: float = 1e-12
-    """Floor of the damping diagonal, relative to its largest entry, > 0."""
-
-    def __post_init__(self) -> None:
-        if int(self.max_iterations) != self.max_iterations or self.max_iterations < 1:
-            raise InputError(f"max_iterations must be an integer >= 1, got {self.max_iterations!r}")
-        for name in ("mu_init", "mu_min", "diag_floor"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise InputError(f"{name} must be a finite number > 0, got {value!r}")
-        for name in ("mu_increase", "mu_decrease"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 1):
-                raise InputError(f"{name} must be a finite number > 1, got {value!r}")
-        if not self.mu_max > self.mu_min:
-            raise InputError(f"mu_max must be > mu_min={self.mu_min!r}, got {self.mu_max!r}")
-        for name in ("gtol", "xtol", "ftol"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise InputError(f"{name} must be a finite number >= 0, got {value!r}")
 
 
 @dataclass(frozen=True)

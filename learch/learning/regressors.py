@@ -22,20 +22,18 @@ on the number of samples. All arithmetic is float64; initial weights come from a
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
 import torch
 
 from learch.errors import FormatError, InputError
-from learch.learning.lm import LMConfig, fit_module
+from learch.learning.config import MLPConfig
+from learch.learning.lm import fit_module
 from learch.names import REGRESSORS
 
-ACTIVATIONS = ("tanh", "logistic")
-"""Hidden-unit nonlinearities of :class:`MLPRegressor`."""
 OUTPUTS = ("linear", "logistic")
 """Output units."""
 
@@ -52,52 +50,6 @@ class FitReport:
     """LM iterations or Adam epochs run (0 for the exact linear solve)."""
     reason: str
     """Why the fit stopped (an LM stop reason, ``"epochs"`` or ``"exact"``)."""
-
-
-@dataclass(frozen=True)
-class MLPConfig:
-    """Architecture and training settings of :class:`MLPRegressor`."""
-
-    hidden: tuple[int, ...] = (5,)
-    """Units of each hidden layer; the paper's scale is one small layer."""
-    activation: str = "tanh"
-    """Hidden nonlinearity, one of :data:`ACTIVATIONS`."""
-    lm: LMConfig = field(default_factory=lambda: LMConfig(max_iterations=20))
-    """Levenberg–Marquardt settings (trainer ``"lm"``); 20 iterations, since one
-    functional-gradient step needs only a rough fit."""
-    adam_lr: float = 0.02
-    """Adam learning rate (trainer ``"adam"``), > 0."""
-    adam_epochs: int = 300
-    """Full-batch Adam steps (trainer ``"adam"``), >= 1."""
-
-    def __post_init__(self) -> None:
-        hidden = tuple(self.hidden)
-        if not hidden or any(int(h) != h or h < 1 for h in hidden):
-            raise InputError(f"hidden must be a non-empty tuple of integers >= 1, got {hidden!r}")
-        object.__setattr__(self, "hidden", tuple(int(h) for h in hidden))
-        if self.activation not in ACTIVATIONS:
-            raise InputError(f"activation must be one of {ACTIVATIONS}, got {self.activation!r}")
-        if not (math.isfinite(self.adam_lr) and self.adam_lr > 0):
-            raise InputError(f"adam_lr must be a finite number > 0, got {self.adam_lr!r}")
-        if int(self.adam_epochs) != self.adam_epochs or self.adam_epochs < 1:
-            raise InputError(f"adam_epochs must be an integer >= 1, got {self.adam_epochs!r}")
-
-    def to_dict(self) -> dict[str, Any]:
-        """A JSON-able dict; :meth:`from_dict` inverts it."""
-        out = dataclasses.asdict(self)
-        out["hidden"] = list(self.hidden)
-        return out
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> MLPConfig:
-        """Rebuild from :meth:`to_dict`; unknown or bad fields raise :class:`FormatError`."""
-        try:
-            data = dict(data)
-            data["hidden"] = tuple(data["hidden"])
-            data["lm"] = LMConfig(**data["lm"])
-            return cls(**data)
-        except (KeyError, TypeError, InputError) as exc:
-            raise FormatError(f"bad MLP config {data!r}: {exc}") from None
 
 
 class Regressor(Protocol):

@@ -52,7 +52,7 @@ import logging
 import math
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -65,10 +65,11 @@ from learch.errors import InputError
 from learch.evaluation.metrics import precision, precision_within_one
 from learch.grid import check_cell_size
 from learch.learning.checkpoint import TrainState, read_checkpoint, write_checkpoint
-from learch.learning.costmodel import RULES, CostModel, check_rule
-from learch.learning.regressors import REGRESSORS, MLPConfig, make_regressor
+from learch.learning.config import TrainConfig
+from learch.learning.costmodel import RULES, CostModel
+from learch.learning.regressors import make_regressor
 from learch.planning.planner import path_cost, plan_many, visitation
-from learch.terrain.features import FEATURE_SPACES, Normalizer, n_features
+from learch.terrain.features import Normalizer, n_features
 
 log = logging.getLogger(__name__)
 
@@ -117,94 +118,6 @@ class FeatureMap:
 
         annotations = annotate(world, cell_size, noise=noise, seed=seed)
         return cls(world.world_id, compute_features(annotations, space), cell_size, world.origin)
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """Settings of :func:`train`; the defaults run and follow the paper's scale."""
-
-    features: str = "hybrid"
-    """Feature space, one of :data:`learch.terrain.features.FEATURE_SPACES`."""
-    rule: str = "exponentiated"
-    """Update rule, one of :data:`learch.learning.costmodel.RULES`."""
-    regressor: str = "mlp-lm"
-    """Regressor, one of :data:`learch.learning.regressors.REGRESSORS`."""
-    mlp: MLPConfig = field(default_factory=MLPConfig)
-    """Architecture and training of the MLP regressors."""
-    iterations: int = 50
-    """Cap on LEARCH iterations, >= 1."""
-    step_size: float = 0.5
-    """η₀ > 0, the first step."""
-    step_schedule: str = "inv_sqrt"
-    """``"inv_sqrt"`` (η_t = η₀/√t) or ``"constant"`` (η_t = η₀)."""
-    c0: float = 1.0
-    """Base cost C₀ per metre, > 0."""
-    margin: float = 0.25
-    """Loss scale λ >= 0, cost per metre (compare with ``c0``)."""
-    loss: str = "gaussian"
-    """Loss field: ``"gaussian"`` (1 − exp(−½(d/σ)²)) or ``"binary"`` (0 on the path, 1 off)."""
-    loss_sigma: float = 1.0
-    """σ of the Gaussian loss field, cells, > 0."""
-    validation_fraction: float = 0.2
-    """Share of the demonstrations held out for early stopping, in [0, 1)."""
-    patience: int = 10
-    """Iterations without validation progress before stopping, >= 1."""
-    min_improvement: float = 1e-3
-    """Least rise of the mean validation precision within one cell that counts, >= 0."""
-    max_samples: int | None = 8000
-    """Cap on the cells one regressor is fitted on (a seeded uniform subsample); None: all."""
-    seed: int = 0
-    """Seeds the validation split, the subsamples and every regressor's initial weights."""
-    workers: int | None = None
-    """Planner threads; None uses every core."""
-    torch_threads: int = 1
-    """Torch threads during training (the fits are small; one thread is fastest here)."""
-
-    def __post_init__(self) -> None:
-        if self.features not in FEATURE_SPACES:
-            raise InputError(f"features must be one of {FEATURE_SPACES}, got {self.features!r}")
-        check_rule(self.rule)
-        if self.regressor not in REGRESSORS:
-            raise InputError(f"regressor must be one of {REGRESSORS}, got {self.regressor!r}")
-        checks = [
-            ("iterations", int(self.iterations) == self.iterations and self.iterations >= 1),
-            ("step_size", math.isfinite(self.step_size) and self.step_size > 0),
-            ("step_schedule", self.step_schedule in ("inv_sqrt", "constant")),
-            ("c0", math.isfinite(self.c0) and self.c0 > 0),
-            ("margin", math.isfinite(self.margin) and self.margin >= 0),
-            ("loss", self.loss in ("gaussian", "binary")),
-            ("loss_sigma", math.isfinite(self.loss_sigma) and self.loss_sigma > 0),
-            ("validation_fraction", 0 <= self.validation_fraction < 1),
-            ("patience", int(self.patience) == self.patience and self.patience >= 1),
-            ("min_improvement", math.isfinite(self.min_improvement) and self.min_improvement >= 0),
-            (
-                "max_samples",
-                self.max_samples is None or int(self.max_samples) == self.max_samples >= 1,
-            ),
-            ("seed", int(self.seed) == self.seed and self.seed >= 0),
-            ("workers", self.workers is None or (int(self.workers) == self.workers > 0)),
-            ("torch_threads", int(self.torch_threads) == self.torch_threads >= 1),
-        ]
-        for name, ok in checks:
-            if not ok:
-                raise InputError(f"TrainConfig.{name} is out of range: {getattr(self, name)!r}")
-
-    def eta(self, t: int) -> float:
-        """The step size η_t of iteration ``t >= 1``."""
-        return self.step_size / math.sqrt(t) if self.step_schedule == "inv_sqrt" else self.step_size
-
-    def to_dict(self) -> dict[str, Any]:
-        """A JSON-able dict; :meth:`from_dict` inverts it."""
-        out = dataclasses.asdict(self)
-        out["mlp"] = self.mlp.to_dict()
-        return out
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
-        """Rebuild from :meth:`to_dict`."""
-        data = dict(data)
-        data["mlp"] = MLPConfig.from_dict(data["mlp"])
-        return cls(**data)
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,8 @@ import math
 from pathlib import Path
 
 from learch.errors import InputError
+from sim.cli._options import add_config_options, config_from_args
+from sim.configs import DriveConfig
 
 logger = logging.getLogger(__name__)
 
@@ -50,24 +52,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--force", action="store_true", help="replace an existing run folder")
     parser.add_argument("--seed", type=int, default=0, help="scene seed (loose rocks) (0)")
     parser.add_argument(
-        "--loose-rocks", type=float, default=0.0, help="fraction of loose rocks, 0-1 (0)"
-    )
-    parser.add_argument(
-        "--time-limit",
-        type=float,
-        default=None,
-        help="seconds per path (default: 30 s + 3x the path's length at cruise speed)",
-    )
-    parser.add_argument(
-        "--tilt-limit", type=float, default=60.0, help="flipped beyond this tilt, degrees (60)"
-    )
-    parser.add_argument(
         "--workers", type=int, default=None, help="worker processes (default: all cores)"
     )
-    parser.add_argument(
-        "--no-local",
-        action="store_true",
-        help="drive the paths as given, without refining them around small obstacles (sim.local)",
+    add_config_options(
+        parser,
+        DriveConfig,
+        title="settings (DriveConfig fields; angles in degrees)",
+        prefixes={"control": "", "local": "local"},
+        skip=("local.vegetation",),
     )
     parser.set_defaults(func=run)
 
@@ -80,20 +72,10 @@ def read_paths(path: Path, world) -> list:
     return [demo.xy for demo in demos]
 
 
-def _config(args: argparse.Namespace):
-    from sim.local import LocalConfig
-    from sim.rollout import DriveConfig
-
+def _config(args: argparse.Namespace) -> DriveConfig:
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be >= 1, got {args.workers}")
-    if not 0.0 < args.tilt_limit < 180.0:
-        raise InputError(f"--tilt-limit must lie in (0, 180) degrees, got {args.tilt_limit}")
-    return DriveConfig(
-        time_limit=args.time_limit,
-        tilt_limit=math.radians(args.tilt_limit),
-        loose_rocks=args.loose_rocks,
-        local=None if args.no_local else LocalConfig(),
-    )
+    return config_from_args(args, DriveConfig)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -18,11 +18,23 @@ import logging
 from pathlib import Path
 
 from learch.errors import InputError
-from learch.names import FEATURE_SPACES, REGRESSORS, RULES
+from learch.learning.config import TrainConfig
+from learch.names import ACTIVATIONS, FEATURE_SPACES, REGRESSORS, RULES
+from sim.cli._options import add_config_options, config_from_args
 
 log = logging.getLogger(__name__)
 
 CHECKPOINT_FILE = "checkpoint.safetensors"
+
+TRAIN_CHOICES = {
+    "features": FEATURE_SPACES,
+    "rule": RULES,
+    "regressor": REGRESSORS,
+    "mlp.activation": ACTIVATIONS,
+    "loss": ("gaussian", "binary"),
+    "step_schedule": ("inv_sqrt", "constant"),
+}
+"""The allowed values of TrainConfig's string fields, for the CLI's choices."""
 
 TRAIN_HELP = """\
 Learn a cost function from demonstrations by LEARCH (FORMULATION.md section 2): each iteration
@@ -50,59 +62,25 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
         help="a training world (repeat for several)",
     )  # fmt: skip
     p.add_argument("--demos", required=True, type=Path, metavar="D.geojson", help="demonstrations")
-    p.add_argument("--features", required=True, choices=FEATURE_SPACES, help="feature space")
-    p.add_argument("--rule", required=True, choices=RULES, help="LEARCH update rule")
     p.add_argument("--out", required=True, type=Path, metavar="M/", help="model folder to write")
     p.add_argument("--resume", action="store_true", help="continue from M/checkpoint.safetensors")
     p.add_argument("--force", action="store_true", help="start afresh in a non-empty M/")
-    p.add_argument("--iterations", type=int, default=50, help="iteration cap (default 50)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--regressor", choices=REGRESSORS, default="mlp-lm", help="default mlp-lm")
-    p.add_argument(
-        "--hidden", type=str, default="5", metavar="N[,N...]",
-        help="hidden layer widths of the MLP (default 5)",
-    )  # fmt: skip
-    p.add_argument(
-        "--activation", choices=("tanh", "logistic"), default="tanh", help="MLP hidden units"
-    )
-    p.add_argument("--step-size", type=float, default=None, metavar="ETA0", help="first step η₀")
-    p.add_argument("--margin", type=float, default=None, help="loss scale λ, cost per metre")
-    p.add_argument(
-        "--validation-fraction", type=float, default=None, metavar="F",
-        help="share of demonstrations held out for early stopping (default 0.2)",
-    )  # fmt: skip
-    p.add_argument("--patience", type=int, default=None, help="early-stopping patience")
     p.add_argument(
         "--cell-size", type=float, default=4.0, metavar="M", help="cell edge, m (default 4)"
+    )
+    add_config_options(
+        p,
+        TrainConfig,
+        title="settings (TrainConfig fields; the MLP's without a prefix)",
+        choices=TRAIN_CHOICES,
+        prefixes={"mlp": "", "mlp.lm": "lm"},
+        required=("features", "rule"),
     )
     p.set_defaults(func=run_train)
 
 
-def _config(args: argparse.Namespace):
-    from learch.learning.regressors import MLPConfig
-    from learch.learning.train import TrainConfig
-
-    try:
-        hidden = tuple(int(v) for v in args.hidden.split(","))
-    except ValueError:
-        raise InputError(
-            f"--hidden must be integers separated by commas, got {args.hidden!r}"
-        ) from None
-    optional = {
-        "step_size": args.step_size,
-        "margin": args.margin,
-        "validation_fraction": args.validation_fraction,
-        "patience": args.patience,
-    }
-    return TrainConfig(
-        features=args.features,
-        rule=args.rule,
-        regressor=args.regressor,
-        mlp=MLPConfig(hidden=hidden, activation=args.activation),
-        iterations=args.iterations,
-        seed=args.seed,
-        **{k: v for k, v in optional.items() if v is not None},
-    )
+def _config(args: argparse.Namespace) -> TrainConfig:
+    return config_from_args(args, TrainConfig)
 
 
 def _prepare_out(out: Path, resume: bool, force: bool) -> Path:

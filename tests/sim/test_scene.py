@@ -8,14 +8,8 @@ from learch.errors import InputError
 from learch.world.world import World
 from sim import constants as C
 from sim.robot import RobotIds, pose_on_ground
-from sim.scene import (
-    VegetationDrag,
-    build_scene,
-    export_scene,
-    rock_mesh,
-    terrain_extent,
-    vegetation_resistance,
-)
+from sim.scene import build_scene, export_scene, rock_mesh, terrain_extent
+from sim.vegetation import VegetationDrag, vegetation_resistance
 
 N = 60  # 30 m at 0.5 m
 

@@ -1,0 +1,202 @@
+"""The settings of learning: LEARCH (:class:`TrainConfig`), its MLP regressors
+(:class:`MLPConfig`) and their Levenberg–Marquardt fits (:class:`LMConfig`).
+
+This module imports neither torch nor numba, so the CLI generates its options from these
+configs without loading them (``roughnav --help`` stays fast).
+
+>>> TrainConfig(features="geometric").mlp.hidden
+(5,)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from learch.errors import FormatError, InputError
+from learch.names import ACTIVATIONS, FEATURE_SPACES, REGRESSORS, RULES
+
+__all__ = ["LMConfig", "MLPConfig", "TrainConfig"]
+
+
+@dataclass(frozen=True)
+class LMConfig:
+    """Settings of :func:`learch.learning.lm.levenberg_marquardt`; the defaults suit small MLPs
+    on normalised data."""
+
+    max_iterations: int = 100
+    """Cap on the number of Jacobian evaluations (outer iterations), >= 1."""
+    mu_init: float = 1e-3
+    """Initial damping μ, > 0 (dimensionless: it scales ``diag(JᵀWJ)``)."""
+    mu_increase: float = 10.0
+    """Factor by which μ grows after a failed step, > 1."""
+    mu_decrease: float = 10.0
+    """Divisor by which μ shrinks after a successful step, > 1."""
+    mu_min: float = 1e-12
+    """Lower bound on μ, > 0."""
+    mu_max: float = 1e12
+    """μ above this ends the run with reason ``"damping"``."""
+    gtol: float = 1e-10
+    """Stop when ``‖JᵀWr‖_∞ <= gtol`` (units of the loss per unit parameter), >= 0."""
+    xtol: float = 1e-10
+    """Stop when ``‖δ‖₂ <= xtol (‖θ‖₂ + xtol)``, >= 0."""
+    ftol: float = 1e-10
+    """Stop when an accepted step lowers the loss by less than ``ftol`` of it, >= 0."""
+    diag_floor: float = 1e-12
+    """Floor of the damping diagonal, relative to its largest entry, > 0."""
+
+    def __post_init__(self) -> None:
+        if int(self.max_iterations) != self.max_iterations or self.max_iterations < 1:
+            raise InputError(f"max_iterations must be an integer >= 1, got {self.max_iterations!r}")
+        for name in ("mu_init", "mu_min", "diag_floor"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise InputError(f"{name} must be a finite number > 0, got {value!r}")
+        for name in ("mu_increase", "mu_decrease"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 1):
+                raise InputError(f"{name} must be a finite number > 1, got {value!r}")
+        if not self.mu_max > self.mu_min:
+            raise InputError(f"mu_max must be > mu_min={self.mu_min!r}, got {self.mu_max!r}")
+        for name in ("gtol", "xtol", "ftol"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise InputError(f"{name} must be a finite number >= 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class MLPConfig:
+    """Architecture and training settings of :class:`learch.learning.regressors.MLPRegressor`."""
+
+    hidden: tuple[int, ...] = (5,)
+    """Units of each hidden layer; the paper's scale is one small layer."""
+    activation: str = "tanh"
+    """Hidden nonlinearity, one of :data:`learch.names.ACTIVATIONS`."""
+    lm: LMConfig = field(default_factory=lambda: LMConfig(max_iterations=20))
+    """Levenberg–Marquardt settings (trainer ``"lm"``); 20 iterations, since one
+    functional-gradient step needs only a rough fit."""
+    adam_lr: float = 0.02
+    """Adam learning rate (trainer ``"adam"``), > 0."""
+    adam_epochs: int = 300
+    """Full-batch Adam steps (trainer ``"adam"``), >= 1."""
+
+    def __post_init__(self) -> None:
+        hidden = tuple(self.hidden)
+        if not hidden or any(int(h) != h or h < 1 for h in hidden):
+            raise InputError(f"hidden must be a non-empty tuple of integers >= 1, got {hidden!r}")
+        object.__setattr__(self, "hidden", tuple(int(h) for h in hidden))
+        if self.activation not in ACTIVATIONS:
+            raise InputError(f"activation must be one of {ACTIVATIONS}, got {self.activation!r}")
+        if not (math.isfinite(self.adam_lr) and self.adam_lr > 0):
+            raise InputError(f"adam_lr must be a finite number > 0, got {self.adam_lr!r}")
+        if int(self.adam_epochs) != self.adam_epochs or self.adam_epochs < 1:
+            raise InputError(f"adam_epochs must be an integer >= 1, got {self.adam_epochs!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-able dict; :meth:`from_dict` inverts it."""
+        out = dataclasses.asdict(self)
+        out["hidden"] = list(self.hidden)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> MLPConfig:
+        """Rebuild from :meth:`to_dict`; unknown or bad fields raise :class:`FormatError`."""
+        try:
+            data = dict(data)
+            data["hidden"] = tuple(data["hidden"])
+            data["lm"] = LMConfig(**data["lm"])
+            return cls(**data)
+        except (KeyError, TypeError, InputError) as exc:
+            raise FormatError(f"bad MLP config {data!r}: {exc}") from None
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Settings of :func:`learch.learning.train.train`; the defaults run and follow the paper's
+    scale."""
+
+    features: str = "hybrid"
+    """Feature space, one of :data:`learch.terrain.features.FEATURE_SPACES`."""
+    rule: str = "exponentiated"
+    """Update rule, one of :data:`learch.learning.costmodel.RULES`."""
+    regressor: str = "mlp-lm"
+    """Regressor, one of :data:`learch.learning.regressors.REGRESSORS`."""
+    mlp: MLPConfig = field(default_factory=MLPConfig)
+    """Architecture and training of the MLP regressors."""
+    iterations: int = 50
+    """Cap on LEARCH iterations, >= 1."""
+    step_size: float = 0.5
+    """η₀ > 0, the first step."""
+    step_schedule: str = "inv_sqrt"
+    """``"inv_sqrt"`` (η_t = η₀/√t) or ``"constant"`` (η_t = η₀)."""
+    c0: float = 1.0
+    """Base cost C₀ per metre, > 0."""
+    margin: float = 0.25
+    """Loss scale λ >= 0, cost per metre (compare with ``c0``)."""
+    loss: str = "gaussian"
+    """Loss field: ``"gaussian"`` (1 − exp(−½(d/σ)²)) or ``"binary"`` (0 on the path, 1 off)."""
+    loss_sigma: float = 1.0
+    """σ of the Gaussian loss field, cells, > 0."""
+    validation_fraction: float = 0.2
+    """Share of the demonstrations held out for early stopping, in [0, 1)."""
+    patience: int = 10
+    """Iterations without validation progress before stopping, >= 1."""
+    min_improvement: float = 1e-3
+    """Least rise of the mean validation precision within one cell that counts, >= 0."""
+    max_samples: int | None = 8000
+    """Cap on the cells one regressor is fitted on (a seeded uniform subsample); None: all."""
+    seed: int = 0
+    """Seeds the validation split, the subsamples and every regressor's initial weights."""
+    workers: int | None = None
+    """Planner threads; None uses every core."""
+    torch_threads: int = 1
+    """Torch threads during training (the fits are small; one thread is fastest here)."""
+
+    def __post_init__(self) -> None:
+        if self.features not in FEATURE_SPACES:
+            raise InputError(f"features must be one of {FEATURE_SPACES}, got {self.features!r}")
+        if self.rule not in RULES:
+            raise InputError(f"rule must be one of {RULES}, got {self.rule!r}")
+        if self.regressor not in REGRESSORS:
+            raise InputError(f"regressor must be one of {REGRESSORS}, got {self.regressor!r}")
+        checks = [
+            ("iterations", int(self.iterations) == self.iterations and self.iterations >= 1),
+            ("step_size", math.isfinite(self.step_size) and self.step_size > 0),
+            ("step_schedule", self.step_schedule in ("inv_sqrt", "constant")),
+            ("c0", math.isfinite(self.c0) and self.c0 > 0),
+            ("margin", math.isfinite(self.margin) and self.margin >= 0),
+            ("loss", self.loss in ("gaussian", "binary")),
+            ("loss_sigma", math.isfinite(self.loss_sigma) and self.loss_sigma > 0),
+            ("validation_fraction", 0 <= self.validation_fraction < 1),
+            ("patience", int(self.patience) == self.patience and self.patience >= 1),
+            ("min_improvement", math.isfinite(self.min_improvement) and self.min_improvement >= 0),
+            (
+                "max_samples",
+                self.max_samples is None or int(self.max_samples) == self.max_samples >= 1,
+            ),
+            ("seed", int(self.seed) == self.seed and self.seed >= 0),
+            ("workers", self.workers is None or (int(self.workers) == self.workers > 0)),
+            ("torch_threads", int(self.torch_threads) == self.torch_threads >= 1),
+        ]
+        for name, ok in checks:
+            if not ok:
+                raise InputError(f"TrainConfig.{name} is out of range: {getattr(self, name)!r}")
+
+    def eta(self, t: int) -> float:
+        """The step size η_t of iteration ``t >= 1``."""
+        return self.step_size / math.sqrt(t) if self.step_schedule == "inv_sqrt" else self.step_size
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-able dict; :meth:`from_dict` inverts it."""
+        out = dataclasses.asdict(self)
+        out["mlp"] = self.mlp.to_dict()
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        """Rebuild from :meth:`to_dict`."""
+        data = dict(data)
+        data["mlp"] = MLPConfig.from_dict(data["mlp"])
+        return cls(**data)
