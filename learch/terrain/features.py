@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import cga
+from cga.basis import NULL_BASIS, from_null_basis, to_null_basis
 from learch.errors import InputError
 from learch.names import FEATURE_SPACES
 from learch.terrain.annotate import Annotations
@@ -37,8 +38,7 @@ DOMINANT_SLOPE = float(np.radians(20.0))
 DOMINANT_VEGETATION = 0.25
 """Vegetation density from which the vegetation sphere is a cell's ``geometric5`` entity."""
 
-_VECTOR5 = ("e1", "e2", "e3", "einf", "e0")
-_E12345 = np.array([cga.BLADES.index(b) for b in ("e1", "e2", "e3", "e4", "e5")])
+_VECTOR5 = NULL_BASIS
 _NAMES = {
     "hybrid": ("vegetation_density", "rubble", "slope"),
     "geometric5": tuple(f"entity_{b}" for b in _VECTOR5),
@@ -76,27 +76,6 @@ def n_features(space: str) -> int:
     [3, 5, 14]
     """
     return len(feature_names(space))
-
-
-def to_null_basis(mv: np.ndarray) -> np.ndarray:
-    """The vector part of ``(..., 32)`` multivectors as ``(..., 5)`` on (e1, e2, e3, e_inf, e0).
-
-    With e_inf = e4 + e5 and e0 = (e5 - e4) / 2, the coefficients a e4 + b e5 become
-    ``(a + b) / 2`` on e_inf and ``b - a`` on e0.
-    """
-    v = np.asarray(mv, dtype=np.float64)[..., _E12345]
-    a, b = v[..., 3], v[..., 4]
-    return np.concatenate([v[..., :3], ((a + b) / 2)[..., None], (b - a)[..., None]], axis=-1)
-
-
-def from_null_basis(coefficients: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`to_null_basis`: ``(..., 5)`` (e1, e2, e3, e_inf, e0) to ``(..., 32)``."""
-    c = np.asarray(coefficients, dtype=np.float64)
-    mv = np.zeros((*c.shape[:-1], len(cga.BLADES)))
-    mv[..., _E12345[:3]] = c[..., :3]
-    mv[..., _E12345[3]] = c[..., 3] - c[..., 4] / 2
-    mv[..., _E12345[4]] = c[..., 3] + c[..., 4] / 2
-    return mv
 
 
 def entities(annotations: Annotations) -> dict[str, np.ndarray]:

@@ -16,9 +16,7 @@ from learch.terrain.features import (
     compute_features,
     feature_entities,
     feature_names,
-    from_null_basis,
     n_features,
-    to_null_basis,
 )
 from learch.world.generate import generate_world
 from learch.world.world import World
@@ -68,14 +66,6 @@ def test_hybrid_is_exactly_the_papers_h():
     np.testing.assert_array_equal(f[..., 0], a.vegetation)
     np.testing.assert_array_equal(f[..., 1], a.rubble)
     np.testing.assert_array_equal(f[..., 2], a.slope)
-
-
-def test_null_basis_round_trip_and_convention():
-    mv = cga.up(np.array([1.0, -2.0, 0.5]))
-    v = to_null_basis(mv)
-    # x_c = x + 1/2 |x|^2 e_inf + e0
-    np.testing.assert_allclose(v, [1.0, -2.0, 0.5, 0.5 * 5.25, 1.0], atol=1e-14)
-    np.testing.assert_allclose(from_null_basis(v), mv, atol=1e-14)
 
 
 @settings(max_examples=25, deadline=None)
