@@ -1,0 +1,157 @@
+"""The settings of one experiment, validated where they are made (see :mod:`learch.experiment`).
+
+This module stays free of numpy, torch and numba, so that the CLI can build its options from
+:class:`ExperimentConfig` cheaply.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from dataclasses import dataclass
+from typing import Any
+
+from learch.errors import InputError
+from learch.names import FEATURE_SPACES, REGRESSORS, RULES, WORLD_KINDS
+
+MAX_WORLDS = 500
+"""Most worlds per split: the held-out world seeds start 500 above the training ones."""
+
+
+def spread(total: int, parts: int) -> list[int]:
+    """``total`` split into ``parts`` near-equal counts, the first ones larger.
+
+    >>> spread(10, 3)
+    [4, 3, 3]
+    """
+    return [total // parts + (i < total % parts) for i in range(parts)]
+
+
+def _integer(value: Any) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def _names(config: Any, field: str, allowed: tuple[str, ...]) -> None:
+    """Check (and store as a tuple) a field holding distinct names among ``allowed``."""
+    raw = getattr(config, field)
+    value = (raw,) if isinstance(raw, str) else tuple(raw)
+    if not value or any(v not in allowed for v in value) or len(set(value)) < len(value):
+        raise InputError(
+            f"{field} must name one or more distinct entries among {allowed}, got {value!r}"
+        )
+    object.__setattr__(config, field, value)
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """Everything an experiment depends on; the defaults are the full ``roughnav demo``'s.
+
+    World and demonstration seeds derive from :attr:`seed` alone (the scheme is in
+    :mod:`learch.experiment`). A cost model is trained per feature space and rule, and every
+    model and baseline is scored on the same held-out demonstrations.
+    """
+
+    seed: int = 0
+    """Seed of every random choice: worlds, demonstrations, training, bootstrap; >= 0."""
+    size_m: float = 200.0
+    """Edge of each square world, metres (the paper's 200 m)."""
+    cell_size: float = 4.0
+    """Edge of a planning cell, metres (the paper's 4 m)."""
+    kind: str = "mixed"
+    """World preset (see :data:`learch.names.WORLD_KINDS`)."""
+    train_worlds: int = 2
+    """Number of training worlds, 1 to 500."""
+    test_worlds: int = 2
+    """Number of held-out worlds, 1 to 500."""
+    train_demos: int = 100
+    """Training demonstrations, shared evenly over the training worlds."""
+    test_demos: int = 100
+    """Held-out demonstrations, shared evenly over the held-out worlds."""
+    human_noise: bool = False
+    """Give the expert human-like imperfection; off, demonstrations are exact true-cost optima.
+    See :class:`learch.demonstrations.expert.ExpertNoise`."""
+    min_separation_m: float | None = None
+    """Least start-goal distance of a demonstration, metres; None: min(100 m, size_m / 2)."""
+    features: tuple[str, ...] = ("hybrid", "geometric")
+    """Feature spaces to train a cost model on (see :data:`learch.names.FEATURE_SPACES`)."""
+    rules: tuple[str, ...] = ("exponentiated",)
+    """LEARCH update rules to train with, among ``paper`` and ``exponentiated``."""
+    iterations: int = 30
+    """Most LEARCH iterations per model (early stopping may end sooner)."""
+    regressor: str = "mlp-lm"
+    """LEARCH's regressor (see :data:`learch.names.REGRESSORS`)."""
+    hidden: tuple[int, ...] = (5,)
+    """Units of each hidden layer of the MLP regressors."""
+    baselines: tuple[str, ...] = ("shortest", "true-cost")
+    """Baselines scored beside the models (see :data:`learch.experiment.baselines.BASELINES`)."""
+    workers: int | None = None
+    """Planner threads (and, in the demo, rollout processes); None uses every core."""
+
+    def __post_init__(self) -> None:
+        for name, low, high in (
+            ("seed", 0, None),
+            ("train_worlds", 1, MAX_WORLDS),
+            ("test_worlds", 1, MAX_WORLDS),
+            ("train_demos", 1, None),
+            ("test_demos", 1, None),
+            ("iterations", 1, None),
+        ):
+            value = getattr(self, name)
+            if not _integer(value) or value < low or (high is not None and value > high):
+                bounds = f"in [{low}, {high}]" if high is not None else f">= {low}"
+                raise InputError(f"{name} must be an integer {bounds}, got {value!r}")
+            object.__setattr__(self, name, int(value))
+        for name in ("size_m", "cell_size"):
+            value = getattr(self, name)
+            if not _number(value) or not value > 0:
+                raise InputError(f"{name} must be a finite number > 0 m, got {value!r}")
+        if self.min_separation_m is not None and not (
+            _number(self.min_separation_m) and self.min_separation_m >= 0
+        ):
+            raise InputError(
+                f"min_separation_m must be None or a finite number >= 0 m, got "
+                f"{self.min_separation_m!r}"
+            )
+        if self.kind not in WORLD_KINDS:
+            raise InputError(f"kind must be one of {WORLD_KINDS}, got {self.kind!r}")
+        if self.regressor not in REGRESSORS:
+            raise InputError(f"regressor must be one of {REGRESSORS}, got {self.regressor!r}")
+        hidden = (self.hidden,) if _integer(self.hidden) else tuple(self.hidden)
+        if not hidden or any(not _integer(h) or h < 1 for h in hidden):
+            raise InputError(f"hidden must be one or more integers >= 1, got {hidden!r}")
+        object.__setattr__(self, "hidden", hidden)
+        if self.workers is not None and (not _integer(self.workers) or self.workers < 1):
+            raise InputError(f"workers must be None or an integer >= 1, got {self.workers!r}")
+        from learch.experiment.baselines import BASELINES
+
+        _names(self, "features", FEATURE_SPACES)
+        _names(self, "rules", RULES)
+        _names(self, "baselines", tuple(BASELINES))
+        taken = sorted({name for name, _, _ in self.models()} & set(self.baselines))
+        if taken:
+            raise InputError(f"baselines {taken} have the names of models; rename the baseline")
+
+    @property
+    def separation_m(self) -> float:
+        """The least start-goal distance of a demonstration, metres (None resolved)."""
+        if self.min_separation_m is not None:
+            return float(self.min_separation_m)
+        return min(100.0, 0.5 * self.size_m)
+
+    def model_name(self, space: str, rule: str) -> str:
+        """The name of the model of ``space`` and ``rule``: the space alone when one rule runs."""
+        return space if len(self.rules) == 1 else f"{space}-{rule}"
+
+    def models(self) -> list[tuple[str, str, str]]:
+        """``(name, feature space, rule)`` of every model to train, rule by rule."""
+        return [(self.model_name(s, r), s, r) for r in self.rules for s in self.features]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe settings (tuples as lists)."""
+        out = dataclasses.asdict(self)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in out.items()}
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)

@@ -1,0 +1,201 @@
+"""Training and evaluation of an experiment, and :func:`run_experiment`, which runs it all."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from learch.experiment.baselines import make_baselines
+from learch.experiment.config import ExperimentConfig
+from learch.experiment.data import make_demos, make_worlds
+from learch.experiment.timing import StageClock
+
+log = logging.getLogger(__name__)
+
+STAGES = ("worlds", "demos", "train", "evaluate")
+"""The stages of :func:`run_experiment`, in order (the names of its clock's laps)."""
+
+Progress = Callable[[Sequence[Any], str], Iterable[Any]]
+"""Wraps a stage's loop with a progress display: ``progress(items, description)``."""
+
+
+def _plain(items: Sequence[Any], desc: str) -> Sequence[Any]:
+    return items
+
+
+def feature_maps(config: ExperimentConfig, worlds: Sequence, space: str) -> list:
+    """The :class:`learch.learning.train.FeatureMap` of each of ``worlds`` on ``space``."""
+    from learch.learning.train import FeatureMap
+
+    return [FeatureMap.from_world(w, space, config.cell_size) for w in worlds]
+
+
+def train_model(
+    config: ExperimentConfig,
+    space: str,
+    rule: str,
+    maps: Sequence,
+    demos: Sequence,
+    folder: Path | None = None,
+):
+    """One LEARCH cost model of ``space`` and ``rule`` on the training ``maps`` and ``demos``.
+
+    The regressor, its hidden layers, the iteration cap, the seed and the planner threads come
+    from ``config``; every other setting is :class:`learch.learning.train.TrainConfig`'s
+    default. With ``folder``, training checkpoints to ``folder/checkpoint.safetensors`` and the
+    model is saved in ``folder`` (created if needed).
+
+    Returns
+    -------
+    learch.learning.costmodel.CostModel
+    """
+    from learch.learning.regressors import MLPConfig
+    from learch.learning.train import TrainConfig, train
+
+    settings = TrainConfig(
+        features=space,
+        rule=rule,
+        regressor=config.regressor,
+        mlp=MLPConfig(hidden=config.hidden),
+        iterations=config.iterations,
+        seed=config.seed,
+        workers=config.workers,
+    )
+    if folder is None:
+        return train(maps, demos, settings)
+    folder.mkdir(parents=True, exist_ok=True)
+    model = train(maps, demos, settings, checkpoint=folder / "checkpoint.safetensors")
+    model.save(folder)
+    return model
+
+
+def evaluate_all(
+    config: ExperimentConfig,
+    cost_functions: Mapping[str, Any],
+    worlds: Sequence,
+    demos: Sequence,
+    progress: Progress | None = None,
+) -> dict:
+    """Each of ``cost_functions`` (models and baselines alike) through
+    :func:`learch.evaluation.evaluate.evaluate_model` on the held-out ``worlds`` and ``demos``,
+    bootstrap seeded by ``config.seed``; by name, in the order given."""
+    from learch.evaluation.evaluate import evaluate_model
+
+    progress = progress or _plain
+    return {
+        name: evaluate_model(
+            cost_functions[name], worlds, demos, seed=config.seed, workers=config.workers
+        )
+        for name in progress(list(cost_functions), "evaluate")
+    }
+
+
+@dataclass(frozen=True, eq=False)
+class ExperimentResult:
+    """Everything :func:`run_experiment` made."""
+
+    config: ExperimentConfig
+    """The configuration it ran."""
+    train_worlds: list
+    """The training worlds (:func:`learch.experiment.data.make_worlds`)."""
+    test_worlds: list
+    """The held-out worlds."""
+    train_demos: list
+    """The training demonstrations (:func:`learch.experiment.data.make_demos`)."""
+    test_demos: list
+    """The held-out demonstrations."""
+    models: dict
+    """Model name (:meth:`ExperimentConfig.model_name`) to its trained ``CostModel``."""
+    baselines: dict
+    """Baseline name to its cost function (:func:`learch.experiment.baselines.make_baselines`)."""
+    evaluations: dict
+    """Name to its ``ModelEvaluation`` on the held-out demos: the models, then the baselines."""
+    train_seconds: dict
+    """Model name to its training's wall time, seconds (not deterministic)."""
+
+    @property
+    def true_costs(self) -> dict:
+        """Held-out world id to its ``(R, C)`` true cost."""
+        return next(iter(self.evaluations.values())).true_costs
+
+    def learning(self) -> dict:
+        """Name to the summary of each metric (``metrics["summary"]`` of its evaluation)."""
+        return {name: ev.metrics["summary"] for name, ev in self.evaluations.items()}
+
+    def no_path(self) -> dict:
+        """Name to the number of held-out demonstrations it found no path for."""
+        return {name: ev.no_path for name, ev in self.evaluations.items()}
+
+    def training(self) -> dict:
+        """Per model: iterations, stop reason and the history without its wall times."""
+        return {
+            name: {
+                "iterations": len(m.history),
+                "stop_reason": m.training.get("stop_reason"),
+                "history": [{k: v for k, v in r.items() if k != "seconds"} for r in m.history],
+            }
+            for name, m in self.models.items()
+        }
+
+
+def run_experiment(
+    config: ExperimentConfig,
+    models_folder: Path | None = None,
+    progress: Progress | None = None,
+    clock: StageClock | None = None,
+) -> ExperimentResult:
+    """Make the worlds and demonstrations, train every model, make the baselines, evaluate all.
+
+    Parameters
+    ----------
+    config : ExperimentConfig
+    models_folder : Path, optional
+        Where each model is saved (``models_folder/<name>/``, with its training checkpoint);
+        None keeps them in memory only.
+    progress : callable, optional
+        ``progress(items, description)`` wraps the training and the evaluation loops.
+    clock : StageClock, optional
+        Lapped at the end of each of :data:`STAGES`; the baselines are made in ``train``.
+
+    Returns
+    -------
+    ExperimentResult
+    """
+    progress = progress or _plain
+    clock = clock or StageClock()
+    train_worlds, test_worlds = make_worlds(config, "train"), make_worlds(config, "test")
+    clock.lap("worlds")
+    train_demos = make_demos(config, "train", train_worlds)
+    test_demos = make_demos(config, "test", test_worlds)
+    clock.lap("demos")
+
+    maps: dict[str, list] = {}
+    models, seconds = {}, {}
+    for name, space, rule in progress(config.models(), "train"):
+        if space not in maps:
+            maps[space] = feature_maps(config, train_worlds, space)
+        folder = None if models_folder is None else Path(models_folder) / name
+        started = time.perf_counter()
+        models[name] = train_model(config, space, rule, maps[space], train_demos, folder)
+        seconds[name] = time.perf_counter() - started
+        log.info("%s: %d iterations in %.1f s", name, len(models[name].history), seconds[name])
+    baselines = make_baselines(config, train_worlds, train_demos)
+    clock.lap("train")
+
+    evaluations = evaluate_all(config, {**models, **baselines}, test_worlds, test_demos, progress)
+    clock.lap("evaluate")
+    return ExperimentResult(
+        config,
+        train_worlds,
+        test_worlds,
+        train_demos,
+        test_demos,
+        models,
+        baselines,
+        evaluations,
+        seconds,
+    )
