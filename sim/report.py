@@ -7,7 +7,8 @@
      "traversal": {planner: {"n", "success_rate", "verdicts": {verdict: count},
                              "time_s": summary, "energy_j": summary}},
      "figures": {name: path relative to the run folder},
-     "recording": "run.rrd"}
+     "recording": "run.rrd",
+     "timings": {stage: {"wall_s", "cpu_s", "children_cpu_s"}}}
 
 ``figures`` may also be a list of relative paths, named by their file stems. Without a
 ``config`` field, the top-level fields other than :data:`RESULT_FIELDS` make the configuration
@@ -49,7 +50,7 @@ their key."""
 
 REPORT_NAME = "report.md"
 
-RESULT_FIELDS = ("learning", "traversal", "figures", "recording", "per_trajectory")
+RESULT_FIELDS = ("learning", "traversal", "figures", "recording", "per_trajectory", "timings")
 """Fields of ``metrics.json`` that are results, not configuration."""
 
 
@@ -240,6 +241,34 @@ def traversal_lines(metrics: Mapping[str, Any]) -> list[str]:
     return lines + _table(header, rows)
 
 
+def timing_lines(metrics: Mapping[str, Any]) -> list[str]:
+    """A table of the wall and CPU seconds of each stage (:class:`learch.experiment.StageClock`),
+    in the order the stages ran (by ``start_s``), ``total`` last.
+
+    Examples
+    --------
+    >>> timing_lines({"timings": {"train": {"wall_s": 2.5, "cpu_s": 4.0, "children_cpu_s": 0}}})[-1]
+    '| train | 2.500 | 4.000 | 0 |'
+    """
+    timings = _section(metrics, "timings")
+    if not timings:
+        return ["No timings in this run."]
+    order = sorted(
+        timings, key=lambda s: (s == "total", (timings[s] or {}).get("start_s", math.inf))
+    )
+    rows = [
+        [stage]
+        + [format_number(timings[stage].get(k)) for k in ("wall_s", "cpu_s", "children_cpu_s")]
+        for stage in order
+    ]
+    lines = [
+        "Seconds. CPU is this process's, over all its threads; worker processes' CPU is apart, "
+        "counted once they have exited. The writing of this report comes after the clock stops.",
+        "",
+    ]
+    return lines + _table(("stage", "wall (s)", "CPU (s)", "worker processes' CPU (s)"), rows)
+
+
 def figure_lines(metrics: Mapping[str, Any], run_dir: Path) -> list[str]:
     """Links to, and inline images of, the figures of ``metrics`` and any other PNG present."""
     raw = metrics.get("figures") or {}
@@ -293,6 +322,7 @@ def render_report(metrics: Mapping[str, Any], run_dir: str | os.PathLike = ".") 
         ("Traversal verdicts by cost function", traversal_lines(metrics)),
         ("Figures", figure_lines(metrics, run_dir)),
         ("Recording", recording_lines(metrics, run_dir)),
+        ("Stage timings", timing_lines(metrics)),
     ]
     lines = ["# roughnav run report", ""]
     for title, body in parts:

@@ -26,6 +26,7 @@ SECTIONS = [
     "Traversal verdicts by cost function",
     "Figures",
     "Recording",
+    "Stage timings",
 ]
 NUMBER = re.compile(r"^-?\d+\.\d{3}$|^-?\d{4,}$")
 SUMMARY = re.compile(r"^(\S+) \[(\S+), (\S+)\]$")
@@ -169,6 +170,7 @@ def test_report_without_results_says_so(tmp_path):
     assert "No learning metrics" in by_name["Learning metrics"]
     assert "No rollouts" in by_name["Traversal verdicts by cost function"]
     assert "No recording" in by_name["Recording"]
+    assert "No timings" in by_name["Stage timings"]
 
 
 def test_bad_metrics_raise_and_leave_the_old_report(run_dir):
@@ -238,3 +240,19 @@ def test_figure_lists_and_top_level_settings_are_accepted(run_dir):
     assert "![cost_maps](figures/cost_maps.png)" in by_name["Figures"]
     with pytest.raises(InputError, match="'figures'"):
         render_report({"figures": 3}, run_dir)
+
+
+def test_stage_timings_table_equals_metrics_json(tmp_path):
+    timings = {  # as metrics.json has them: keys sorted, so the stages by start_s
+        "drive": {"start_s": 2.5, "wall_s": 31.0, "cpu_s": 1.5, "children_cpu_s": 58.125},
+        "total": {"start_s": 0.0, "wall_s": 33.5, "cpu_s": 5.75, "children_cpu_s": 58.125},
+        "train": {"start_s": 0.0, "wall_s": 2.5, "cpu_s": 4.25, "children_cpu_s": 0.0},
+    }
+    by_name, _ = sections(render_report({"seed": 0, "timings": timings}, tmp_path))
+    header, rows = table(by_name["Stage timings"])
+    assert header == ["stage", "wall (s)", "CPU (s)", "worker processes' CPU (s)"]
+    assert [r[0] for r in rows] == ["train", "drive", "total"]
+    for row in rows:
+        for cell, key in zip(row[1:], ("wall_s", "cpu_s", "children_cpu_s"), strict=True):
+            number(cell, timings[row[0]][key])
+    assert "`seed`" in by_name["Configuration"] and "timings" not in by_name["Configuration"]
