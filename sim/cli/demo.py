@@ -8,7 +8,6 @@ import time
 import typing
 from pathlib import Path
 
-from learch.names import RULES
 from sim.cli._checks import field_docs, progress, staged_run_folder
 
 DESCRIPTION = """\
@@ -23,30 +22,33 @@ configuration."""
 
 
 def _config_options(parser: argparse.ArgumentParser) -> None:
-    """One option per :class:`DemoConfig` field, generated from the dataclass."""
+    """One option per :class:`DemoConfig` field (its experiment's fields included), generated
+    from the dataclass."""
     from sim.pipeline import DemoConfig
 
     hints = typing.get_type_hints(DemoConfig)
-    docs = field_docs(DemoConfig)
+    docs: dict[str, str] = {}
+    for cls in reversed(DemoConfig.__mro__[:-1]):
+        docs.update(field_docs(cls))
     group = parser.add_argument_group("settings (DemoConfig fields; defaults: the full demo)")
     for field in dataclasses.fields(DemoConfig):
         flag = "--" + field.name.replace("_", "-")
         hint = hints[field.name]
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
         text = f"{docs.get(field.name, '')} (default: {field.default})"
         if hint is bool:
             group.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=text)
-        elif field.name == "features":
+        elif typing.get_origin(hint) is tuple:
+            item = args[0]
             group.add_argument(
                 flag,
-                type=lambda text: tuple(t for t in text.split(",") if t),
+                type=lambda text, item=item: tuple(item(t) for t in text.split(",") if t),
                 default=None,
                 metavar="A,B",
-                help=f"{docs['features']} (default: {','.join(field.default)})",
+                help=f"{docs.get(field.name, '')} (default: {','.join(map(str, field.default))})",
             )
-        elif field.name == "rule":
-            group.add_argument(flag, choices=RULES, default=None, help=text)
         else:
-            kind = hint if hint in (int, float, str) else int
+            kind = hint if hint in (int, float, str) else (args[0] if len(args) == 1 else int)
             group.add_argument(flag, type=kind, default=None, help=text)
 
 
@@ -67,7 +69,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``roughnav demo``."""
-    from sim.pipeline import BASELINE, EXPERT, DemoConfig, run_demo
+    from sim.pipeline import DemoConfig, run_demo
 
     changes = {
         f.name: getattr(args, f.name)
@@ -87,9 +89,8 @@ def run(args: argparse.Namespace) -> int:
         p1 = _fmt(summary["precision_within_one"]["median"], ".2f")
         cr = _fmt(summary.get("cost_ratio", {}).get("median"), ".3f")
         print(f"  {name:>10}: held-out precision within one cell {p1}, true-cost ratio {cr}")
-    for name in (EXPERT, *config.features, BASELINE):
-        t = metrics["traversal"].get(name)
-        if t and t["n"]:
+    for name, t in metrics["traversal"].items():
+        if t["n"]:
             print(f"  {name:>10}: {t['success_rate']:.0%} of {t['n']} rollouts reached the goal")
     print(f"  report: {out}/report.md   recording: rerun {out}/run.rrd")
     return 0

@@ -53,9 +53,18 @@ def test_demo_writes_a_complete_run_folder(runs):
     assert not [p for p in root.iterdir() if p.name.startswith(".")], "staging left behind"
 
 
-def test_same_seed_gives_identical_metrics(runs):
+def test_same_seed_gives_identical_metrics_apart_from_timings(runs):
+    from sim.pipeline import STAGES
+
     root, _ = runs
-    assert (root / "a" / "metrics.json").read_bytes() == (root / "b" / "metrics.json").read_bytes()
+    a, b = (json.loads((root / r / "metrics.json").read_text()) for r in ("a", "b"))
+    for metrics in (a, b):
+        assert list(metrics["timings"]) == sorted([*STAGES, "total"])
+        for times in metrics["timings"].values():
+            assert times["wall_s"] >= 0 and times["cpu_s"] >= 0 and times["children_cpu_s"] >= 0
+    assert a["timings"]["drive"]["children_cpu_s"] > 0, "the rollout workers' CPU is counted"
+    a.pop("timings"), b.pop("timings")
+    assert a == b  # floats survive JSON exactly, so the files agree byte for byte but timings
 
 
 def test_existing_run_folder_is_refused_without_force(runs):
