@@ -3,14 +3,17 @@
 For every feature space (hybrid, geometric5, geometric) and every LEARCH rule (paper,
 exponentiated), train on demonstrations over training worlds and re-plan held-out
 demonstrations on held-out worlds; then write the Fig. 1-3 equivalents and a results table.
+The experiment itself (worlds, demonstrations and their seeds, training, baselines, evaluation)
+is :mod:`learch.experiment`'s, run on :func:`paper_config`; this tool adds the statistics and
+the tables.
 
 The synthetic expert plans exact optima of the hidden true cost (no demonstration noise), so the
 only question is how well each feature space lets LEARCH recover that cost. Two baselines bound
-the table: the shortest path (a constant cost) and the true cost itself (the expert's own
-planner; below 1 only through ties between equally cheap paths). A supervised diagnostic adds
-how well each feature space can represent the true cost at all: an MLP fitted (by
-Levenberg-Marquardt, as inside LEARCH) straight to log true cost on the training worlds' cells,
-scored by R² on the held-out worlds' cells.
+the table: ``shortest`` (a constant cost) and ``true-cost`` (the expert's own planner; below 1
+only through ties between equally cheap paths). The ``<space>-supervised`` baselines add how
+well each feature space can represent the true cost at all: an MLP fitted (by
+Levenberg-Marquardt, as inside LEARCH) straight to log true cost on the training worlds' cells;
+the table gives its R² on the held-out worlds' cells, and a linear fit's.
 
 Usage::
 
@@ -29,15 +32,14 @@ import dataclasses
 import logging
 import subprocess
 import sys
-import time
-from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.stats import mannwhitneyu, spearmanr, wilcoxon
 
-from learch.demonstrations.expert import generate_demos
-from learch.evaluation.evaluate import evaluate_model
+from learch.errors import InputError
+from learch.evaluation.evaluate import aligned_table
 from learch.evaluation.figures import (
     cost_difference_figure,
     cost_maps_figure,
@@ -45,144 +47,59 @@ from learch.evaluation.figures import (
     precision_figure,
     training_curves_figure,
 )
+from learch.experiment import (
+    SHORTEST,
+    TRUE_COST,
+    ExperimentConfig,
+    ExperimentResult,
+    StageClock,
+    fit_supervised,
+    run_experiment,
+)
 from learch.fileio import write_json, write_text
-from learch.learning.regressors import MLPConfig, make_regressor
-from learch.learning.train import FeatureMap, TrainConfig, train
-from learch.names import FEATURE_SPACES
+from learch.names import FEATURE_SPACES, RULES
 from learch.planning.planner import cells_to_polyline
-from learch.terrain.annotate import annotate
-from learch.terrain.features import Normalizer, compute_features, n_features
-from learch.terrain.truecost import true_cost
 from learch.world.aerial import render_aerial
-from learch.world.generate import generate_world
 
 log = logging.getLogger("reproduce_paper")
 
 ROOT = Path(__file__).resolve().parents[1]
-RULES = ("paper", "exponentiated")
 BEGIN, END = "<!-- reproduce:begin -->", "<!-- reproduce:end -->"
 
-
-@dataclass(frozen=True)
-class Setup:
-    """Scale of one reproduction run."""
-
-    size_m: float = 200.0
-    """Edge of each square world, metres (the paper's 200 m)."""
-    cell_size: float = 4.0
-    """Cell edge, metres (the paper's 4 m: a 50 x 50 grid)."""
-    kind: str = "mixed"
-    """World preset of :func:`learch.world.generate.generate_world`."""
-    train_worlds: int = 4
-    """Number of training worlds (seeds 0, 1, ...)."""
-    test_worlds: int = 4
-    """Number of held-out worlds (seeds 1000, 1001, ...)."""
-    train_demos: int = 100
-    """Training demonstrations, spread evenly over the training worlds."""
-    test_demos: int = 100
-    """Held-out demonstrations, spread evenly over the held-out worlds."""
-    iterations: int = 50
-    """Cap on LEARCH iterations (early stopping may end sooner)."""
-    min_separation_m: float = 100.0
-    """Least straight-line distance between a demonstration's start and goal, metres."""
-    seed: int = 0
-    """Seeds the demonstrations, the training and the bootstrap."""
+PAPER = {
+    "train_worlds": 4, "test_worlds": 4, "train_demos": 100, "test_demos": 100, "iterations": 50,
+    "features": FEATURE_SPACES, "rules": RULES,
+}  # fmt: skip
+"""The paper's scale, on the :class:`ExperimentConfig` defaults for the rest (200 m ``mixed``
+worlds on 4 m cells, exact demonstrations at least 100 m long, seed 0)."""
+QUICK = {
+    **PAPER, "size_m": 100.0, "train_worlds": 2, "test_worlds": 2, "train_demos": 16,
+    "test_demos": 16, "iterations": 4, "min_separation_m": 40.0,
+}  # fmt: skip
+"""The ``--quick`` smoke run."""
 
 
-QUICK = Setup(
-    size_m=100.0, train_worlds=2, test_worlds=2, train_demos=16, test_demos=16, iterations=4,
-    min_separation_m=40.0,
-)  # fmt: skip
+def paper_config(quick: bool = False, **changes: Any) -> ExperimentConfig:
+    """The experiment of this tool: :data:`PAPER` (or :data:`QUICK`) with ``changes``.
 
-
-class ConstantCost:
-    """Baseline: cost 1 everywhere, so the planner returns a shortest path."""
-
-    name = "shortest path"
-
-    def __init__(self, cell_size: float) -> None:
-        self.cell_size = cell_size
-
-    def world_cost(self, world) -> np.ndarray:
-        return np.ones_like(true_cost(world, self.cell_size))
-
-
-class TrueCost:
-    """Baseline: the expert's own hidden cost (impassable cells included)."""
-
-    name = "true cost"
-
-    def __init__(self, cell_size: float) -> None:
-        self.cell_size = cell_size
-
-    def world_cost(self, world) -> np.ndarray:
-        return true_cost(world, self.cell_size)
-
-
-def _spread(n: int, parts: int) -> list[int]:
-    return [n // parts + (i < n % parts) for i in range(parts)]
-
-
-def make_data(setup: Setup):
-    """Training and held-out worlds with their demonstrations."""
-    sets = {}
-    for split, n_worlds, n_demos, base in (
-        ("train", setup.train_worlds, setup.train_demos, 0),
-        ("test", setup.test_worlds, setup.test_demos, 1000),
-    ):
-        worlds = [generate_world(base + i, setup.size_m, setup.kind) for i in range(n_worlds)]
-        demos = []
-        for i, (w, n) in enumerate(zip(worlds, _spread(n_demos, n_worlds), strict=True)):
-            demos += generate_demos(
-                w, n, seed=setup.seed * 7919 + base + i, cell_size=setup.cell_size,
-                min_separation_m=setup.min_separation_m,
-            )  # fmt: skip
-        sets[split] = (worlds, demos)
-    return sets
-
-
-class SupervisedCost:
-    """Diagnostic: ``exp`` of an MLP fitted straight to log true cost from one feature space.
-
-    It sees the hidden cost LEARCH never sees, so it shows what a feature space can express
-    when the learning problem is taken out of the way.
+    Unless ``baselines`` is given, they are ``shortest``, ``true-cost`` and the supervised fit
+    of every feature space.
     """
-
-    def __init__(self, space: str, cell_size: float, normalizer, regressor) -> None:
-        self.name = f"{space} supervised"
-        self.space, self.cell_size = space, cell_size
-        self.normalizer, self.regressor = normalizer, regressor
-
-    def world_cost(self, world) -> np.ndarray:
-        f = compute_features(annotate(world, self.cell_size), self.space)
-        return np.exp(self.regressor.predict(self.normalizer.apply(f)))
+    settings = {**(QUICK if quick else PAPER), **changes}
+    spaces = tuple(settings["features"])
+    settings.setdefault(
+        "baselines", (SHORTEST, TRUE_COST, *(f"{space}-supervised" for space in spaces))
+    )
+    return ExperimentConfig(**settings)
 
 
-def _cells(worlds, space: str, cell_size: float) -> tuple[np.ndarray, np.ndarray]:
-    """Features and log true cost of every passable cell of ``worlds``."""
-    xs, ys = [], []
-    for w in worlds:
-        f = compute_features(annotate(w, cell_size), space).reshape(-1, n_features(space))
-        c = true_cost(w, cell_size).ravel()
-        keep = np.isfinite(c)
-        xs.append(f[keep])
-        ys.append(np.log(c[keep]))
-    return np.concatenate(xs), np.concatenate(ys)
-
-
-def supervised(setup: Setup, train_worlds, test_worlds, space: str):
-    """Held-out R² of direct fits of log true cost (linear and MLP), and the MLP as a baseline."""
-    x_tr, y_tr = _cells(train_worlds, space, setup.cell_size)
-    x_te, y_te = _cells(test_worlds, space, setup.cell_size)
-    norm = Normalizer.fit([x_tr[None]], space)
-    r2, mlp = {}, None
-    for kind, config in (("linear", None), ("mlp-lm", MLPConfig(hidden=(5,)))):
-        reg = make_regressor(kind, n_features(space), config=config, seed=setup.seed)
-        reg.fit(norm.apply(x_tr), y_tr, np.ones_like(y_tr))
-        pred = reg.predict(norm.apply(x_te))
-        r2[kind] = float(1.0 - np.sum((y_te - pred) ** 2) / np.sum((y_te - y_te.mean()) ** 2))
-        mlp = reg
-    return r2, SupervisedCost(space, setup.cell_size, norm, mlp)
+def supervised_r2(result: ExperimentResult, space: str) -> dict[str, float]:
+    """Held-out R² of direct fits of log true cost from ``space``: linear and MLP (the
+    ``<space>-supervised`` baseline, fitted here if the run has none)."""
+    config, train_worlds = result.config, result.train_worlds
+    mlp = result.baselines.get(f"{space}-supervised") or fit_supervised(config, train_worlds, space)
+    linear = fit_supervised(config, train_worlds, space, regressor="linear")
+    return {"linear": linear.r2(result.test_worlds), "mlp-lm": mlp.r2(result.test_worlds)}
 
 
 def paired(a, b, n: int) -> dict:
@@ -194,7 +111,7 @@ def paired(a, b, n: int) -> dict:
     precision within one cell is higher/equal/lower; ``impassable`` counts the planned paths of
     each that cross (or slip past) a cell impassable under the true cost.
     """
-    ta, tb = _aligned(a, n), _aligned(b, n)
+    ta, tb = aligned_table(a, n), aligned_table(b, n)
     both = [i for i in range(n) if ta["mismatch"][i] is not None and tb["mismatch"][i] is not None]
     d = np.array([ta["mismatch"][i] - tb["mismatch"][i] for i in both], dtype=float)
     w = np.array([ta["precision_within_one"][i] - tb["precision_within_one"][i] for i in both])
@@ -248,120 +165,87 @@ def rank_correlation(cost_maps: dict, truth: dict) -> float | None:
     return float(spearmanr(a[keep], b[keep]).statistic)
 
 
-def run(
-    setup: Setup,
-    out: Path,
-    figures: Path,
-    workers: int | None,
-    spaces: tuple[str, ...] = FEATURE_SPACES,
-    rules: tuple[str, ...] = RULES,
-) -> dict:
+def run(config: ExperimentConfig, out: Path, figures: Path) -> dict:
+    """The experiment of ``config``, its statistics and figures; writes ``out/metrics.json``."""
     out.mkdir(parents=True, exist_ok=True)
     figures.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    data = make_data(setup)
-    (train_worlds, train_demos), (test_worlds, test_demos) = data["train"], data["test"]
-    log.info(
-        "data: %d + %d worlds, %d + %d demonstrations (%.1f s)", len(train_worlds),
-        len(test_worlds), len(train_demos), len(test_demos), time.perf_counter() - t0,
-    )  # fmt: skip
-    models, evaluations, rows = {}, {}, {}
-    for rule in rules:
-        for space in spaces:
-            name = f"{space}-{rule}"
-            maps = [FeatureMap.from_world(w, space, setup.cell_size) for w in train_worlds]
-            config = TrainConfig(
-                features=space, rule=rule, iterations=setup.iterations, seed=setup.seed,
-                workers=workers,
-            )  # fmt: skip
-            t = time.perf_counter()
-            model = train(maps, train_demos, config)
-            seconds = time.perf_counter() - t
-            model.save(out / "models" / name)
-            models[name] = model
-            evaluations[name] = evaluate_model(
-                model, test_worlds, test_demos, seed=setup.seed, workers=workers
-            )
-            rows[name] = {
-                "feature_space": space,
-                "rule": rule,
-                "train_seconds": seconds,
-                "iterations": len(model.history),
-                "terms": model.n_terms,
-                "stop_reason": model.training.get("stop_reason"),
-            }
-            log.info("%s: %d iterations in %.1f s", name, len(model.history), seconds)
-    diagnostic, baselines = {}, [ConstantCost(setup.cell_size), TrueCost(setup.cell_size)]
-    for space in spaces:
-        diagnostic[space], fitted = supervised(setup, train_worlds, test_worlds, space)
-        baselines.append(fitted)
-    for baseline in baselines:
-        evaluations[baseline.name] = evaluate_model(
-            baseline, test_worlds, test_demos, seed=setup.seed, workers=workers
-        )
-        rows[baseline.name] = {"feature_space": "-", "rule": "-"}
-    truth = evaluations["true cost"].true_costs
+    clock = StageClock()
+    result = run_experiment(config, out / "models", clock=clock)
+    evaluations, truth = result.evaluations, result.true_costs
+    rows: dict[str, dict] = {}
+    for name, space, rule in config.models():
+        m = result.models[name]
+        rows[name] = {
+            "feature_space": space, "rule": rule, "train_seconds": result.train_seconds[name],
+            "iterations": len(m.history), "terms": m.n_terms,
+            "stop_reason": m.training.get("stop_reason"),
+        }  # fmt: skip
+    rows.update({name: {"feature_space": "-", "rule": "-"} for name in result.baselines})
     for name, ev in evaluations.items():
         rows[name]["spearman"] = rank_correlation(ev.cost_maps, truth)
         rows[name]["impassable_auc"] = impassable_auc(ev.cost_maps, truth)
         rows[name]["impassable_contrast"] = impassable_contrast(ev.cost_maps, truth)
         rows[name]["exact"] = sum(m == 0 for m in ev.metrics["per_trajectory"]["mismatch"])
+    diagnostic = {space: supervised_r2(result, space) for space in config.features}
     versus = [
-        (f"{space}{suffix}", f"hybrid{suffix}")
-        for suffix in [f"-{rule}" for rule in rules] + [" supervised"]
-        for space in spaces
-        if space != "hybrid" and "hybrid" in spaces
-    ]
+        (config.model_name(space, rule), config.model_name("hybrid", rule))
+        for rule in config.rules
+        for space in config.features
+    ] + [(f"{space}-supervised", "hybrid-supervised") for space in config.features]
     comparisons = {
-        f"{a} vs {b}": paired(evaluations[a], evaluations[b], len(test_demos)) for a, b in versus
+        f"{a} vs {b}": paired(evaluations[a], evaluations[b], len(result.test_demos))
+        for a, b in versus
+        if a != b and a in evaluations and b in evaluations
     }
-    written = draw(setup, figures, models, evaluations, test_worlds, test_demos, spaces, rules)
-    result = {
-        "setup": dataclasses.asdict(setup),
+    written = draw(config, figures, result)
+    clock.lap("statistics")
+    timings = clock.to_dict()
+    summary = {
+        "config": config.to_dict(),
         "models": rows,
-        "learning": {n: ev.metrics["summary"] for n, ev in evaluations.items()},
-        "no_path": {n: ev.no_path for n, ev in evaluations.items()},
+        "learning": result.learning(),
+        "no_path": result.no_path(),
         "per_trajectory": {n: ev.metrics["per_trajectory"] for n, ev in evaluations.items()},
         "supervised_r2": diagnostic,
         "paired": comparisons,
         "figures": written,
-        "seconds": time.perf_counter() - t0,
+        "seconds": timings["total"]["wall_s"],
+        "timings": timings,
         "code": _code_version(),
     }
-    write_json(out / "metrics.json", result)
-    return result
+    write_json(out / "metrics.json", summary)
+    return summary
 
 
-def draw(setup, figures: Path, models, evaluations, worlds, demos, spaces, rules) -> list[str]:
+def draw(config: ExperimentConfig, figures: Path, result: ExperimentResult) -> list[str]:
     """Fig. 1-3 and the training curves, one set per rule (Fig. 1-2 need hybrid and geometric)."""
-    world = worlds[0]
+    world, demos, evaluations = result.test_worlds[0], result.test_demos, result.evaluations
     first = next(i for i, d in enumerate(demos) if d.world_id == world.world_id)
-    wid, h = world.world_id, setup.cell_size
+    h, spaces = config.cell_size, config.features
     aerial = render_aerial(world, north_up=False)
-    truth = evaluations["true cost"].cost_maps[wid]
+    truth = result.true_costs[world.world_id]
     extent = grid_extent(truth.shape, h, world.origin)
     written = []
-    for rule in rules:
+    for rule in config.rules:
+        names = {s: config.model_name(s, rule) for s in spaces}
         if "hybrid" in spaces and "geometric" in spaces:
-            written += _draw_maps(
-                figures, rule, evaluations, world, first, aerial, truth, extent, h
-            )
+            hy, geo = evaluations[names["hybrid"]], evaluations[names["geometric"]]
+            written += _draw_maps(figures, rule, hy, geo, world, first, aerial, truth, extent, h)
         precision_figure(
             figures / f"fig3_precision_{rule}.png",
-            {s: _aligned(evaluations[f"{s}-{rule}"], len(demos)) for s in spaces},
+            {s: aligned_table(evaluations[n], len(demos)) for s, n in names.items()},
         )
         training_curves_figure(
             figures / f"training_curves_{rule}.png",
-            {s: models[f"{s}-{rule}"].history for s in spaces},
+            {s: result.models[n].history for s, n in names.items()},
         )
         written += [f"fig3_precision_{rule}.png", f"training_curves_{rule}.png"]
     return written
 
 
-def _draw_maps(figures, rule, evaluations, world, first, aerial, truth, extent, h) -> list[str]:
+def _draw_maps(figures, rule, hy, geo, world, first, aerial, truth, extent, h) -> list[str]:
     """Fig. 1 (aerial, hybrid, geometric, true cost) and Fig. 2 (geometric - hybrid)."""
     wid = world.world_id
-    hy, geo = evaluations[f"hybrid-{rule}"], evaluations[f"geometric-{rule}"]
     paths = {"example": cells_to_polyline(hy.examples[first], h, world.origin)}
     for label, ev in (("hybrid", hy), ("geometric", geo)):
         if ev.planned[first] is not None:
@@ -379,12 +263,9 @@ def _draw_maps(figures, rule, evaluations, world, first, aerial, truth, extent, 
         title=f"held-out world {wid}, rule {rule!r}, demonstration {first}",
     )
     cost_difference_figure(
-        figures / f"fig2_cost_difference_{rule}.png",
-        geo.cost_maps[wid],
-        hy.cost_maps[wid],
-        extent,
-        labels=(f"geometric ({rule})", f"hybrid ({rule})"),
-    )
+        figures / f"fig2_cost_difference_{rule}.png", geo.cost_maps[wid], hy.cost_maps[wid],
+        extent, labels=(f"geometric ({rule})", f"hybrid ({rule})"),
+    )  # fmt: skip
     return [f"fig1_cost_maps_{rule}.png", f"fig2_cost_difference_{rule}.png"]
 
 
@@ -398,17 +279,6 @@ def _code_version() -> str:
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return done.stdout.strip()
-
-
-def _aligned(ev, n: int) -> dict[str, list]:
-    table = ev.metrics["per_trajectory"]
-    out = {}
-    for key in ("mismatch", "precision", "precision_within_one"):
-        column = [None] * n
-        for i, v in zip(table["demo_index"], table[key], strict=True):
-            column[i] = v
-        out[key] = column
-    return out
 
 
 def _ci(summary: dict, digits: int = 2) -> str:
@@ -465,15 +335,17 @@ def table(result: dict) -> str:
 
 
 def generated_block(result: dict, command: str, figures_rel: str) -> str:
-    s = result["setup"]
+    s = result["config"]
+    expert = "human-like" if s["human_noise"] else "exact optima of the true cost"
     figs = "\n".join(f"![{f}]({figures_rel}/{f})" for f in result["figures"])
     return (
         f"{BEGIN}\n"
         f"Measured with `{command}` in {result['seconds']:.0f} s at commit `{result['code']}`: "
         f"{s['train_worlds']} training and {s['test_worlds']} held-out `{s['kind']}` worlds of "
         f"{s['size_m']:g} m on {s['cell_size']:g} m cells, {s['train_demos']} training and "
-        f"{s['test_demos']} held-out demonstrations (exact optima of the true cost), at most "
-        f"{s['iterations']} LEARCH iterations, seed {s['seed']}. Medians over the held-out "
+        f"{s['test_demos']} held-out demonstrations ({expert}), at most "
+        f"{s['iterations']} LEARCH iterations, seed {s['seed']} (worlds and demonstrations "
+        f"seeded as in `learch.experiment`). Medians over the held-out "
         f"demonstrations with bootstrap 95 % intervals; a cost ratio of `inf` means a planned "
         f"path crossed (or slipped diagonally past) a cell that is impassable under the true "
         f"cost; *exact paths* counts planned paths with no state off the example; ρ(C, C*) is "
@@ -509,22 +381,27 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rules", nargs="+", choices=RULES, default=RULES)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
-    setup = dataclasses.replace(QUICK if args.quick else Setup(), seed=args.seed)
     overrides = {"train_demos": args.train_demos, "iterations": args.iterations}
-    setup = dataclasses.replace(setup, **{k: v for k, v in overrides.items() if v is not None})
-    spaces, rules = tuple(args.spaces), tuple(args.rules)
+    changes = {k: v for k, v in overrides.items() if v is not None}
+    try:
+        config = paper_config(
+            args.quick, seed=args.seed, workers=args.workers, features=tuple(args.spaces),
+            rules=tuple(args.rules), **changes,
+        )  # fmt: skip
+    except InputError as exc:
+        parser.error(str(exc))
     command = "python tools/reproduce_paper.py" + "".join(
         f" {a}" for a in (argv if argv is not None else sys.argv[1:])
     )
     # Only the paper-scale run with every space and rule writes into docs/.
-    default = Setup(seed=setup.seed) == setup and (spaces, rules) == (FEATURE_SPACES, RULES)
+    default = paper_config(seed=config.seed) == dataclasses.replace(config, workers=None)
     if args.quick or args.out is not None or not default:
         out = args.out or ROOT / "runs" / ("reproduce-quick" if args.quick else "reproduce-custom")
         figures, results = out / "figures", out / "results.md"
     else:
         out = ROOT / "runs" / "reproduce"
         figures, results = ROOT / "docs" / "figures", ROOT / "docs" / "results.md"
-    result = run(setup, out, figures, args.workers, spaces, rules)
+    result = run(config, out, figures)
     rel = Path(*(figures.relative_to(results.parent).parts)).as_posix()
     write_results(results, generated_block(result, command, rel))
     print(table(result))
