@@ -43,7 +43,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 
-from learch.demonstrations.tracks import generate_demos  # noqa: E402
+from learch.demonstrations.expert import generate_demos  # noqa: E402
 from learch.fileio import write_json  # noqa: E402
 from learch.learning.lm import LMConfig, fit_module, flat_parameters  # noqa: E402
 from learch.learning.regressors import MLPConfig, MLPRegressor  # noqa: E402
