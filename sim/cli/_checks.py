@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import itertools
-import re
 import shutil
 import sys
 import tempfile
@@ -80,25 +78,3 @@ def progress(items: Iterable[T], desc: str, total: int | None = None) -> Iterabl
     except ImportError:  # pragma: no cover - tqdm is a declared dependency
         return items
     return tqdm(items, desc=desc, total=total, file=sys.stderr, dynamic_ncols=True, leave=False)
-
-
-def field_docs(cls: type) -> dict[str, str]:
-    """The docstrings written under the fields of a dataclass, by field name (first line each)."""
-    import ast
-    import inspect
-    import textwrap
-
-    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
-    body = tree.body[0].body
-    docs: dict[str, str] = {}
-    for node, after in itertools.pairwise(body):
-        if (
-            isinstance(node, ast.AnnAssign)
-            and isinstance(node.target, ast.Name)
-            and isinstance(after, ast.Expr)
-            and isinstance(after.value, ast.Constant)
-            and isinstance(after.value.value, str)
-        ):
-            first = after.value.value.strip().splitlines()[0]
-            docs[node.target.id] = re.sub(r"(:\w+:)?`+([^`]+)`+", r"\2", first)
-    return docs

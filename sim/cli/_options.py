@@ -44,7 +44,15 @@ _RAD = re.compile(r"\brad\b")
 
 
 def field_docs(cls: type, first_line: bool = True) -> dict[str, str]:
-    """The docstrings written under the fields of a dataclass, by field name."""
+    """The docstrings written under the fields of a dataclass (and its bases), by field name."""
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if dataclasses.is_dataclass(klass):
+            docs.update(_own_field_docs(klass, first_line))
+    return docs
+
+
+def _own_field_docs(cls: type, first_line: bool) -> dict[str, str]:
     try:
         tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
     except (OSError, TypeError):  # a class without source (defined in an interactive session)

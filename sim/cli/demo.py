@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
-import typing
 from pathlib import Path
 
-from sim.cli._checks import field_docs, progress, staged_run_folder
+from learch.names import REGRESSORS, WORLD_KINDS
+from sim.cli._checks import progress, staged_run_folder
+from sim.cli._options import add_config_options, config_from_args
 
 DESCRIPTION = """\
 Builds training and held-out worlds, makes expert demonstrations, trains a hybrid and a
@@ -19,37 +19,6 @@ metrics.json, the figures, run.rrd (rerun), report.md and the MuJoCo scene into 
 Every field of the demo configuration is also an option (--train-demos 50, --features
 hybrid,geometric5, --no-human-noise, ...); options given with --quick change the quick
 configuration."""
-
-
-def _config_options(parser: argparse.ArgumentParser) -> None:
-    """One option per :class:`DemoConfig` field (its experiment's fields included), generated
-    from the dataclass."""
-    from sim.pipeline import DemoConfig
-
-    hints = typing.get_type_hints(DemoConfig)
-    docs: dict[str, str] = {}
-    for cls in reversed(DemoConfig.__mro__[:-1]):
-        docs.update(field_docs(cls))
-    group = parser.add_argument_group("settings (DemoConfig fields; defaults: the full demo)")
-    for field in dataclasses.fields(DemoConfig):
-        flag = "--" + field.name.replace("_", "-")
-        hint = hints[field.name]
-        args = [a for a in typing.get_args(hint) if a is not type(None)]
-        text = f"{docs.get(field.name, '')} (default: {field.default})"
-        if hint is bool:
-            group.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=text)
-        elif typing.get_origin(hint) is tuple:
-            item = args[0]
-            group.add_argument(
-                flag,
-                type=lambda text, item=item: tuple(item(t) for t in text.split(",") if t),
-                default=None,
-                metavar="A,B",
-                help=f"{docs.get(field.name, '')} (default: {','.join(map(str, field.default))})",
-            )
-        else:
-            kind = hint if hint in (int, float, str) else (args[0] if len(args) == 1 else int)
-            group.add_argument(flag, type=kind, default=None, help=text)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -63,7 +32,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--quick", action="store_true", help="a reduced run (a few minutes at most)")
     p.add_argument("--out", default="runs/demo", metavar="RUN/", help="run folder (runs/demo)")
     p.add_argument("--force", action="store_true", help="replace an existing run folder")
-    _config_options(p)
+    from sim.pipeline import DemoConfig
+
+    add_config_options(
+        p,
+        DemoConfig,
+        title="settings (DemoConfig fields; defaults: the full demo)",
+        choices={"kind": WORLD_KINDS, "regressor": REGRESSORS},
+    )
     p.set_defaults(func=run)
 
 
@@ -71,12 +47,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``roughnav demo``."""
     from sim.pipeline import DemoConfig, run_demo
 
-    changes = {
-        f.name: getattr(args, f.name)
-        for f in dataclasses.fields(DemoConfig)
-        if getattr(args, f.name) is not None
-    }
-    config = DemoConfig.quick(**changes) if args.quick else DemoConfig(**changes)
+    config = config_from_args(args, DemoConfig, base=DemoConfig.quick() if args.quick else None)
     out = Path(args.out)
     if not out.parent.exists():
         out.parent.mkdir(parents=True)

@@ -52,18 +52,20 @@ def test_demo_config_validation(changes, message):
 
 
 def test_demo_options_are_generated_from_every_config_field():
-    from sim.cli.demo import _config_options
+    from sim.cli._options import add_config_options, config_from_args
 
     parser = argparse.ArgumentParser()
-    _config_options(parser)
-    flags = {a.dest: a for a in parser._actions if a.dest != "help"}
+    add_config_options(parser, DemoConfig)
+    flags = {a.dest.removeprefix("config:"): a for a in parser._actions if a.dest != "help"}
     assert set(flags) == {f.name for f in dataclasses.fields(DemoConfig)}
     args = parser.parse_args(
         ["--rules", "paper,exponentiated", "--hidden", "4,3", "--min-separation-m", "30",
          "--no-human-noise", "--workers", "2"]
     )  # fmt: skip
-    assert args.rules == ("paper", "exponentiated") and args.hidden == (4, 3)
-    assert args.min_separation_m == 30.0 and args.human_noise is False and args.workers == 2
+    config = config_from_args(args, DemoConfig, base=DemoConfig.quick())
+    assert config.rules == ("paper", "exponentiated") and config.hidden == (4, 3)
+    assert config.min_separation_m == 30.0 and config.human_noise is False and config.workers == 2
+    assert config.train_demos == DemoConfig.quick().train_demos  # options left out keep the base
     assert "Seed of every random choice" in flags["seed"].help
     assert "Held-out pairs whose paths are driven" in flags["rollouts"].help
 
