@@ -107,7 +107,11 @@ def read_checkpoint(
         It was made with other settings (beyond :data:`FREE_SETTINGS`) or other data.
     """
     body, tensors = _read(path)
-    saved = dict(body.get("config", {}))
+    saved = body.get("config", {})
+    if not isinstance(saved, dict):
+        raise FormatError(
+            f"{path}: checkpoint's config must be an object, got {type(saved).__name__}"
+        )
     differ = sorted(k for k in config if k not in FREE_SETTINGS and saved.get(k) != config[k])
     if differ:
         raise InputError(f"{path}: checkpoint was made with other settings: {', '.join(differ)}")

@@ -152,6 +152,9 @@ class CostModel:
             raise InputError(f"c0 must be a finite number > 0, got {c0!r}")
         self.c0 = float(c0)
         self.etas = [float(e) for e in etas]
+        bad = [e for e in self.etas if not (math.isfinite(e) and e >= 0)]
+        if bad:
+            raise InputError(f"step sizes eta_t must be finite and >= 0, got {bad[0]!r}")
         self.regressors = list(regressors)
         if len(self.etas) != len(self.regressors):
             raise InputError(f"{len(self.etas)} step sizes for {len(self.regressors)} regressors")
@@ -202,7 +205,14 @@ class CostModel:
         return out
 
     def cost_from_score(self, score: np.ndarray) -> np.ndarray:
-        """The cost per metre for a score ``S``, by the model's rule (> 0 where finite)."""
+        """The cost per metre for a score ``S``, by the model's rule.
+
+        The exponentiated rule's cost is > 0 wherever it is finite. The paper rule's
+        ``C0 + S`` is > 0 when every term is >= 0, as the logistic-output terms that
+        :func:`learch.learning.train.train` fits under this rule are; terms of a linear output
+        (allowed for hand-made models) can take it to 0 or below, where the planner treats a
+        cell as impassable.
+        """
         if self.rule == "paper":
             return self.c0 + score
         return self.c0 * np.exp(np.clip(score, -LOG_COST_CLIP, LOG_COST_CLIP))

@@ -235,12 +235,6 @@ def test_tensors_that_do_not_fit_the_specs_are_format_errors(written):
         read_checkpoint(path, CONFIG, DIGEST)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="read_checkpoint calls dict(body['config']) outside its error handling, so a "
-    "checkpoint whose config is not an object raises a bare ValueError/TypeError, not the "
-    "documented FormatError",
-)
 @pytest.mark.parametrize("config", ["abc", [1, 2]], ids=["string", "list"])
 def test_non_object_config_is_a_format_error(written, config):
     path, _ = written

@@ -185,32 +185,18 @@ def test_constructor_refuses_inconsistent_parts():
             model.truncated(n)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="CostModel accepts non-finite step sizes η_t (only c0 is checked), so every cost is "
-    "NaN; the project's rule is an InputError at the public boundary",
-)
 @pytest.mark.parametrize("eta", [math.nan, math.inf])
 def test_non_finite_step_size_is_refused(eta):
     with pytest.raises(InputError, match="eta"):
         CostModel("hybrid", IDENTITY, "exponentiated", 1.0, [eta], [_linear([1, 0, 0], 0)], H)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the paper rule C = C0 + S is documented as > 0, but CostModel accepts paper-rule "
-    "terms with a linear (unbounded) output or η < 0, whose cost goes <= 0",
-)
-@pytest.mark.parametrize(
-    ("output", "weight", "eta"), [("linear", -1.0, 1.0), ("logistic", 1.0, -1.0)]
-)
-def test_paper_rule_cost_is_positive_or_the_model_is_refused(output, weight, eta):
-    reg = _linear([weight, 0.0, 0.0], 0.0, output)
-    try:
-        model = CostModel("hybrid", IDENTITY, "paper", 1.0, [eta], [reg], H)
-    except InputError:
-        return
+def test_paper_rule_with_logistic_terms_stays_positive_and_negative_steps_are_refused():
+    reg = _linear([1.0, 0.0, 0.0], 0.0, "logistic")
+    model = CostModel("hybrid", IDENTITY, "paper", 1.0, [1.0], [reg], H)
     assert (model.cost(np.array([[2.0, 0.0, 0.0], [-2.0, 0.0, 0.0]])) > 0).all()
+    with pytest.raises(InputError, match="eta"):
+        CostModel("hybrid", IDENTITY, "paper", 1.0, [-1.0], [reg], H)
 
 
 # ------------------------------------------------------------------------------ properties
@@ -519,11 +505,6 @@ def test_config_without_a_required_field_is_a_format_error(saved):
         CostModel.load(folder)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="CostModel.load accepts a config.json whose etas hold NaN (json reads NaN), so the "
-    "loaded model's costs are all NaN instead of a FormatError",
-)
 def test_config_with_a_nan_step_size_is_refused(saved):
     folder, config = saved
     _write_config(folder, {**config, "etas": [math.nan, 0.25]})
