@@ -30,6 +30,7 @@ from typing import Any
 from learch.errors import InputError
 from learch.experiment import SHORTEST, TRUE_COST, ExperimentConfig, StageClock, run_experiment
 from learch.experiment import STAGES as EXPERIMENT_STAGES
+from learch.numerics import numeric_environment
 
 log = logging.getLogger(__name__)
 
@@ -209,6 +210,7 @@ def run_demo(
             name: [{"demo": i, **r.to_json()} for i, r in pairs] for name, pairs in driven.items()
         },
         "training": result.training(),
+        "environment": numeric_environment(),
     }
     metrics["figures"] = write_figures(out, test_worlds[0], result, driven, config)
     metrics["recording"] = write_recording(out, test_worlds[0], result, paths, driven, config)

@@ -50,7 +50,15 @@ their key."""
 
 REPORT_NAME = "report.md"
 
-RESULT_FIELDS = ("learning", "traversal", "figures", "recording", "per_trajectory", "timings")
+RESULT_FIELDS = (
+    "learning",
+    "traversal",
+    "figures",
+    "recording",
+    "per_trajectory",
+    "timings",
+    "environment",
+)
 """Fields of ``metrics.json`` that are results, not configuration."""
 
 
@@ -269,6 +277,27 @@ def timing_lines(metrics: Mapping[str, Any]) -> list[str]:
     return lines + _table(("stage", "wall (s)", "CPU (s)", "worker processes' CPU (s)"), rows)
 
 
+def environment_lines(metrics: Mapping[str, Any]) -> list[str]:
+    """The library versions and numeric kernels a run's numbers depend on (``environment``).
+
+    Examples
+    --------
+    >>> environment_lines({"environment": {"machine": "x86_64", "versions": {"numpy": "2.4.6"},
+    ...                    "kernels": {"MKL_CBWR": "AVX2"}}})[-1]
+    '- kernels: MKL_CBWR=AVX2'
+    """
+    env = _section(metrics, "environment")
+    if not env:
+        return ["No environment recorded in this run."]
+    versions = env.get("versions") or {}
+    kernels = env.get("kernels") or {}
+    return [
+        f"- machine: {env.get('machine', 'n/a')}, Python {env.get('python', 'n/a')}",
+        "- versions: " + ", ".join(f"{k} {v}" for k, v in versions.items()),
+        "- kernels: " + ", ".join(f"{k}={v}" for k, v in kernels.items()),
+    ]
+
+
 def figure_lines(metrics: Mapping[str, Any], run_dir: Path) -> list[str]:
     """Links to, and inline images of, the figures of ``metrics`` and any other PNG present."""
     raw = metrics.get("figures") or {}
@@ -323,6 +352,7 @@ def render_report(metrics: Mapping[str, Any], run_dir: str | os.PathLike = ".") 
         ("Figures", figure_lines(metrics, run_dir)),
         ("Recording", recording_lines(metrics, run_dir)),
         ("Stage timings", timing_lines(metrics)),
+        ("Environment", environment_lines(metrics)),
     ]
     lines = ["# roughnav run report", ""]
     for title, body in parts:

@@ -27,6 +27,7 @@ SECTIONS = [
     "Figures",
     "Recording",
     "Stage timings",
+    "Environment",
 ]
 NUMBER = re.compile(r"^-?\d+\.\d{3}$|^-?\d{4,}$")
 SUMMARY = re.compile(r"^(\S+) \[(\S+), (\S+)\]$")
