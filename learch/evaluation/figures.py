@@ -7,7 +7,8 @@
 - :func:`precision_figure` (Fig. 3): the mismatch count and the precision of every held-out
   trajectory, one series per model, with each model's median as a line.
 - :func:`training_curves_figure`: the objective and the precisions per LEARCH iteration.
-- :func:`verdict_map`: driven or planned paths over a map, coloured by their rollout verdict.
+- :func:`labelled_path_map`: driven or planned paths over a map, coloured by a label each
+  (the rollout verdicts of :mod:`sim.outcomes`, say).
 
 Maps are drawn in metres with ``imshow(origin="lower", extent=...)``, so row 0 is at the bottom
 (south) as in :mod:`learch.grid`. Non-finite (impassable) cells are drawn grey. Figures are

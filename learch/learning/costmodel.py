@@ -2,7 +2,7 @@
 
 With ``F`` a cell's raw features, ``N`` the training :class:`~learch.terrain.features.Normalizer`,
 ``R_t`` the regressors of the LEARCH iterations and ``η_t`` their step sizes, the score is
-``S(F) = Σ_t η_t R_t(N(F))`` and the cost per metre is (FORMULATION.md §2)
+``S(F) = Σ_t η_t R_t(N(F))`` and the cost per metre is (docs/formulation.md §2)
 
 - rule ``"paper"``: ``C = C₀ + S``;
 - rule ``"exponentiated"``: ``C = C₀ · exp(clip(S, ±LOG_COST_CLIP))``; ``C₀ = 1`` gives the

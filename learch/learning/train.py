@@ -1,4 +1,6 @@
-"""LEARCH: learn a cost function whose optimal paths reproduce demonstrations (FORMULATION.md §2).
+"""LEARCH: learn a cost function whose optimal paths reproduce demonstrations.
+
+The method is that of docs/formulation.md §2.
 
 Each iteration ``t = 1, 2, ...`` with the current cost ``C_{t-1}``:
 

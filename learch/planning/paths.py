@@ -58,7 +58,7 @@ def visitation(cells: np.ndarray, shape: tuple[int, int], cell_size: float = 1.0
     """Each cell's visitation by a path: the half-lengths of the path's steps that touch it.
 
     ``(visitation(cells, C.shape, h) * C).sum() == path_cost(C, cells, h)`` for passable ``C``;
-    this is the quantity the LEARCH functional gradient needs (FORMULATION.md §2).
+    this is the quantity the LEARCH functional gradient needs (docs/formulation.md §2).
 
     Parameters
     ----------

@@ -4,7 +4,7 @@ Conventions
 -----------
 - A path is a ``(K, 2)`` int64 array of ``(row, col)`` cells from the start to the goal; each step
   goes to one of the 8 neighbours. Grid axes follow :mod:`learch.grid`.
-- Edge cost (``skimage.graph.MCP_Geometric``'s convention, FORMULATION.md §2): the step between
+- Edge cost (``skimage.graph.MCP_Geometric``'s convention, docs/formulation.md §2): the step between
   neighbouring cells ``a -> b`` costs ``len(a, b) * (C(a) + C(b)) / 2``, where ``len`` is
   ``cell_size`` for a straight step and ``sqrt(2) * cell_size`` for a diagonal one. A path's cost
   is the sum over its steps; a one-cell path costs 0.
@@ -16,10 +16,10 @@ Conventions
   would drive over them). ``cut_corners=True`` drops that rule, as ``MCP_Geometric`` does.
 - **No path**: when no chain of passable cells joins start and goal, :func:`plan` raises
   :class:`~learch.errors.NoPathError`; it never returns a partial path.
-- **Loss-augmented planning** (FORMULATION.md §2): with a loss field ``L`` and a margin ``λ`` the
-  planner minimises over the augmented cost ``max(C - λ L, ε)`` on the passable cells (impassable
-  ones stay impassable). ``ε`` defaults to ``1e-3`` times the mean passable cost, so the clamp
-  scales with the cost map. The returned ``total_cost`` is then the path's cost under the
+- **Loss-augmented planning** (docs/formulation.md §2): with a loss field ``L`` and a margin ``λ``
+  the planner minimises over the augmented cost ``max(C - λ L, ε)`` on the passable cells
+  (impassable ones stay impassable). ``ε`` defaults to ``1e-3`` times the mean passable cost, so the
+  clamp scales with the cost map. The returned ``total_cost`` is then the path's cost under the
   *augmented* cost; :func:`path_cost` evaluates any path under any cost map.
 - A* (``heuristic=True``) uses the octile distance times the smallest passable (augmented) cost
   times ``cell_size``: admissible and consistent, so it returns Dijkstra's optimal cost. Among

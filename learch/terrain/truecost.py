@@ -1,6 +1,6 @@
 """The hidden true cost of the synthetic expert: what makes terrain hard for a wheeled robot.
 
-The expert of :mod:`learch.demonstrations.tracks` plans on this cost; no feature space reads it
+The expert of :mod:`learch.demonstrations.expert` plans on this cost; no feature space reads it
 (features come
 from :mod:`learch.terrain.annotate`, the true cost straight from the physical
 :class:`learch.terrain.cells.CellStats` of the world). Per cell, with ``θ`` the slope of the cell's

@@ -9,7 +9,7 @@ nested in it, under a prefix), with the field's docstring as its help and its de
 - ``X | None``: one value, or ``none``;
 - ``tuple[X, ...]``: comma-separated values (``--hidden 8,4``);
 - a nested config: its own fields under ``--<field>-``; ``Config | None`` adds ``--no-<field>``;
-- angles (fields whose docstring gives their unit as ``rad``) are given in degrees at the CLI
+- angles (fields whose docstring gives their unit as ``, rad``) are given in degrees at the CLI
   and stored in radians, as everywhere inside the code.
 
 >>> import argparse
@@ -40,7 +40,7 @@ from learch.errors import InputError
 __all__ = ["add_config_options", "config_from_args", "field_docs"]
 
 _DEST = "config:"
-_RAD = re.compile(r"\brad\b")
+_RAD = re.compile(r",\s*rad\b")
 
 
 def field_docs(cls: type, first_line: bool = True) -> dict[str, str]:

@@ -37,7 +37,7 @@ TRAIN_CHOICES = {
 """The allowed values of TrainConfig's string fields, for the CLI's choices."""
 
 TRAIN_HELP = """\
-Learn a cost function from demonstrations by LEARCH (FORMULATION.md section 2): each iteration
+Learn a cost function from demonstrations by LEARCH (docs/formulation.md section 2): each iteration
 plans every demonstration loss-augmented, fits a regressor to the functional gradient and adds
 it to the cost, until --iterations, early stopping on held-out validation demonstrations, or a
 zero gradient. The folder --out gets a checkpoint after every iteration and the final model

@@ -16,8 +16,7 @@ import numpy as np
 from learch.errors import InputError
 from learch.grid import xy_to_cells
 from learch.world.world import World
-
-TRACE_FIELDS = ("t", "pos", "quat_wxyz", "speed", "tilt", "wheel_torque", "energy", "distance")
+from sim.outcomes import TRACE_KEYS
 
 DEMO_COLOR = (255, 255, 255)
 """Colour of the demonstrated paths."""
@@ -242,10 +241,10 @@ def check_trace(planner: str, i: int, rollout: Any) -> dict[str, np.ndarray]:
         raise InputError(
             f"{where} must have a str verdict and a trace dict (a sim.rollout.Rollout)"
         )
-    missing = [f for f in TRACE_FIELDS if f not in trace]
+    missing = [f for f in TRACE_KEYS if f not in trace]
     if missing:
         raise InputError(f"{where}.trace lacks the fields {missing}")
-    out = {f: np.asarray(trace[f], dtype=np.float64) for f in TRACE_FIELDS}
+    out = {f: np.asarray(trace[f], dtype=np.float64) for f in TRACE_KEYS}
     n = len(out["t"])
     widths = {"pos": 3, "quat_wxyz": 4, "wheel_torque": 4}
     for name, arr in out.items():
