@@ -21,7 +21,7 @@ processes, counted when the pool is shut down at the end of ``drive``).
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +30,7 @@ from typing import Any
 from learch.errors import InputError
 from learch.experiment import SHORTEST, TRUE_COST, ExperimentConfig, StageClock, run_experiment
 from learch.experiment import STAGES as EXPERIMENT_STAGES
+from learch.experiment.run import Progress, no_progress
 from learch.numerics import numeric_environment
 
 log = logging.getLogger(__name__)
@@ -94,20 +95,12 @@ class DemoConfig(ExperimentConfig):
         return cls(**{**base, **changes})
 
 
-ProgressFactory = Callable[[Sequence[Any], str], Sequence[Any]]
-"""Wraps an iterable with a progress display: ``progress(items, description)``."""
-
-
-def _plain(items: Sequence[Any], desc: str) -> Sequence[Any]:
-    return items
-
-
 def drive_all(
     worlds: Sequence,
     paths: dict[str, list],
     demos: Sequence,
     executor: Executor,
-    progress: ProgressFactory,
+    progress: Progress,
     chunk: int = 16,
 ) -> dict[str, list]:
     """Drive every polyline of ``paths`` (planner name to one entry per demo, or None).
@@ -142,7 +135,7 @@ def drive_all(
 def run_demo(
     config: DemoConfig,
     out: Path,
-    progress: ProgressFactory | None = None,
+    progress: Progress | None = None,
     executor: Executor | None = None,
 ) -> dict[str, Any]:
     """Run the whole experiment into the (empty, existing) folder ``out``.
@@ -168,7 +161,7 @@ def run_demo(
     from sim.report import summarize_rollouts, write_report
     from sim.scene import export_scene
 
-    progress = progress or _plain
+    progress = progress or no_progress
     clock = StageClock()
     result = run_experiment(config, out / "models", progress, clock)
     test_worlds, test_demos = result.test_worlds, result.test_demos

@@ -23,7 +23,8 @@ Progress = Callable[[Sequence[Any], str], Iterable[Any]]
 """Wraps a stage's loop with a progress display: ``progress(items, description)``."""
 
 
-def _plain(items: Sequence[Any], desc: str) -> Sequence[Any]:
+def no_progress(items: Sequence[Any], desc: str) -> Sequence[Any]:
+    """The :data:`Progress` that shows nothing."""
     return items
 
 
@@ -85,7 +86,7 @@ def evaluate_all(
     bootstrap seeded by ``config.seed``; by name, in the order given."""
     from learch.evaluation.evaluate import evaluate_model
 
-    progress = progress or _plain
+    progress = progress or no_progress
     return {
         name: evaluate_model(
             cost_functions[name], worlds, demos, seed=config.seed, workers=config.workers
@@ -165,7 +166,7 @@ def run_experiment(
     -------
     ExperimentResult
     """
-    progress = progress or _plain
+    progress = progress or no_progress
     clock = clock or StageClock()
     train_worlds, test_worlds = make_worlds(config, "train"), make_worlds(config, "test")
     clock.lap("worlds")
