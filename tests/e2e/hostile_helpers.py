@@ -210,6 +210,9 @@ class CLI:
         return proc.returncode, usage.ru_maxrss, SUBPROCESS_BASELINE_MB * 1024
 
     def close(self) -> None:
+        """Stop the fork server and remove the commands' output files."""
+        import shutil
+
         if self.server is not None:
             assert self.server.stdin is not None
             self.server.stdin.close()
@@ -219,6 +222,7 @@ class CLI:
                 self.server.kill()
                 self.server.wait()
             self.server = None
+        shutil.rmtree(self.logs, ignore_errors=True)
 
 
 def _matches(line: str, expected: str | tuple[str, ...]) -> bool:

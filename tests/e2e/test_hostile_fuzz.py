@@ -4,12 +4,14 @@ Whatever bytes a file holds, a reader either returns a valid object or raises on
 project's :class:`learch.errors.RoughnavError` subclasses (which the CLI prints as one line);
 never a ``TypeError``, ``AttributeError``, ``RecursionError`` or anything else. Each property
 starts from a valid file (or from nothing) and mutates it: one field replaced by any JSON value
-or any small array, bytes flipped, the file cut.
+or any small array, bytes flipped, the file cut. The examples are derandomized (the same on every
+run); set ``HOSTILE_FUZZ_EXPLORE=1`` to draw new ones.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import warnings
 
@@ -26,6 +28,9 @@ FUZZ = settings(
     max_examples=75,
     deadline=None,
     database=None,
+    # The same examples on every run, so that a reader's verdict does not change from run to
+    # run; HOSTILE_FUZZ_EXPLORE=1 draws new ones.
+    derandomize=not os.environ.get("HOSTILE_FUZZ_EXPLORE"),
     print_blob=True,
     # No shrinking: a mutation is one field already, and shrinking a dozen distinct failures of
     # a reader that breaks its promise would take minutes.
@@ -131,7 +136,7 @@ def fuzz(tmp_path_factory, hostile_inputs):
 # -- GeoJSON -----------------------------------------------------------------------------------
 
 
-@FUZZ
+@settings(FUZZ, max_examples=200)  # cheap: a few ms an example
 @given(data=st.data())
 def test_geojson_reader_refuses_any_mutation_cleanly(fuzz, data):
     from learch.demos import load_geojson

@@ -174,9 +174,12 @@ def _wait_for(condition, proc: subprocess.Popen, timeout: float = 90.0) -> None:
 def test_second_train_into_a_folder_in_use_is_refused(cli, case, flags, when):
     root = case.root
     out = root / "shared-model"
-    train = [*args(TRAIN), "--demos", "d.geojson", "--out", out.name]
+    # Both runs have the same settings, so that a --resume of the first run's checkpoint would
+    # be accepted but for the lock.
+    train = [*args(TRAIN.replace("--iterations 1", "--iterations 3")), "--demos", "d.geojson"]
+    train += ["--out", out.name]
     first = subprocess.Popen(
-        [sys.executable, "-m", "sim.cli", *train, "--iterations", "2", "--patience", "2"],
+        [sys.executable, "-m", "sim.cli", *train],
         cwd=root,
         env=ENV,
         stdin=subprocess.DEVNULL,

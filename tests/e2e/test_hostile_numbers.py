@@ -27,7 +27,7 @@ TRAIN = (
     "--regressor linear --iterations 1 --out T"
 )
 EVALUATE = "evaluate --model M --world w.npz --demos one.geojson --out E"
-DEMOS = "demos generate --world w.npz --n 2"
+DEMOS = "demos generate --world w.npz"
 SIMULATE = "simulate --world w.npz --path one.geojson --out S"
 
 SIZE = ("--size", "size")
@@ -67,12 +67,12 @@ OVERFLOW = [
         id="world-import-crop-to-1e308",
     ),
     pytest.param(
-        f"{DEMOS} --min-separation 20 --cell-size 1e308 --out x.geojson",
+        f"{DEMOS} --n 2 --min-separation 20 --cell-size 1e308 --out x.geojson",
         CELL,
         id="demos-generate-cell-size-1e308",
     ),
     pytest.param(
-        f"{DEMOS} --min-separation 1e308 --out x.geojson",
+        f"{DEMOS} --n 2 --min-separation 1e308 --out x.geojson",
         ("--min-separation", "min_separation"),
         id="demos-generate-min-separation-1e308",
     ),
@@ -95,7 +95,7 @@ def test_overflowing_finite_number_is_one_line(cli, case, argv, option):
 SEED = ("--seed", "seed")
 SEEDS = [
     pytest.param("world generate --size 16 --out g.npz", id="world-generate"),
-    pytest.param(f"{DEMOS} --min-separation 20 --out x.geojson", id="demos-generate"),
+    pytest.param(f"{DEMOS} --n 2 --min-separation 20 --out x.geojson", id="demos-generate"),
     pytest.param(TRAIN, id="train"),
     pytest.param(EVALUATE, id="evaluate"),
     pytest.param(SIMULATE, id="simulate"),
