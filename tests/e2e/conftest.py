@@ -34,9 +34,10 @@ class Inputs:
 
 @pytest.fixture(scope="session")
 def hostile_inputs(tmp_path_factory, cli) -> Inputs:
-    from learch.demos import generate_demos, save_geojson
-    from learch.generate import generate_world
-    from learch.world import save_world
+    from learch.demonstrations.expert import generate_demos
+    from learch.demonstrations.tracks import save_geojson
+    from learch.world.generate import generate_world
+    from learch.world.world import save_world
 
     folder = tmp_path_factory.mktemp("hostile-inputs")
     world = generate_world(3, size_m=48.0, kind="mixed")

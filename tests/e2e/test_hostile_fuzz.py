@@ -122,8 +122,8 @@ def fuzz(tmp_path_factory, hostile_inputs):
     The inputs are the session's demonstrations and model, and a world of 16 m (small, so that
     each example writes and reads little).
     """
-    from learch.generate import generate_world
-    from learch.world import load_world, save_world
+    from learch.world.generate import generate_world
+    from learch.world.world import load_world, save_world
 
     folder = tmp_path_factory.mktemp("fuzz")
     inputs = folder / "inputs"
@@ -139,7 +139,7 @@ def fuzz(tmp_path_factory, hostile_inputs):
 @settings(FUZZ, max_examples=200)  # cheap: a few ms an example
 @given(data=st.data())
 def test_geojson_reader_refuses_any_mutation_cleanly(fuzz, data):
-    from learch.demos import load_geojson
+    from learch.demonstrations.tracks import load_geojson
 
     folder, inputs, world = fuzz
     doc = json.loads((inputs / "d.geojson").read_text())
@@ -156,7 +156,7 @@ def test_geojson_reader_refuses_any_mutation_cleanly(fuzz, data):
          '"properties": [1], "geometry": {"type": "LineString", '
          '"coordinates": [[1, 1], [2, 2]]}}]}')  # fmt: skip
 def test_geojson_reader_refuses_any_text_cleanly(fuzz, text):
-    from learch.demos import load_geojson
+    from learch.demonstrations.tracks import load_geojson
 
     folder, _, world = fuzz
     path = folder / "text.geojson"
@@ -180,7 +180,7 @@ CSV_ROWS = st.lists(
 @example(text=b"\xff\xfe1,2\n")
 @example(text="x,y\n" + "10,10\n" * 3)
 def test_csv_reader_refuses_anything_cleanly(fuzz, text):
-    from learch.demos import load_csv
+    from learch.demonstrations.tracks import load_csv
 
     folder, _, world = fuzz
     path = folder / "fuzz.csv"
@@ -210,7 +210,7 @@ def _mutated_npz(data, arrays, meta):
 @FUZZ
 @given(data=st.data())
 def test_world_reader_refuses_any_mutation_cleanly(fuzz, data):
-    from learch.world import load_world
+    from learch.world.world import load_world
 
     folder, inputs, _ = fuzz
     arrays, meta = read_npz(inputs / "small.npz")
@@ -222,7 +222,7 @@ def test_world_reader_refuses_any_mutation_cleanly(fuzz, data):
 @FUZZ
 @given(data=st.data())
 def test_world_reader_refuses_corrupt_bytes_cleanly(fuzz, data):
-    from learch.world import load_world
+    from learch.world.world import load_world
 
     folder, inputs, _ = fuzz
     blob = bytearray((inputs / "small.npz").read_bytes())
@@ -239,7 +239,7 @@ def test_world_reader_refuses_corrupt_bytes_cleanly(fuzz, data):
 @example(meta=deep_json().encode())
 @example(meta=[1, 2])
 def test_world_reader_refuses_any_metadata_cleanly(fuzz, meta):
-    from learch.world import load_world
+    from learch.world.world import load_world
 
     folder, inputs, _ = fuzz
     arrays, _ = read_npz(inputs / "small.npz")
@@ -252,8 +252,8 @@ def test_world_reader_refuses_any_metadata_cleanly(fuzz, meta):
 
 @pytest.fixture(scope="module")
 def annotations_file(fuzz):
-    from learch.annotate import annotate, save_annotations
-    from learch.world import load_world
+    from learch.terrain.annotate import annotate, save_annotations
+    from learch.world.world import load_world
 
     folder, inputs, _ = fuzz
     path = folder / "valid-annotations.npz"
@@ -264,7 +264,7 @@ def annotations_file(fuzz):
 @FUZZ
 @given(data=st.data())
 def test_annotations_reader_refuses_any_mutation_cleanly(fuzz, annotations_file, data):
-    from learch.annotate import load_annotations
+    from learch.terrain.annotate import load_annotations
 
     folder, _, _ = fuzz
     arrays, meta = read_npz(annotations_file)
@@ -288,7 +288,7 @@ DEM_KEYS = st.sampled_from(
 )
 @example(arrays={"z": np.zeros((4, 4)), "dx": np.array(["abc"])}, meta=NO_META)
 def test_dem_reader_refuses_anything_cleanly(fuzz, arrays, meta):
-    from learch.dem import read_heightmap
+    from learch.world.dem import read_heightmap
 
     folder, _, _ = fuzz
     write_npz(folder / "dem.npz", arrays, meta)
@@ -301,7 +301,7 @@ def test_dem_reader_refuses_anything_cleanly(fuzz, arrays, meta):
 @FUZZ
 @given(data=st.data())
 def test_model_reader_refuses_any_mutation_cleanly_and_a_loaded_model_works(fuzz, data):
-    from learch.costmodel import CostModel
+    from learch.learning.costmodel import CostModel
 
     folder, inputs, world = fuzz
     model_dir = folder / "model"
@@ -326,7 +326,7 @@ def test_model_reader_refuses_any_mutation_cleanly_and_a_loaded_model_works(fuzz
 def test_model_weights_reader_refuses_any_bytes_cleanly(fuzz, blob):
     import hashlib
 
-    from learch.costmodel import CostModel
+    from learch.learning.costmodel import CostModel
 
     folder, inputs, _ = fuzz
     model_dir = folder / "weights-model"
@@ -343,14 +343,15 @@ def test_model_weights_reader_refuses_any_bytes_cleanly(fuzz, blob):
 
 
 def _gpx_reader():
-    import learch.demos
+    import learch.demonstrations.tracks
 
-    return getattr(learch.demos, "load_gpx", None)
+    return getattr(learch.demonstrations.tracks, "load_gpx", None)
 
 
 @pytest.mark.skipif(
     _gpx_reader() is None,
-    reason="GPX tracks are not implemented yet: no learch.demos.load_gpx reader to fuzz",
+    reason="GPX tracks are not implemented yet: "
+    "no learch.demonstrations.tracks.load_gpx reader to fuzz",
 )
 @FUZZ
 @given(text=st.text(max_size=300))

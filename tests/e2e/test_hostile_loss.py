@@ -208,6 +208,6 @@ def test_second_train_into_a_folder_in_use_is_refused(cli, case, flags, when):
             first.kill()
             _, stderr = first.communicate()
     assert first.returncode == 0, stderr[-3000:]
-    from learch.costmodel import CostModel
+    from learch.learning.costmodel import CostModel
 
     CostModel.load(out)
