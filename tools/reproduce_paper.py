@@ -35,6 +35,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from learch.numerics import pin_at_startup
+
+pin_at_startup()  # the same numeric kernels as the roughnav CLI, set before numpy loads
+
 import numpy as np
 from scipy.stats import mannwhitneyu, spearmanr, wilcoxon
 
