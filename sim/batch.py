@@ -15,7 +15,7 @@ import hashlib
 import logging
 import os
 from collections.abc import Sequence
-from concurrent.futures import BrokenExecutor, Executor, ProcessPoolExecutor
+from concurrent.futures import BrokenExecutor, Executor
 
 import mujoco
 import numpy as np
@@ -26,6 +26,7 @@ from sim import rollout
 from sim.control import check_path
 from sim.rollout import DriveConfig, Rollout, check_inside, error_rollout
 from sim.scene import build_scene
+from sim.workers import process_pool, stop_pool, worker_pool
 
 __all__ = ["drive_batch", "world_key"]
 
@@ -80,7 +81,9 @@ def drive_batch(
         Shared by every rollout.
     executor : concurrent.futures.Executor, optional
         Where the rollouts run: any executor (a process pool, Dask's ``Client.get_executor()``,
-        a thread pool, ...). None runs a process pool over all cores, shut down on return.
+        a thread pool, ...). None runs a process pool over all cores
+        (:func:`sim.workers.process_pool`: its workers die with this process), shut down on
+        return, and stopped at once if the batch is interrupted.
     seed : int
         Scene seed, the same for every rollout, so that ``drive_batch(w, ps)[i]`` equals
         ``drive(w, ps[i])``.
@@ -114,10 +117,11 @@ def drive_batch(
     key = world_key(world)
     own = executor is None
     if own:
-        executor = ProcessPoolExecutor(max_workers=min(len(checked), os.cpu_count() or 1))
+        executor = process_pool(max_workers=min(len(checked), os.cpu_count() or 1))
     context = getattr(executor, "_mp_context", None)
     results: list[Rollout | None] = [None] * len(checked)
     broken: list[int] = []
+    finished = False
     try:
         futures = []
         for xy in checked:
@@ -134,12 +138,15 @@ def drive_batch(
                 broken.append(i)
             except Exception as exc:
                 results[i] = _failure(exc)
+        finished = True
     finally:
-        if own:
+        if own and finished:
             executor.shutdown(wait=True, cancel_futures=True)
+        elif own:  # interrupted: do not wait for the rollouts still running
+            stop_pool(executor)
     for i in broken:
         logger.warning("rollout %d: its worker process died; running it again alone", i)
-        with ProcessPoolExecutor(max_workers=1, mp_context=context) as alone:
+        with worker_pool(max_workers=1, mp_context=context) as alone:
             try:
                 results[i] = alone.submit(
                     _drive_task, world, key, checked[i], config, seed
