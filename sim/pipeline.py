@@ -22,11 +22,12 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from learch.checks import check_count
 from learch.errors import InputError
 from learch.experiment import SHORTEST, TRUE_COST, ExperimentConfig, StageClock, run_experiment
 from learch.experiment import STAGES as EXPERIMENT_STAGES
@@ -44,6 +45,10 @@ BASELINE = SHORTEST
 
 EXPERT = "expert"
 """Name under which the expert's own paths are driven, as the reference."""
+
+MAX_DEMOS = 100_000
+"""Most demonstrations one command makes (``demos generate --n``; the demo's ``train_demos`` and
+``test_demos`` each): far beyond any experiment here, and small enough to fit in memory."""
 
 ORACLE = TRUE_COST
 """Name of the oracle planner in the learning metrics: the hidden true cost itself. With a
@@ -64,6 +69,8 @@ class DemoConfig(ExperimentConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        for name in ("train_demos", "test_demos"):
+            check_count(getattr(self, name), name, limit=MAX_DEMOS)
         for name in ("rollouts", "record_rollouts"):
             value = getattr(self, name)
             if isinstance(value, bool) or int(value) != value or value < 0:
@@ -180,13 +187,13 @@ def run_demo(
     paths = {EXPERT: [d.xy if i < n_drive else None for i, d in enumerate(test_demos)]}
     for name in (*result.models, *config.driven_baselines):
         paths[name] = polylines(result.evaluations[name].planned)
-    own_pool = executor is None
-    pool = executor or ProcessPoolExecutor(max_workers=config.workers)
-    try:
-        driven = drive_all(test_worlds, paths, test_demos, pool, progress)
-    finally:
-        if own_pool:
-            pool.shutdown()
+    if executor is None:
+        from sim.workers import worker_pool
+
+        with worker_pool(max_workers=config.workers) as pool:
+            driven = drive_all(test_worlds, paths, test_demos, pool, progress)
+    else:
+        driven = drive_all(test_worlds, paths, test_demos, executor, progress)
     clock.lap("drive")
 
     rollouts = {name: [r for _, r in pairs] for name, pairs in driven.items()}
