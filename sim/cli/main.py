@@ -5,16 +5,25 @@ Each command group lives in its own module of :mod:`sim.cli`; a module exposes
 import their heavy dependencies inside the functions they run, so ``roughnav --help`` is fast.
 
 Every :class:`learch.errors.RoughnavError` (and every ``OSError`` about a file) that reaches this
-edge is printed as one line on stderr, and the process exits with status 2.
+edge is printed as one line on stderr, and the process exits with status 2. The line is really
+one: the error's text is folded onto one line, and the Python warnings a command raises (NumPy's
+``RuntimeWarning`` s among them) are held back and logged at debug level, never printed before
+it. ``SIGTERM`` stops a command as ``SIGINT`` does: its cleanup runs (staged output removed,
+worker processes stopped), one line says so, and the exit status is 143 (130 for ``SIGINT``).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import logging
 import os
+import signal
 import sys
+import threading
+import warnings
+from collections.abc import Iterator
 from importlib.metadata import PackageNotFoundError, version
 
 from learch.errors import RoughnavError
@@ -31,6 +40,36 @@ COMMAND_MODULES = (
 """Modules that register subcommands, in the order ``--help`` lists them."""
 
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
+
+log = logging.getLogger("sim.cli")
+
+
+class Terminated(KeyboardInterrupt):
+    """``SIGTERM``, raised as an interrupt so that every cleanup an interrupt runs runs too."""
+
+
+def _on_sigterm(signum: int, frame) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # one is enough: let the cleanup finish
+    raise Terminated
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def one_line(text: object) -> str:
+    """``text`` on one line: every run of whitespace, newlines included, as one space."""
+    return " ".join(str(text).split())
 
 
 def _version() -> str:
@@ -71,7 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; returns the exit status (0 success, 2 bad input)."""
+    """Run the CLI; returns the exit status (0 success, 2 bad input, 130 or 143 stopped)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     parser = build_parser()
     try:
@@ -85,18 +124,36 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
+    with warnings.catch_warnings(record=True) as caught:
+        code = _run(args)
+    for warning in caught:
+        log.debug(
+            "%s:%d: %s: %s",
+            warning.filename,
+            warning.lineno,
+            warning.category.__name__,
+            one_line(warning.message),
+        )
+    return code
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
-        return int(args.func(args) or 0)
+        with _sigterm_as_interrupt():
+            return int(args.func(args) or 0)
     except RoughnavError as exc:
-        print(f"roughnav: error: {exc}", file=sys.stderr)
+        print(f"roughnav: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as exc:
         where = f"{exc.filename}: " if exc.filename else ""
-        print(f"roughnav: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        print(f"roughnav: error: {where}{one_line(exc.strerror or exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except Terminated:
+        print("roughnav: terminated", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print("roughnav: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":
