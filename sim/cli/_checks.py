@@ -1,23 +1,31 @@
-"""Helpers shared by the CLI commands: argument parsing, run folders and progress bars."""
+"""Helpers shared by the CLI commands: argument checks, demonstration files, library output on
+the terminal, progress bars. What the commands write is checked in :mod:`sim.cli._outputs`."""
 
 from __future__ import annotations
 
 import contextlib
-import shutil
+import logging
+import math
+import os
 import sys
 import tempfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import TypeVar
 
+from learch.checks import check_count
 from learch.errors import InputError
-from learch.fileio import UMASK
 
 T = TypeVar("T")
 
+log = logging.getLogger(__name__)
+
+MAX_WORKERS = 1024
+"""Most worker threads or processes a command accepts (``--workers``)."""
+
 
 def parse_xy(text: str, name: str) -> tuple[float, float]:
-    """Parse ``"X,Y"`` (metres) into a pair of floats, or raise :class:`InputError`."""
+    """Parse ``"X,Y"`` (metres, finite) into a pair of floats, or raise :class:`InputError`."""
     parts = text.split(",")
     try:
         if len(parts) != 2:
@@ -25,50 +33,74 @@ def parse_xy(text: str, name: str) -> tuple[float, float]:
         x, y = (float(p) for p in parts)
     except ValueError:
         raise InputError(f"{name} must be X,Y in metres, got {text!r}") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise InputError(f"{name} must be finite X,Y in metres, got {text!r}")
     return x, y
 
 
-def check_new_output(path: str | Path, force: bool) -> Path:
-    """Refuse to write over an existing, non-empty run folder unless ``force`` is set."""
+def check_workers(value: int | None, name: str = "--workers") -> int | None:
+    """``None`` (every core) or a count of workers in ``[1, MAX_WORKERS]``."""
+    return None if value is None else check_count(value, name, limit=MAX_WORKERS)
+
+
+def read_tracks(
+    path: str | os.PathLike,
+    worlds: Sequence,
+    *,
+    cell_size: float = 4.0,
+    max_gap_m: float | None = None,
+    option: str = "--demos",
+) -> list:
+    """The demonstrations of a GeoJSON file, or the one track of a CSV file (by its suffix).
+
+    A CSV track names no world, so it goes with exactly one world.
+    """
+    from learch.demonstrations.tracks import load_csv, load_geojson
+
     path = Path(path)
-    if path.exists() and not path.is_dir():
-        raise InputError(f"{path}: output exists and is not a folder")
-    if path.is_dir() and any(path.iterdir()) and not force:
+    if path.suffix.lower() != ".csv":
+        return load_geojson(path, list(worlds), cell_size=cell_size, max_gap_m=max_gap_m)
+    if len(worlds) != 1:
         raise InputError(
-            f"{path}: output folder exists and is not empty; pass --force to replace it"
+            f"{option} {path}: a CSV track names no world; give exactly one --world with it, "
+            f"not {len(worlds)}"
         )
-    parent = path.resolve().parent
-    if not parent.is_dir():
-        raise InputError(f"{path}: parent folder {parent} does not exist")
-    return path
+    world = worlds[0]
+    return load_csv(path, world.world_id, world, cell_size=cell_size, max_gap_m=max_gap_m)
 
 
 @contextlib.contextmanager
-def staged_run_folder(out: str | Path, force: bool = False) -> Iterator[Path]:
-    """Build a run folder in a temporary sibling and move it onto ``out`` only on success.
+def native_stderr(verbose: bool = False) -> Iterator[None]:
+    """Hold back what C libraries (libpng, libtiff, OpenCV) write straight to file descriptor 2.
 
-    A failed or interrupted run leaves ``out`` exactly as it was. With ``force`` an existing
-    folder is replaced, but only once the new one is complete.
+    The text is written out once the block succeeds (or when ``verbose``); when the block
+    fails, the command's own one-line error says what went wrong, and the text is only logged
+    at debug level.
     """
-    out = check_new_output(out, force)
-    parent = out.resolve().parent
+    sys.stderr.flush()
     try:
-        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=parent))
-        stage.chmod(0o777 & ~UMASK)
-    except OSError as exc:
-        raise InputError(f"{out}: cannot write to folder {parent} ({exc.strerror})") from None
-    try:
-        yield stage
-    except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
-        raise
-    old = None
-    if out.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=parent))
-        out.rename(old / "run")
-    stage.rename(out)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+        saved = os.dup(2)
+    except OSError:  # no stderr at all: nothing to hold back
+        yield
+        return
+    ok = False
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        try:
+            yield
+            ok = True
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            held.seek(0)
+            text = held.read().decode(errors="replace")
+            if text.strip():
+                if ok or verbose:
+                    sys.stderr.write(text)
+                    sys.stderr.flush()
+                else:
+                    log.debug("library output before the error: %s", " ".join(text.split()))
 
 
 def progress(items: Iterable[T], desc: str, total: int | None = None) -> Iterable[T]:

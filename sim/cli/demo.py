@@ -7,8 +7,9 @@ import time
 from pathlib import Path
 
 from learch.names import REGRESSORS, WORLD_KINDS
-from sim.cli._checks import progress, staged_run_folder
+from sim.cli._checks import progress
 from sim.cli._options import add_config_options, config_from_args
+from sim.cli._outputs import staged_run_folder
 
 DESCRIPTION = """\
 Builds training and held-out worlds, makes expert demonstrations, trains a hybrid and a
@@ -49,10 +50,8 @@ def run(args: argparse.Namespace) -> int:
 
     config = config_from_args(args, DemoConfig, base=DemoConfig.quick() if args.quick else None)
     out = Path(args.out)
-    if not out.parent.exists():
-        out.parent.mkdir(parents=True)
     started = time.perf_counter()
-    with staged_run_folder(out, args.force) as stage:
+    with staged_run_folder(out, args.force, parents=True) as stage:
         metrics = run_demo(config, stage, progress=progress)
     minutes = (time.perf_counter() - started) / 60
     print(f"roughnav demo finished in {minutes:.1f} min -> {out}/")

@@ -13,8 +13,6 @@ import argparse
 import logging
 from pathlib import Path
 
-from learch.errors import InputError
-
 log = logging.getLogger(__name__)
 
 GENERATE_HELP = """\
@@ -43,7 +41,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gen.add_argument(
         "--world", action="append", required=True, type=Path, metavar="W.npz", help="a world file"
     )
-    gen.add_argument("--n", type=int, default=100, help="total demonstrations (default 100)")
+    from sim.pipeline import MAX_DEMOS
+
+    gen.add_argument(
+        "--n", type=int, default=100, help=f"total demonstrations, 1 to {MAX_DEMOS} (default 100)"
+    )
     gen.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     gen.add_argument(
         "--cell-size", type=float, default=4.0, metavar="M", help="cell edge, m (default 4)"
@@ -70,24 +72,21 @@ def generate(args: argparse.Namespace) -> int:
     """Run ``roughnav demos generate``."""
     import numpy as np
 
+    from learch.checks import check_count, check_seed, check_unique_ids
     from learch.demonstrations.expert import ExpertNoise, generate_demos
     from learch.demonstrations.tracks import save_geojson
     from learch.world.world import load_world
     from sim.cli._checks import progress
+    from sim.cli._outputs import check_output_file
+    from sim.pipeline import MAX_DEMOS
 
-    out: Path = args.out
-    if out.exists() and not args.force:
-        raise InputError(f"{out}: output file exists; pass --force to replace it")
-    if out.is_dir():
-        raise InputError(f"{out}: output is a folder; expected a .geojson file path")
-    if args.n < 1:
-        raise InputError(f"--n must be >= 1, got {args.n}")
+    seed = check_seed(args.seed, "--seed")
+    n = check_count(args.n, "--n", limit=MAX_DEMOS)
+    out = check_output_file(args.out, args.world, args.force)
     worlds = [load_world(path) for path in args.world]
-    ids = [w.world_id for w in worlds]
-    if len(set(ids)) != len(ids):
-        raise InputError(f"--world: the worlds must have distinct world ids, got {ids}")
-    counts = [args.n // len(worlds) + (i < args.n % len(worlds)) for i in range(len(worlds))]
-    seeds = np.random.SeedSequence(args.seed).spawn(len(worlds))
+    check_unique_ids([w.world_id for w in worlds], "--world")
+    counts = [n // len(worlds) + (i < n % len(worlds)) for i in range(len(worlds))]
+    seeds = np.random.SeedSequence(seed).spawn(len(worlds))
     noise = ExpertNoise() if args.noise == "human" else None
     demos = []
     for world, count, seed in progress(

@@ -24,10 +24,14 @@ from pathlib import Path
 
 from learch.errors import InputError
 from learch.names import FEATURE_SPACES
-from sim.cli._checks import check_new_output, parse_xy, staged_run_folder
+from sim.cli._checks import check_workers, parse_xy, read_tracks
+from sim.cli._outputs import check_output_file, check_run_folder, staged_run_folder
 
 log = logging.getLogger(__name__)
 
+MAX_N_BOOT = 100_000
+"""Most bootstrap resamples of ``evaluate --n-boot`` (the default 2000 already gives stable
+95 % intervals)."""
 
 EVALUATION_FORMAT = "roughnav.evaluation"
 EVALUATION_VERSION = 1
@@ -61,7 +65,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--demos",
         required=True,
         metavar="D.geojson",
-        help="held-out demonstrations on those worlds",
+        help="held-out demonstrations on those worlds (GeoJSON), or one track (.csv of x,y "
+        "rows) with a single --world",
     )
     p.add_argument("--out", required=True, metavar="E/", help="run folder to write")
     p.add_argument("--force", action="store_true", help="replace an existing run folder")
@@ -72,7 +77,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="refuse models trained on another feature space",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap intervals")
-    p.add_argument("--n-boot", type=int, default=2000, help="bootstrap resamples (>= 1)")
+    p.add_argument(
+        "--n-boot", type=int, default=2000, help=f"bootstrap resamples, 1 to {MAX_N_BOOT} (2000)"
+    )
     p.add_argument("--workers", type=int, default=None, help="planner threads (default: all)")
     p.set_defaults(func=run_evaluate)
 
@@ -153,39 +160,52 @@ def _load_worlds(paths: list[str]) -> list:
 
 def run_evaluate(args: argparse.Namespace) -> int:
     """Evaluate each ``--model`` on the held-out ``--demos``; write metrics and figures."""
-    from learch.demonstrations.tracks import load_geojson
+    from learch.checks import check_count, check_seed
     from learch.evaluation.evaluate import aligned_table, evaluate_model, write_evaluation_figures
     from learch.fileio import write_json
 
-    check_new_output(args.out, args.force)
-    if args.n_boot < 1:
-        raise InputError(f"--n-boot must be >= 1, got {args.n_boot}")
+    seed = check_seed(args.seed, "--seed")
+    n_boot = check_count(args.n_boot, "--n-boot", limit=MAX_N_BOOT)
+    workers = check_workers(args.workers)
+    inputs = [*args.model, *args.world, args.demos]
+    check_run_folder(args.out, inputs, args.force)
     names = _model_names(args.model)
     models = [_load_model(folder, args.features) for folder in args.model]
     worlds = _load_worlds(args.world)
-    demos = load_geojson(args.demos, worlds, cell_size=min(m.cell_size for m in models))
-    evaluations = {}
-    for name, model in zip(names, models, strict=True):
-        log.info("evaluating %s (%s) on %d demonstrations", name, model.feature_space, len(demos))
-        try:
-            evaluations[name] = evaluate_model(
-                model, worlds, demos, seed=args.seed, n_boot=args.n_boot, workers=args.workers
+    demos = read_tracks(args.demos, worlds, cell_size=min(m.cell_size for m in models))
+    with staged_run_folder(args.out, args.force, inputs) as stage:
+        evaluations = {}
+        for name, model, folder in zip(names, models, args.model, strict=True):
+            log.info(
+                "evaluating %s (%s) on %d demonstrations", name, model.feature_space, len(demos)
             )
-        except InputError as exc:
-            raise InputError(f"--model {name} with --demos {args.demos}: {exc}") from None
-    result = {
-        "format": EVALUATION_FORMAT,
-        "version": EVALUATION_VERSION,
-        "demos": str(args.demos),
-        "n_demos": len(demos),
-        "worlds": [w.world_id for w in worlds],
-        "bootstrap": {"seed": args.seed, "n_boot": args.n_boot},
-        "models": {n: _model_info(m, f) for n, m, f in zip(names, models, args.model, strict=True)},
-        "learning": {n: ev.metrics["summary"] for n, ev in evaluations.items()},
-        "per_trajectory": {n: aligned_table(ev, len(demos)) for n, ev in evaluations.items()},
-        "no_path": {n: ev.no_path for n, ev in evaluations.items()},
-    }
-    with staged_run_folder(args.out, args.force) as stage:
+            try:
+                evaluations[name] = evaluate_model(
+                    _FiniteCosts(model, folder),
+                    worlds,
+                    demos,
+                    seed=seed,
+                    n_boot=n_boot,
+                    workers=workers,
+                )
+            except BadModelError:
+                raise
+            except InputError as exc:
+                raise InputError(f"--model {name} with --demos {args.demos}: {exc}") from None
+        result = {
+            "format": EVALUATION_FORMAT,
+            "version": EVALUATION_VERSION,
+            "demos": str(args.demos),
+            "n_demos": len(demos),
+            "worlds": [w.world_id for w in worlds],
+            "bootstrap": {"seed": seed, "n_boot": n_boot},
+            "models": {
+                n: _model_info(m, f) for n, m, f in zip(names, models, args.model, strict=True)
+            },
+            "learning": {n: ev.metrics["summary"] for n, ev in evaluations.items()},
+            "per_trajectory": {n: aligned_table(ev, len(demos)) for n, ev in evaluations.items()},
+            "no_path": {n: ev.no_path for n, ev in evaluations.items()},
+        }
         result["figures"] = write_evaluation_figures(
             stage, names, models, worlds, demos, evaluations
         )
@@ -199,6 +219,39 @@ def run_evaluate(args: argparse.Namespace) -> int:
         )
     print(f"wrote {args.out}")
     return 0
+
+
+class BadModelError(InputError):
+    """A cost model whose costs are not numbers: the model is at fault, not the terrain."""
+
+
+def check_costs(cost, folder, world) -> None:
+    """Refuse a cost map of the model in ``folder`` that holds NaN (a broken model)."""
+    import numpy as np
+
+    bad = int(np.count_nonzero(np.isnan(cost)))
+    if bad:
+        raise BadModelError(
+            f"--model {folder}: the model gives NaN costs on {bad} of {cost.size} cells of "
+            f"world {world.world_id!r}; it is not a usable model"
+        )
+
+
+class _FiniteCosts:
+    """A cost model whose every cost map goes through :func:`check_costs`."""
+
+    def __init__(self, model, folder) -> None:
+        self._model, self._folder = model, folder
+
+    def __getattr__(self, name: str):
+        return getattr(self._model, name)
+
+    def world_cost(self, world):
+        import numpy as np
+
+        cost = np.asarray(self._model.world_cost(world), dtype=np.float64)
+        check_costs(cost, self._folder, world)
+        return cost
 
 
 def _fmt(value) -> str:
@@ -215,21 +268,21 @@ def run_plan(args: argparse.Namespace) -> int:
     from learch.terrain.truecost import true_cost
     from learch.world.world import load_world
 
-    out = Path(args.out)
-    if out.exists() and not args.force:
-        raise InputError(f"{out}: output exists; pass --force to replace it")
     start, goal = parse_xy(args.start, "--start"), parse_xy(args.goal, "--goal")
+    out = check_output_file(args.out, (args.model, args.world), args.force)
     model = _load_model(args.model, args.features)
     world = load_world(args.world)
     h = model.cell_size
-    cost = np.asarray(model.world_cost(world))
+    cost = np.asarray(model.world_cost(world), dtype=np.float64)
+    check_costs(cost, args.model, world)
     truth = np.asarray(true_cost(world, h))
     x0, y0 = world.origin
     x1, y1 = x0 + cost.shape[1] * h, y0 + cost.shape[0] * h
     cells = []
     for name, xy in (("--start", start), ("--goal", goal)):
-        cell = xy_to_cells(np.array(xy), h, world.origin)
-        if not inside(cell, cost.shape):
+        outside = not (x0 <= xy[0] < x1 and y0 <= xy[1] < y1)
+        cell = None if outside else xy_to_cells(np.array(xy), h, world.origin)
+        if cell is None or not inside(cell, cost.shape):
             raise InputError(
                 f"{name} {xy} m lies outside the map of {args.world}: x must be in "
                 f"[{x0:g}, {x1:g}) and y in [{y0:g}, {y1:g}) m"

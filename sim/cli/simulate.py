@@ -45,7 +45,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--world", required=True, type=Path, help="world file (.npz)")
     parser.add_argument(
-        "--path", required=True, type=Path, help="GeoJSON LineStrings in map metres"
+        "--path",
+        required=True,
+        type=Path,
+        help="GeoJSON LineStrings in map metres, or one track (.csv of x,y rows)",
     )
     parser.add_argument("--out", required=True, type=Path, help="run folder to create")
     parser.add_argument("--record", action="store_true", help="also write a rerun run.rrd")
@@ -65,42 +68,41 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def read_paths(path: Path, world) -> list:
-    """The LineStrings of ``path`` as ``(K, 2)`` float64 arrays (metres), in file order."""
-    from learch.demonstrations.tracks import load_geojson
+    """The LineStrings of ``path`` (or its one track, for a ``.csv``) as ``(K, 2)`` float64
+    arrays (metres), in file order."""
+    from sim.cli._checks import read_tracks
 
-    demos = load_geojson(path, world, max_gap_m=math.inf)
+    demos = read_tracks(path, [world], max_gap_m=math.inf, option="--path")
     return [demo.xy for demo in demos]
-
-
-def _config(args: argparse.Namespace) -> DriveConfig:
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers must be >= 1, got {args.workers}")
-    return config_from_args(args, DriveConfig)
 
 
 def run(args: argparse.Namespace) -> int:
     """``roughnav simulate``."""
-    from concurrent.futures import ProcessPoolExecutor
-
+    from learch.checks import check_seed
     from learch.fileio import save_npz, write_json
     from learch.world.world import load_world
     from sim.batch import drive_batch
-    from sim.cli._checks import check_new_output, staged_run_folder
+    from sim.cli._checks import check_workers
+    from sim.cli._outputs import check_run_folder, staged_run_folder
     from sim.scene import export_scene
+    from sim.workers import worker_pool
 
-    check_new_output(args.out, args.force)
+    seed = check_seed(args.seed, "--seed")
+    workers = check_workers(args.workers)
+    config = config_from_args(args, DriveConfig)
+    inputs = [args.world, args.path]
+    check_run_folder(args.out, inputs, args.force)
     world = load_world(args.world)
     paths = read_paths(args.path, world)
-    config = _config(args)
-    logger.info("driving %d path(s) on %s", len(paths), world.world_id)
-    if args.workers is None:
-        rollouts = drive_batch(world, paths, config, seed=args.seed)
-    else:
-        with ProcessPoolExecutor(max_workers=args.workers) as pool:
-            rollouts = drive_batch(world, paths, config, executor=pool, seed=args.seed)
-    with staged_run_folder(args.out, args.force) as stage:
+    with staged_run_folder(args.out, args.force, inputs) as stage:
+        logger.info("driving %d path(s) on %s", len(paths), world.world_id)
+        if workers is None:
+            rollouts = drive_batch(world, paths, config, seed=seed)
+        else:
+            with worker_pool(max_workers=workers) as pool:
+                rollouts = drive_batch(world, paths, config, executor=pool, seed=seed)
         (stage / "scene").mkdir()
-        export_scene(world, stage / "scene", loose_rocks=config.loose_rocks, seed=args.seed)
+        export_scene(world, stage / "scene", loose_rocks=config.loose_rocks, seed=seed)
         (stage / "rollouts").mkdir()
         counts: dict[str, int] = {}
         for i, rollout in enumerate(rollouts):
@@ -112,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
             "world": str(args.world),
             "world_id": world.world_id,
             "paths": str(args.path),
-            "seed": args.seed,
+            "seed": seed,
             "config": _jsonable(dataclasses.asdict(config)),
             "verdicts": counts,
             "rollouts": [f"rollouts/{i:03d}.json" for i in range(len(rollouts))],

@@ -7,6 +7,10 @@ same
 command with ``--resume`` continues from the checkpoint and ends with the same model as an
 uninterrupted run; ``--iterations`` may be raised on resume to train further.
 
+While a run trains, ``M/`` is locked (:func:`sim.cli._outputs.hold_output`): a second ``train``
+into it, with ``--resume`` or ``--force`` or not, is refused. A refused run leaves no folder it
+made, and a model folder may hold none of the run's inputs.
+
 ``evaluate`` and ``plan`` live in :mod:`sim.cli.evaluate`. Further learning commands
 belong here, each added by its own ``_register_<name>(subparsers)`` call in :func:`register`.
 """
@@ -21,6 +25,7 @@ from learch.errors import InputError
 from learch.learning.config import TrainConfig
 from learch.names import ACTIVATIONS, FEATURE_SPACES, REGRESSORS, RULES
 from sim.cli._options import add_config_options, config_from_args
+from sim.cli._outputs import check_run_folder, hold_output
 
 log = logging.getLogger(__name__)
 
@@ -61,7 +66,13 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
         "--world", action="append", required=True, type=Path, metavar="W.npz",
         help="a training world (repeat for several)",
     )  # fmt: skip
-    p.add_argument("--demos", required=True, type=Path, metavar="D.geojson", help="demonstrations")
+    p.add_argument(
+        "--demos",
+        required=True,
+        type=Path,
+        metavar="D.geojson",
+        help="demonstrations (GeoJSON), or one track (.csv of x,y rows) with a single --world",
+    )
     p.add_argument("--out", required=True, type=Path, metavar="M/", help="model folder to write")
     p.add_argument("--resume", action="store_true", help="continue from M/checkpoint.safetensors")
     p.add_argument("--force", action="store_true", help="start afresh in a non-empty M/")
@@ -83,35 +94,46 @@ def _config(args: argparse.Namespace) -> TrainConfig:
     return config_from_args(args, TrainConfig)
 
 
-def _prepare_out(out: Path, resume: bool, force: bool) -> Path:
-    if out.exists() and not out.is_dir():
-        raise InputError(f"{out}: output exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (resume or force):
-        raise InputError(
-            f"{out}: model folder exists and is not empty; pass --resume to continue its "
-            "training or --force to start afresh"
-        )
-    if not out.resolve().parent.is_dir():
-        raise InputError(f"{out}: parent folder {out.resolve().parent} does not exist")
-    out.mkdir(exist_ok=True)
-    return out
+def _check_out(args: argparse.Namespace) -> Path:
+    return check_run_folder(
+        args.out,
+        [*args.world, args.demos],
+        args.resume or args.force,
+        what="model folder",
+        hint="pass --resume to continue its training or --force to start afresh",
+    )
 
 
 def run_train(args: argparse.Namespace) -> int:
     """Run ``roughnav train``."""
+    config = _config(args)
+    out = _check_out(args)
+    with hold_output(out, "model folder"):
+        _check_out(args)  # what changed before the lock was taken
+        made = not out.exists()
+        try:
+            model = _train(args, config, out)
+        except BaseException:
+            if made and out.is_dir() and not any(out.iterdir()):
+                out.rmdir()
+            raise
+    _report(out, model)
+    return 0
+
+
+def _train(args: argparse.Namespace, config: TrainConfig, out: Path):
     import sys
 
     from tqdm import tqdm
 
-    from learch.demonstrations.tracks import load_geojson
     from learch.learning.train import FeatureMap, train
     from learch.world.world import load_world
+    from sim.cli._checks import read_tracks
 
-    config = _config(args)
     worlds = [load_world(path) for path in args.world]
-    demos = load_geojson(args.demos, worlds, cell_size=args.cell_size)
+    demos = read_tracks(args.demos, worlds, cell_size=args.cell_size)
     maps = [FeatureMap.from_world(w, config.features, args.cell_size) for w in worlds]
-    out = _prepare_out(args.out, args.resume, args.force)
+    out.mkdir(exist_ok=True)
     ckpt = out / CHECKPOINT_FILE
     if args.force and not args.resume and ckpt.exists():
         ckpt.unlink()
@@ -126,8 +148,19 @@ def run_train(args: argparse.Namespace) -> int:
                 val=f"{val:.3f}" if val is not None else "-",
             )
 
-        model = train(maps, demos, config, checkpoint=ckpt, resume=args.resume, progress=progress)
+        try:
+            model = train(
+                maps, demos, config, checkpoint=ckpt, resume=args.resume, progress=progress
+            )
+        except InputError as exc:
+            if str(exc).startswith("demonstration"):  # name the file the demonstration is in
+                raise InputError(f"--demos {args.demos}: {exc}") from None
+            raise
     model.save(out)
+    return model
+
+
+def _report(out: Path, model) -> None:
     info = model.training
     best = info["best_iteration"]
     hist = info["history"]
@@ -137,4 +170,3 @@ def run_train(args: argparse.Namespace) -> int:
         f"{out}: {model.n_terms} terms after {info['iterations_run']} iterations "
         f"({info['stop_reason']}){val_text}"
     )
-    return 0

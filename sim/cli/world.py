@@ -6,7 +6,8 @@
 - ``show W.npz --out W.png [--cell-size 4]``: the aerial image and the annotation layers
   (vegetation density, rubble, slope) side by side.
 
-Every output is written atomically: a failed command leaves no file behind.
+Every output is written atomically: a failed command leaves no file behind. An output that is
+the input, or a file that exists, is refused (the latter unless ``--force`` is given).
 """
 
 from __future__ import annotations
@@ -16,8 +17,12 @@ import io
 import sys
 from pathlib import Path
 
+from learch.checks import check_seed
 from learch.errors import InputError
-from sim.cli._checks import parse_xy
+from sim.cli._checks import native_stderr, parse_xy
+from sim.cli._outputs import check_output_file
+
+FORCE_HELP = "replace an existing output file"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -33,6 +38,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gen.add_argument("--kind", choices=WORLD_KINDS, default="mixed", help="preset (mixed)")
     gen.add_argument("--resolution", type=float, default=0.5, help="sample spacing, m (0.5)")
     gen.add_argument("--out", required=True, help="world file to write (.npz)")
+    gen.add_argument("--force", action="store_true", help=FORCE_HELP)
     gen.set_defaults(func=run_generate)
 
     imp = commands.add_parser("import", help="import a DEM (.npz) or a PNG/TIFF heightmap")
@@ -55,12 +61,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="crop the east and north edges to a whole number of H-metre cells",
     )
     imp.add_argument("--out", required=True, help="world file to write (.npz)")
+    imp.add_argument("--force", action="store_true", help=FORCE_HELP)
     imp.set_defaults(func=run_import)
 
     show = commands.add_parser("show", help="draw a world's aerial image and annotations")
     show.add_argument("world", help="world file (.npz)")
     show.add_argument("--cell-size", type=float, default=4.0, help="annotation cell, m (4)")
     show.add_argument("--out", required=True, help="PNG file to write")
+    show.add_argument("--force", action="store_true", help=FORCE_HELP)
     show.set_defaults(func=run_show)
 
 
@@ -77,7 +85,9 @@ def run_generate(args: argparse.Namespace) -> int:
     from learch.world.generate import generate_world
     from learch.world.world import save_world
 
-    world = generate_world(args.seed, size_m=args.size, kind=args.kind, resolution=args.resolution)
+    seed = check_seed(args.seed, "--seed")
+    check_output_file(args.out, (), args.force)
+    world = generate_world(seed, size_m=args.size, kind=args.kind, resolution=args.resolution)
     save_world(world, args.out)
     print(_summary(world, args.out), file=sys.stdout)
     return 0
@@ -89,15 +99,18 @@ def run_import(args: argparse.Namespace) -> int:
     from learch.world.world import save_world
 
     origin = (0.0, 0.0) if args.origin is None else parse_xy(args.origin, "--origin")
-    world = import_heightmap(
-        args.file,
-        resolution=args.resolution,
-        pixel_size=args.pixel_size,
-        vertical_scale=args.vertical_scale,
-        origin=origin,
-        world_id=args.id,
-        crop_to=args.crop_to,
-    )
+    check_output_file(args.out, (args.file,), args.force)
+    # libpng, libtiff and OpenCV write their complaints straight to stderr: held back
+    with native_stderr(verbose=getattr(args, "verbose", False)):
+        world = import_heightmap(
+            args.file,
+            resolution=args.resolution,
+            pixel_size=args.pixel_size,
+            vertical_scale=args.vertical_scale,
+            origin=origin,
+            world_id=args.id,
+            crop_to=args.crop_to,
+        )
     save_world(world, args.out)
     print(_summary(world, args.out), file=sys.stdout)
     return 0
@@ -116,6 +129,7 @@ def run_show(args: argparse.Namespace) -> int:
     from learch.world.aerial import render_aerial
     from learch.world.world import load_world
 
+    check_output_file(args.out, (args.world,), args.force)
     world = load_world(args.world)
     try:
         ann = annotate(world, cell_size=args.cell_size)

@@ -159,9 +159,12 @@ def test_world_file_is_never_overwritten_by_a_failed_run(tmp_path, world_file):
     target = tmp_path / "w.npz"
     save_world(load_world(world_file), target)
     before = target.read_bytes()
+    # --force: an existing file without it is refused before any work; with it, a run that
+    # fails must still leave the file as it was.
     result = roughnav(
-        "world", "generate", "--seed", "1", "--size", "-5", "--out", str(target), cwd=tmp_path
-    )
+        "world", "generate", "--seed", "1", "--size", "-5", "--out", str(target), "--force",
+        cwd=tmp_path,
+    )  # fmt: skip
     assert_bad_input(result, "size")
     assert target.read_bytes() == before
     assert_only(tmp_path, {"w.npz"})
