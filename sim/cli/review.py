@@ -55,9 +55,23 @@ def viewer_command() -> list[str] | None:
     return [str(beside)] if beside.is_file() and os.access(beside, os.X_OK) else None
 
 
-def _recording(run_dir: Path, metrics: dict | None) -> Path:
-    rel = (metrics or {}).get("recording") or RECORDING_NAME
-    return run_dir / str(rel)
+def _recording(run_dir: Path, metrics: dict | None, metrics_path: Path) -> Path:
+    """The recording of ``run_dir``: the ``recording`` field of its metrics, else ``run.rrd``;
+    refused unless it resolves (links followed) inside the run folder."""
+    rel = (metrics or {}).get("recording")
+    where = f"{metrics_path}: field recording"
+    if rel is None or rel == "":
+        rel, where = RECORDING_NAME, f"{run_dir / RECORDING_NAME}"
+    elif not isinstance(rel, str):
+        raise InputError(f"{where} must be a path inside {run_dir}, got {rel!r}")
+    recording = run_dir / rel
+    root = run_dir.resolve()
+    if root not in recording.resolve().parents:
+        raise InputError(
+            f"{where}: the recording {rel!r} resolves to {recording.resolve()}, outside the run "
+            f"folder {run_dir}; refused"
+        )
+    return recording
 
 
 def run(args: argparse.Namespace) -> int:
@@ -72,11 +86,15 @@ def run(args: argparse.Namespace) -> int:
     metrics = read_json(metrics_path) if metrics_path.is_file() else None
     if metrics is not None and not isinstance(metrics, dict):
         raise InputError(f"{metrics_path}: expected a JSON object, got {type(metrics).__name__}")
-    recording = _recording(run_dir, metrics)
+    recording = _recording(run_dir, metrics, metrics_path)
     if metrics is None and not recording.is_file():
         raise InputError(
             f"{run_dir}: neither {METRICS_NAME} nor {RECORDING_NAME}; not a run folder"
         )
+    try:  # before anything is printed, so that a bad metrics file is one line
+        summary = None if metrics is None else summary_text(metrics)
+    except InputError as exc:
+        raise InputError(f"{metrics_path}: {exc}") from None
 
     viewer = viewer_command()
     if recording.is_file() and viewer and has_display() and not args.no_viewer:
@@ -99,5 +117,5 @@ def run(args: argparse.Namespace) -> int:
         print()
         print(f"run {run_dir}")
         print()
-        print(summary_text(metrics), end="")
+        print(summary, end="")
     return 0
