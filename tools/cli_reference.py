@@ -23,8 +23,12 @@ Generated from the parsers by `python tools/cli_reference.py`; a test keeps it c
 
 Every command reports bad input as one line on stderr and exits with status 2, leaving no
 partial output: files are written atomically, and run folders are built in a hidden sibling
-folder and moved into place only when complete. A run folder that exists and is not empty is
-refused unless `--force` is given.
+folder and moved into place only when complete. An output file that exists, or a run folder that
+exists and is not empty, is refused unless `--force` is given; an output that is one of the
+command's inputs (under any spelling, or a hard link of it), or a run folder that holds an input,
+is refused even with `--force`. A folder another run is writing is refused too (the run holds a
+lock on it). `SIGTERM` stops a command as `SIGINT` does (exit status 143, and 130 for `SIGINT`):
+its partial output and its worker processes go with it.
 """
 
 
