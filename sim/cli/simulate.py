@@ -72,7 +72,9 @@ def read_paths(path: Path, world) -> list:
     arrays (metres), in file order."""
     from sim.cli._checks import read_tracks
 
-    demos = read_tracks(path, [world], max_gap_m=math.inf, option="--path")
+    x0, y0, x1, y1 = world.bounds
+    longest = math.hypot(x1 - x0, y1 - y0)  # no two points of the map lie farther apart
+    demos = read_tracks(path, [world], max_gap_m=longest, option="--path")
     return [demo.xy for demo in demos]
 
 
