@@ -74,6 +74,7 @@ def stop_pool(pool: ProcessPoolExecutor) -> None:
     if terminate is not None:
         terminate()
         return
+    # Before 3.14 a pool's worker processes are reachable only through its private _processes.
     processes = list((getattr(pool, "_processes", None) or {}).values())
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:

@@ -89,17 +89,20 @@ def check_run_folder(
     what: str = "run folder",
     hint: str = "pass --force to replace it",
     parents: bool = False,
+    staged: bool = True,
     option: str = "--out",
 ) -> Path:
     """Refuse a run folder that would destroy an input or the current folder, or an existing,
     non-empty one without ``force``; return it as a :class:`Path`.
 
     With ``parents``, missing parent folders are allowed (:func:`staged_run_folder` makes them).
+    A ``staged`` folder is replaced by renaming a new one onto it, which the current folder, or
+    one above it, cannot be; a folder written in place (``train``'s model folder) can.
     """
     out = Path(out)
     here = Path.cwd().resolve()
     where = _location(out)
-    if where == here or where in here.parents:
+    if staged and (where == here or where in here.parents):
         raise InputError(
             f"{option} {out}: the {what} would replace the current folder or one above it; "
             "run from another folder or name another output"

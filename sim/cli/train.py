@@ -101,6 +101,7 @@ def _check_out(args: argparse.Namespace) -> Path:
         args.resume or args.force,
         what="model folder",
         hint="pass --resume to continue its training or --force to start afresh",
+        staged=False,
     )
 
 

@@ -73,6 +73,13 @@ def test_run_folder_refusals(folder, monkeypatch, cwd, out, inputs, words):
         assert word in str(info.value)
 
 
+def test_a_folder_written_in_place_may_be_the_current_one(folder, monkeypatch):
+    monkeypatch.chdir(folder / "M")
+    assert str(check_run_folder(".", [], force=True, staged=False)) == "."
+    with pytest.raises(InputError, match="current folder"):
+        check_run_folder(".", [], force=True)
+
+
 def test_a_held_output_is_refused_and_the_lock_file_goes(folder):
     with hold_output("M", "model folder"):
         lock = folder / ".M.lock"
