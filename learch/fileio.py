@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import math
 import os
 import tempfile
 import zipfile
@@ -19,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from learch.checks import MAX_NPZ_BYTES
 from learch.errors import FormatError, InputError
 
 META_KEY = "__meta__"
@@ -77,15 +79,49 @@ def write_json(path: str | os.PathLike, obj: Any) -> None:
     write_text(path, json.dumps(obj, indent=2, sort_keys=True) + "\n")
 
 
+def parse_json(text: str | bytes, where: str) -> Any:
+    """Parse JSON text; any failure is a :class:`FormatError` naming ``where``.
+
+    What the standard parser raises beyond a syntax error is caught too: text nested deeper
+    than the interpreter's recursion limit (``RecursionError``), bytes that are not UTF-8, and
+    integers too long to convert.
+    """
+    try:
+        return json.loads(text)
+    except RecursionError:
+        raise FormatError(f"{where}: not valid JSON (nested too deeply)") from None
+    except ValueError as exc:  # JSONDecodeError, UnicodeDecodeError, too many digits
+        raise FormatError(f"{where}: not valid JSON ({exc})") from None
+
+
 def read_json(path: str | os.PathLike) -> Any:
     """Read a JSON file, with an :class:`InputError` naming the file on any failure."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: file does not exist")
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
         raise FormatError(f"{path}: not valid JSON ({exc})") from None
+    return parse_json(text, str(path))
+
+
+def check_format(meta: dict, fmt: str, version: int, path: object, what: str) -> None:
+    """Require ``meta["format"] == fmt`` and ``meta["version"] == version`` (an integer).
+
+    Raises
+    ------
+    FormatError
+        Naming ``path``, the field, what was found and what this roughnav reads.
+    """
+    if meta.get("format") != fmt:
+        raise FormatError(f"{path}: field format: expected {fmt!r}, got {meta.get('format')!r}")
+    found = meta.get("version")
+    if isinstance(found, bool) or not isinstance(found, int) or found != version:
+        raise FormatError(
+            f"{path}: field version: unknown {what} version {found!r} "
+            f"(this roughnav reads version {version})"
+        )
 
 
 def save_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray], meta: dict) -> None:
@@ -98,14 +134,54 @@ def save_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray], meta: dict)
         np.savez_compressed(handle, **payload)
 
 
+def _member_headers(path: Path) -> None:
+    """Check every member of the zip ``path`` from its ``.npy`` header, before any is read.
+
+    Each member must be a plain ``.npy`` array (no folder, no other file, no object dtype), and
+    their declared sizes together at most :data:`learch.checks.MAX_NPZ_BYTES`.
+    """
+    total = 0
+    with zipfile.ZipFile(path) as archive:
+        for info in archive.infolist():
+            name = info.filename
+            if info.is_dir() or not name.endswith(".npy"):
+                raise FormatError(f"{path}: member {name!r} is not an .npy array")
+            with archive.open(info) as member:
+                try:
+                    major, _ = np.lib.format.read_magic(member)
+                    read_header = {
+                        1: np.lib.format.read_array_header_1_0,
+                        2: np.lib.format.read_array_header_2_0,
+                    }.get(major)
+                    if read_header is None:
+                        raise ValueError(f"unsupported .npy format version {major}")
+                    shape, _, dtype = read_header(member)
+                except (ValueError, EOFError, OSError) as exc:
+                    raise FormatError(
+                        f"{path}: member {name!r} is not an .npy array ({exc})"
+                    ) from None
+            if dtype.hasobject:
+                raise FormatError(f"{path}: field {name[:-4]}: holds Python objects ({dtype})")
+            total += math.prod(shape) * dtype.itemsize
+            if total > MAX_NPZ_BYTES:
+                raise FormatError(
+                    f"{path}: field {name[:-4]}: its header declares shape {shape} of {dtype}; "
+                    f"the arrays of one .npz may hold at most {MAX_NPZ_BYTES} bytes"
+                )
+
+
 def load_npz(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict]:
     """Load an ``.npz`` written by :func:`save_npz` (never with pickle).
+
+    Every member's ``.npy`` header is read first: the file is refused, before any array is
+    read, if a member is not an array, holds objects, or the declared sizes together exceed
+    :data:`learch.checks.MAX_NPZ_BYTES`.
 
     Returns
     -------
     arrays : dict of str to ndarray
     meta : dict
-        The JSON metadata; empty if the file has none.
+        The JSON metadata, a JSON object; empty if the file has none.
 
     Raises
     ------
@@ -116,15 +192,32 @@ def load_npz(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict]:
     if not path.is_file():
         raise InputError(f"{path}: file does not exist")
     try:
+        _member_headers(path)
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
     except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as exc:
+        if isinstance(exc, FormatError):
+            raise
         raise FormatError(f"{path}: not a readable .npz file ({exc})") from None
     meta: dict = {}
     if META_KEY in arrays:
         raw = arrays.pop(META_KEY)
+        if raw.dtype != np.uint8 or raw.ndim != 1:
+            raise FormatError(
+                f"{path}: field {META_KEY}: corrupt metadata (an array of {raw.dtype}, "
+                f"shape {raw.shape}, not of JSON bytes)"
+            )
         try:
-            meta = json.loads(raw.tobytes().decode())
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            text = raw.tobytes().decode()
+        except UnicodeDecodeError as exc:
             raise FormatError(f"{path}: field {META_KEY}: corrupt metadata ({exc})") from None
+        meta = parse_json(text, f"{path}: field {META_KEY}")
+        if not isinstance(meta, dict):
+            raise FormatError(
+                f"{path}: field {META_KEY}: the metadata must be a JSON object, got "
+                f"{type(meta).__name__}"
+            )
+    bad = next((k for k, v in arrays.items() if not isinstance(v, np.ndarray)), None)
+    if bad is not None:
+        raise FormatError(f"{path}: field {bad}: not an array")
     return arrays, meta

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from learch.checks import check_polyline
 from learch.errors import InputError
 from learch.world.world import World
 from sim import constants as C
@@ -102,16 +103,8 @@ class SmoothPath:
 
 
 def check_path(path_xy: np.ndarray, name: str = "path_xy") -> np.ndarray:
-    """Return ``path_xy`` as a ``(K, 2)`` float64 array, or raise :class:`InputError`."""
-    try:
-        xy = np.array(path_xy, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a (K, 2) array of metres, got {path_xy!r}") from None
-    if xy.ndim != 2 or xy.shape[1] != 2 or len(xy) < 2:
-        raise InputError(f"{name} must be a (K, 2) array with K >= 2, got shape {xy.shape}")
-    if not np.all(np.isfinite(xy)):
-        raise InputError(f"{name} holds NaN or infinite coordinates")
-    return xy
+    """``path_xy`` as a ``(K >= 2, 2)`` float64 array (:func:`learch.checks.check_polyline`)."""
+    return check_polyline(path_xy, name, min_points=2)
 
 
 def _resample(xy: np.ndarray, spacing: float) -> np.ndarray:

@@ -23,9 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from learch.checks import MAX_DEMOS, check_count, check_finite
 from learch.demonstrations.tracks import Demo
 from learch.errors import InputError, NoPathError
-from learch.grid import check_cell_size
+from learch.grid import check_cell_size, inside
 from learch.planning.paths import cells_to_polyline, polyline_to_cells
 from learch.planning.planner import plan, plan_many
 from learch.terrain.truecost import TrueCostConfig, true_cost
@@ -115,7 +116,7 @@ def _detour(cost, start, goal, route, noise: ExpertNoise, h: float, rng) -> np.n
     along = (goal - start).astype(np.float64)
     side = np.array([-along[1], along[0]]) / max(np.hypot(*along), 1e-12)
     via = np.rint(mid + side * rng.uniform(-noise.detour_m, noise.detour_m) / h).astype(np.int64)
-    if not (0 <= via[0] < cost.shape[0] and 0 <= via[1] < cost.shape[1]):
+    if not inside(via, cost.shape):
         return route
     if not np.isfinite(cost[via[0], via[1]]):
         return route
@@ -159,7 +160,7 @@ def generate_demos(
     ----------
     world : World
     n : int
-        Number of demonstrations, >= 0.
+        Number of demonstrations, in ``[0, MAX_DEMOS]`` (:data:`learch.checks.MAX_DEMOS`).
     seed : int or numpy.random.Generator
         All randomness (pairs and noise); the same seed gives the same demonstrations.
     cell_size : float
@@ -176,16 +177,12 @@ def generate_demos(
     list of Demo
         ``xy`` are cell centres of the optimal path (noise-free) or the noisy, smoothed track.
     """
-    if int(n) != n or n < 0:
-        raise InputError(f"n must be an integer >= 0, got {n!r}")
+    n = check_count(n, "n", MAX_DEMOS, minimum=0)
     h = check_cell_size(cell_size)
-    if not (np.isfinite(min_separation_m) and min_separation_m >= 0):
-        raise InputError(f"min_separation_m must be a finite number >= 0, got {min_separation_m!r}")
+    min_separation_m = check_finite(min_separation_m, "min_separation_m", low=0.0)
     rng = np.random.default_rng(seed)
     cost = true_cost(world, h, cost_config)
-    starts, goals = _sample_pairs(
-        np.isfinite(cost), int(n), h, min_separation_m, rng, world.world_id
-    )
+    starts, goals = _sample_pairs(np.isfinite(cost), n, h, min_separation_m, rng, world.world_id)
     if noise is None:
         routes = [cells for cells, _ in plan_many(cost, starts, goals, h)]
         xys = [cells_to_polyline(cells, h, world.origin) for cells in routes]

@@ -12,16 +12,19 @@ Synthetic demonstrations come from :mod:`learch.demonstrations.expert`.
 
 from __future__ import annotations
 
+import math
 import os
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from learch.checks import check_length, check_polyline, check_unique_ids
 from learch.errors import FormatError, InputError
 from learch.fileio import read_json, write_json
-from learch.grid import check_cell_size
+from learch.grid import check_cell_size, check_cells
 from learch.planning.paths import polyline_to_cells
 from learch.terrain.cells import cell_grid
 from learch.world.world import World
@@ -38,6 +41,11 @@ __all__ = [
 
 DEMOS_FORMAT = "roughnav.demos"
 DEMOS_VERSION = 1
+_NUMBER = re.compile(
+    r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)", re.IGNORECASE | re.ASCII
+)
+"""A number in a CSV row: decimal digits, optionally signed and with an exponent (NaN and
+infinity are read, then refused as such by :func:`check_track`)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,18 +62,16 @@ class Demo:
     """``(row, col)`` goal cell on the expert's grid, when known."""
 
     def __post_init__(self) -> None:
-        xy = np.array(self.xy, dtype=np.float64)
-        if xy.ndim != 2 or xy.shape[1] != 2 or len(xy) < 2:
-            raise InputError(f"Demo.xy must be a (K >= 2, 2) array of (x, y) m, got {xy.shape}")
-        if not np.all(np.isfinite(xy)):
-            raise InputError("Demo.xy holds NaN or infinite coordinates")
+        xy = check_polyline(self.xy, "Demo.xy", min_points=2)
         xy.setflags(write=False)
         object.__setattr__(self, "xy", xy)
-        object.__setattr__(self, "world_id", str(self.world_id))
+        if not isinstance(self.world_id, str):
+            raise InputError(f"Demo.world_id must be a string, got {self.world_id!r}")
         for name in ("start", "goal"):
             value = getattr(self, name)
             if value is not None:
-                object.__setattr__(self, name, (int(value[0]), int(value[1])))
+                (cell,) = check_cells([value], f"Demo.{name}")
+                object.__setattr__(self, name, (int(cell[0]), int(cell[1])))
 
     def cells(
         self, cell_size: float, origin: tuple[float, float], shape: tuple[int, int] | None = None
@@ -101,18 +107,8 @@ def check_track(
         Naming ``where``, the point index, the bad value and the allowed range.
     """
     h = check_cell_size(cell_size)
-    gap = 3.0 * np.sqrt(2.0) * h if max_gap_m is None else float(max_gap_m)
-    try:
-        xy = np.asarray(xy, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"{where}: coordinates must be numbers") from None
-    if xy.ndim != 2 or xy.shape[1] != 2:
-        raise InputError(f"{where}: expected (x, y) points, got an array of shape {xy.shape}")
-    if len(xy) < 2:
-        raise InputError(f"{where}: a track needs at least 2 points, got {len(xy)}")
-    bad = np.flatnonzero(~np.all(np.isfinite(xy), axis=1))
-    if bad.size:
-        raise InputError(f"{where}: point {bad[0]} has a NaN or infinite coordinate")
+    gap = 3.0 * math.sqrt(2.0) * h if max_gap_m is None else check_length(max_gap_m, "max_gap_m")
+    xy = check_polyline(xy, where, min_points=2)
     if bounds is not None:
         x0, y0, x1, y1 = bounds
         out = np.flatnonzero(
@@ -124,7 +120,8 @@ def check_track(
                 f"{where}: point {i} ({xy[i, 0]:g}, {xy[i, 1]:g}) m lies outside the map "
                 f"x in [{x0:g}, {x1:g}), y in [{y0:g}, {y1:g})"
             )
-    seg = np.hypot(*np.diff(xy, axis=0).T)
+    with np.errstate(over="ignore"):  # points 1e308 m apart: an infinite gap, refused below
+        seg = np.hypot(*np.diff(xy, axis=0).T)
     jump = np.flatnonzero(seg > gap)
     if jump.size:
         i = int(jump[0])
@@ -166,7 +163,8 @@ def _worlds_by_id(world: World | Sequence[World] | None) -> dict[str, World] | N
     if world is None:
         return None
     worlds = [world] if isinstance(world, World) else list(world)
-    return {w.world_id: w for w in worlds}
+    ids = check_unique_ids([w.world_id for w in worlds], "worlds")
+    return dict(zip(ids, worlds, strict=True))
 
 
 def _cell(value, where: str, name: str) -> tuple[int, int] | None:
@@ -211,7 +209,8 @@ def load_geojson(
     data = read_json(path)
     if not isinstance(data, dict) or data.get("type") != "FeatureCollection":
         raise FormatError(f"{path}: expected a GeoJSON FeatureCollection")
-    if data.get("version", DEMOS_VERSION) != DEMOS_VERSION:
+    version = data.get("version", DEMOS_VERSION)
+    if isinstance(version, bool) or version != DEMOS_VERSION:
         raise FormatError(
             f"{path}: field version: unknown demonstrations format version "
             f"{data.get('version')!r} (this roughnav reads version {DEMOS_VERSION})"
@@ -231,7 +230,21 @@ def load_geojson(
             isinstance(p, list) and len(p) in (2, 3) for p in coords
         ):
             raise FormatError(f"{where}: coordinates must be a list of [x, y] positions")
-        props = feature.get("properties") or {}
+        number = next(
+            (i for i, p in enumerate(coords) if not all(type(v) in (int, float) for v in p)), None
+        )
+        if number is not None:
+            raise InputError(
+                f"{where}: point {number}: coordinates must be numbers (metres), got "
+                f"{coords[number]!r}"
+            )
+        props = feature.get("properties")
+        if props is None:
+            props = {}
+        if not isinstance(props, dict):
+            raise InputError(
+                f"{where}: properties must be an object, got {type(props).__name__} {props!r}"
+            )
         wid = props.get("world_id")
         if wid is None and worlds is not None and len(worlds) == 1:
             wid = next(iter(worlds))
@@ -267,7 +280,7 @@ def _read_csv(path: Path) -> np.ndarray:
         if not rows and [p.lower() for p in parts] == ["x", "y"]:
             continue
         try:
-            if len(parts) != 2:
+            if len(parts) != 2 or not all(_NUMBER.fullmatch(p) for p in parts):
                 raise ValueError
             rows.append((float(parts[0]), float(parts[1])))
         except ValueError:

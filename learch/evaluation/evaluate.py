@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from learch.checks import check_unique_ids
 from learch.errors import InputError
 from learch.evaluation.metrics import evaluate_paths
 from learch.grid import check_cell_size
@@ -85,11 +86,7 @@ def evaluate_model(
     from learch.planning.planner import plan_many, polyline_to_cells
     from learch.terrain.truecost import true_cost
 
-    by_id = {}
-    for w in worlds:
-        if w.world_id in by_id:
-            raise InputError(f"worlds: world_id {w.world_id!r} is given twice")
-        by_id[w.world_id] = w
+    by_id = dict(zip(check_unique_ids([w.world_id for w in worlds], "worlds"), worlds, strict=True))
     if not demos:
         raise InputError("demos: no demonstrations to evaluate")
     for i, d in enumerate(demos):
@@ -108,6 +105,11 @@ def evaluate_model(
         if not index:
             continue
         cost = np.asarray(model.world_cost(world), dtype=np.float64)
+        if np.isnan(cost).any():
+            raise InputError(
+                f"{getattr(model, 'source', 'the model')}: its cost map of world {wid!r} holds "
+                f"{int(np.count_nonzero(np.isnan(cost)))} NaN costs"
+            )
         cost_maps[wid] = cost
         true_costs[wid] = np.asarray(true_cost(world, h), dtype=np.float64)
         for i in index:

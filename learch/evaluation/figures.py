@@ -26,6 +26,7 @@ import numpy as np
 from matplotlib.colors import ListedColormap, TwoSlopeNorm
 from matplotlib.figure import Figure
 
+from learch.checks import check_history
 from learch.errors import InputError
 from learch.fileio import atomic_write
 from learch.grid import check_cell_size
@@ -322,10 +323,9 @@ def training_curves_figure(
     styles = ("-", "--", ":", "-.")
 
     def series(records: Sequence[Mapping[str, float]], key: str) -> np.ndarray:
-        return np.array(
-            [np.nan if r.get(key) is None else float(r[key]) for r in records], dtype=np.float64
-        )
+        return np.array([np.nan if r.get(key) is None else r[key] for r in records], np.float64)
 
+    histories = {n: check_history(r, f"histories[{n!r}]") for n, r in histories.items()}
     for i, (name, records) in enumerate(histories.items()):
         it = np.arange(1, len(records) + 1)
         obj = series(records, objective_key)

@@ -26,8 +26,9 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.spatial import cKDTree
 
+from learch.checks import check_polyline
 from learch.errors import InputError
-from learch.grid import cells_to_xy, check_cell_size
+from learch.grid import cells_to_xy, check_cell_size, check_cells, first_outside
 
 METRICS = (
     "precision",
@@ -40,21 +41,6 @@ METRICS = (
 """Names of the per-path metrics :func:`evaluate_paths` reports, in order."""
 
 _NEIGHBOURHOOD = np.array([(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)], dtype=np.int64)
-
-
-def _cells(cells: np.ndarray, name: str) -> np.ndarray:
-    """Validate a path of cells and return it as ``(K, 2)`` int64."""
-    arr = np.asarray(cells)
-    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 1:
-        raise InputError(
-            f"{name} must be a (K, 2) array of (row, col) cells with K >= 1, got shape {arr.shape}"
-        )
-    integral = arr.dtype.kind in "iu" or (
-        arr.dtype.kind == "f" and np.all(np.isfinite(arr)) and np.all(arr == np.round(arr))
-    )
-    if not integral:
-        raise InputError(f"{name} must hold integer (row, col) cells, got dtype {arr.dtype}")
-    return arr.astype(np.int64)
 
 
 def _on_set(query: np.ndarray, members: np.ndarray) -> np.ndarray:
@@ -88,8 +74,8 @@ def precision(planned: np.ndarray, example: np.ndarray) -> float:
     >>> precision(np.array([[0, 0], [1, 1], [2, 2]]), np.array([[0, 0], [1, 0], [2, 2]]))
     0.6666666666666666
     """
-    planned = _cells(planned, "planned")
-    return float(_on_set(planned, _cells(example, "example")).mean())
+    planned = check_cells(planned, "planned")
+    return float(_on_set(planned, check_cells(example, "example")).mean())
 
 
 def precision_within_one(planned: np.ndarray, example: np.ndarray) -> float:
@@ -111,8 +97,8 @@ def precision_within_one(planned: np.ndarray, example: np.ndarray) -> float:
     >>> precision_within_one(np.array([[0, 0], [1, 1], [3, 3]]), np.array([[0, 0], [1, 0]]))
     0.6666666666666666
     """
-    planned = _cells(planned, "planned")
-    example = _cells(example, "example")
+    planned = check_cells(planned, "planned")
+    example = check_cells(example, "example")
     grown = (example[:, None, :] + _NEIGHBOURHOOD[None, :, :]).reshape(-1, 2)
     return float(_on_set(planned, grown).mean())
 
@@ -125,8 +111,8 @@ def mismatch(planned: np.ndarray, example: np.ndarray) -> int:
     >>> mismatch(np.array([[0, 0], [1, 1], [2, 2]]), np.array([[0, 0], [1, 0], [2, 2]]))
     1
     """
-    planned = _cells(planned, "planned")
-    return int(np.count_nonzero(~_on_set(planned, _cells(example, "example"))))
+    planned = check_cells(planned, "planned")
+    return int(np.count_nonzero(~_on_set(planned, check_cells(example, "example"))))
 
 
 def relative_mismatch(planned: np.ndarray, example: np.ndarray) -> float:
@@ -137,18 +123,7 @@ def relative_mismatch(planned: np.ndarray, example: np.ndarray) -> float:
     >>> relative_mismatch(np.array([[0, 0], [1, 1]]), np.array([[0, 0], [1, 0], [2, 0], [3, 0]]))
     0.25
     """
-    return mismatch(planned, example) / len(_cells(example, "example"))
-
-
-def _points(xy: np.ndarray, name: str) -> np.ndarray:
-    arr = np.asarray(xy, dtype=np.float64)
-    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 1:
-        raise InputError(
-            f"{name} must be a (K, 2) array of (x, y) metres with K >= 1, got shape {arr.shape}"
-        )
-    if not np.all(np.isfinite(arr)):
-        raise InputError(f"{name} must hold finite coordinates, got NaN or inf")
-    return arr
+    return mismatch(planned, example) / len(check_cells(example, "example"))
 
 
 def modified_hausdorff(planned_xy: np.ndarray, example_xy: np.ndarray) -> float:
@@ -171,8 +146,8 @@ def modified_hausdorff(planned_xy: np.ndarray, example_xy: np.ndarray) -> float:
     >>> modified_hausdorff(np.array([[0.0, 0.0], [4.0, 0.0]]), np.array([[0.0, 3.0]]))
     4.0
     """
-    a = _points(planned_xy, "planned_xy")
-    b = _points(example_xy, "example_xy")
+    a = check_polyline(planned_xy, "planned_xy", min_points=1)
+    b = check_polyline(example_xy, "example_xy", min_points=1)
     d_ab = cKDTree(b).query(a)[0].mean()
     d_ba = cKDTree(a).query(b)[0].mean()
     return float(max(d_ab, d_ba))
@@ -241,10 +216,10 @@ def cost_ratio(
     grid = np.asarray(true_cost, dtype=np.float64)
     if grid.ndim != 2:
         raise InputError(f"true_cost must be a 2-D (R, C) grid, got shape {grid.shape}")
-    planned = _cells(planned, "planned")
-    example = _cells(example, "example")
+    planned = check_cells(planned, "planned")
+    example = check_cells(example, "example")
     for name, path in (("planned", planned), ("example", example)):
-        if np.any(path < 0) or np.any(path >= np.array(grid.shape)):
+        if first_outside(path, grid.shape) is not None:
             raise InputError(f"{name} leaves the {grid.shape} grid of true_cost")
     c_planned = float(path_cost(grid, planned, h))
     c_example = float(path_cost(grid, example, h))
@@ -329,8 +304,8 @@ def path_metrics(
     measured between cell centres, in metres.
     """
     h = check_cell_size(cell_size)
-    planned = _cells(planned, "planned")
-    example = _cells(example, "example")
+    planned = check_cells(planned, "planned")
+    example = check_cells(example, "example")
     on = _on_set(planned, example)
     return {
         "precision": float(on.mean()),

@@ -12,11 +12,16 @@ import numbers
 from dataclasses import dataclass
 from typing import Any
 
+from learch.checks import MAX_DEMOS, MAX_SAMPLES_PER_SIDE, check_length
 from learch.errors import InputError
+from learch.learning.config import check_hidden
 from learch.names import FEATURE_SPACES, REGRESSORS, RULES, WORLD_KINDS
 
 MAX_WORLDS = 500
 """Most worlds per split: the held-out world seeds start 500 above the training ones."""
+WORLD_RESOLUTION = 0.5
+"""Sample spacing of an experiment's worlds, metres (:func:`learch.world.generate.generate_world`'s
+default)."""
 
 
 def spread(total: int, parts: int) -> list[int]:
@@ -102,10 +107,23 @@ class ExperimentConfig:
                 bounds = f"in [{low}, {high}]" if high is not None else f">= {low}"
                 raise InputError(f"{name} must be an integer {bounds}, got {value!r}")
             object.__setattr__(self, name, int(value))
+        for name in ("train_demos", "test_demos"):
+            if getattr(self, name) > MAX_DEMOS:
+                raise InputError(
+                    f"{name} must be at most {MAX_DEMOS} (learch.checks.MAX_DEMOS), got "
+                    f"{getattr(self, name)}"
+                )
         for name in ("size_m", "cell_size"):
-            value = getattr(self, name)
-            if not _number(value) or not value > 0:
-                raise InputError(f"{name} must be a finite number > 0 m, got {value!r}")
+            object.__setattr__(self, name, check_length(getattr(self, name), name))
+        if self.size_m / WORLD_RESOLUTION > MAX_SAMPLES_PER_SIDE:
+            raise InputError(
+                f"size_m must be at most {MAX_SAMPLES_PER_SIDE * WORLD_RESOLUTION:g} m "
+                f"({MAX_SAMPLES_PER_SIDE} samples of {WORLD_RESOLUTION} m), got {self.size_m:g}"
+            )
+        if self.cell_size > self.size_m:
+            raise InputError(
+                f"cell_size must be at most size_m = {self.size_m:g} m, got {self.cell_size:g}"
+            )
         if self.min_separation_m is not None and not (
             _number(self.min_separation_m) and self.min_separation_m >= 0
         ):
@@ -117,10 +135,8 @@ class ExperimentConfig:
             raise InputError(f"kind must be one of {WORLD_KINDS}, got {self.kind!r}")
         if self.regressor not in REGRESSORS:
             raise InputError(f"regressor must be one of {REGRESSORS}, got {self.regressor!r}")
-        hidden = (self.hidden,) if _integer(self.hidden) else tuple(self.hidden)
-        if not hidden or any(not _integer(h) or h < 1 for h in hidden):
-            raise InputError(f"hidden must be one or more integers >= 1, got {hidden!r}")
-        object.__setattr__(self, "hidden", hidden)
+        hidden = (self.hidden,) if _integer(self.hidden) else self.hidden
+        object.__setattr__(self, "hidden", check_hidden(hidden))
         if self.workers is not None and (not _integer(self.workers) or self.workers < 1):
             raise InputError(f"workers must be None or an integer >= 1, got {self.workers!r}")
         from learch.experiment.baselines import BASELINES

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from learch.errors import InputError
-from learch.experiment.config import MAX_WORLDS, ExperimentConfig, spread
+from learch.experiment.config import MAX_WORLDS, WORLD_RESOLUTION, ExperimentConfig, spread
 
 SPLITS = ("train", "test")
 """The two splits of an experiment: training and held-out."""
@@ -57,7 +57,7 @@ def make_worlds(config: ExperimentConfig, split: str) -> list:
     from learch.world.generate import generate_world
 
     return [
-        generate_world(s, size_m=config.size_m, kind=config.kind)
+        generate_world(s, size_m=config.size_m, kind=config.kind, resolution=WORLD_RESOLUTION)
         for s in world_seeds(config, split)
     ]
 

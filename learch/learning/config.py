@@ -15,10 +15,40 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from learch.checks import (
+    MAX_HIDDEN_LAYERS,
+    MAX_HIDDEN_UNITS,
+    check_finite,
+    check_integer,
+)
 from learch.errors import FormatError, InputError
 from learch.names import ACTIVATIONS, FEATURE_SPACES, REGRESSORS, RULES
 
-__all__ = ["LMConfig", "MLPConfig", "TrainConfig"]
+__all__ = ["LMConfig", "MLPConfig", "TrainConfig", "check_hidden"]
+
+
+def check_hidden(hidden: object) -> tuple[int, ...]:
+    """The hidden-layer widths of an MLP: one to :data:`learch.checks.MAX_HIDDEN_LAYERS`
+    integers in ``[1, MAX_HIDDEN_UNITS]``, refused before any layer is allocated.
+
+    >>> check_hidden([5, 3])
+    (5, 3)
+    """
+    shown = f"hidden must be one or more integers >= 1, got {hidden!r}"
+    if isinstance(hidden, str | bytes | dict | set) or not hasattr(hidden, "__len__"):
+        raise InputError(shown)
+    try:
+        widths = tuple(check_integer(h, "hidden") for h in hidden)
+    except InputError:
+        raise InputError(shown) from None
+    if not widths or min(widths) < 1:
+        raise InputError(shown)
+    if len(widths) > MAX_HIDDEN_LAYERS or max(widths) > MAX_HIDDEN_UNITS:
+        raise InputError(
+            f"hidden must be at most {MAX_HIDDEN_LAYERS} layers of at most {MAX_HIDDEN_UNITS} "
+            f"units each, got {len(widths)} layers of up to {max(widths)}"
+        )
+    return widths
 
 
 @dataclass(frozen=True)
@@ -48,21 +78,23 @@ class LMConfig:
     """Floor of the damping diagonal, relative to its largest entry, > 0."""
 
     def __post_init__(self) -> None:
-        if int(self.max_iterations) != self.max_iterations or self.max_iterations < 1:
+        if check_integer(self.max_iterations, "max_iterations") < 1:
             raise InputError(f"max_iterations must be an integer >= 1, got {self.max_iterations!r}")
         for name in ("mu_init", "mu_min", "diag_floor"):
             value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
+            if not check_finite(value, name) > 0:
                 raise InputError(f"{name} must be a finite number > 0, got {value!r}")
         for name in ("mu_increase", "mu_decrease"):
             value = getattr(self, name)
-            if not (math.isfinite(value) and value > 1):
+            if not check_finite(value, name) > 1:
                 raise InputError(f"{name} must be a finite number > 1, got {value!r}")
-        if not self.mu_max > self.mu_min:
+        if isinstance(self.mu_max, bool) or not (
+            isinstance(self.mu_max, int | float) and self.mu_max > self.mu_min
+        ):
             raise InputError(f"mu_max must be > mu_min={self.mu_min!r}, got {self.mu_max!r}")
         for name in ("gtol", "xtol", "ftol"):
             value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
+            if not check_finite(value, name) >= 0:
                 raise InputError(f"{name} must be a finite number >= 0, got {value!r}")
 
 
@@ -83,15 +115,14 @@ class MLPConfig:
     """Full-batch Adam steps (trainer ``"adam"``), >= 1."""
 
     def __post_init__(self) -> None:
-        hidden = tuple(self.hidden)
-        if not hidden or any(int(h) != h or h < 1 for h in hidden):
-            raise InputError(f"hidden must be a non-empty tuple of integers >= 1, got {hidden!r}")
-        object.__setattr__(self, "hidden", tuple(int(h) for h in hidden))
-        if self.activation not in ACTIVATIONS:
+        object.__setattr__(self, "hidden", check_hidden(self.hidden))
+        if not isinstance(self.activation, str) or self.activation not in ACTIVATIONS:
             raise InputError(f"activation must be one of {ACTIVATIONS}, got {self.activation!r}")
-        if not (math.isfinite(self.adam_lr) and self.adam_lr > 0):
+        if not isinstance(self.lm, LMConfig):
+            raise InputError(f"lm must be an LMConfig, got {self.lm!r}")
+        if not check_finite(self.adam_lr, "adam_lr") > 0:
             raise InputError(f"adam_lr must be a finite number > 0, got {self.adam_lr!r}")
-        if int(self.adam_epochs) != self.adam_epochs or self.adam_epochs < 1:
+        if check_integer(self.adam_epochs, "adam_epochs") < 1:
             raise InputError(f"adam_epochs must be an integer >= 1, got {self.adam_epochs!r}")
 
     def to_dict(self) -> dict[str, Any]:
@@ -103,9 +134,10 @@ class MLPConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> MLPConfig:
         """Rebuild from :meth:`to_dict`; unknown or bad fields raise :class:`FormatError`."""
+        if not isinstance(data, dict) or not isinstance(data.get("lm"), dict):
+            raise FormatError(f"bad MLP config {data!r}: must be an object with an object lm")
         try:
             data = dict(data)
-            data["hidden"] = tuple(data["hidden"])
             data["lm"] = LMConfig(**data["lm"])
             return cls(**data)
         except (KeyError, TypeError, InputError) as exc:

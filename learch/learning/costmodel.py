@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -38,8 +37,9 @@ from safetensors import SafetensorError
 from safetensors.torch import load as load_tensors
 from safetensors.torch import save as save_tensors
 
+from learch.checks import check_finite, check_history
 from learch.errors import FormatError, InputError
-from learch.fileio import atomic_write, read_json, write_json
+from learch.fileio import atomic_write, check_format, read_json, write_json
 from learch.grid import check_cell_size
 from learch.learning.regressors import LinearRegressor, MLPRegressor, regressor_from_spec
 from learch.names import RULES
@@ -86,6 +86,83 @@ def unpack_weights(
     if len(tensors) != sum(len(r.state_dict()) for r in regs):
         raise FormatError(f"{where}: holds weights of more regressors than its config lists")
     return regs
+
+
+def _field(config: dict[str, Any], key: str, where: str) -> Any:
+    if key not in config:
+        raise FormatError(f"{where}: corrupt cost model config: field {key}: missing")
+    return config[key]
+
+
+def _read_fields(config: dict[str, Any], where: str) -> dict[str, Any]:
+    """The constructor's arguments from a model config, each checked for its type."""
+
+    def bad(key: str, what: str, value: Any) -> FormatError:
+        return FormatError(
+            f"{where}: corrupt cost model config: field {key}: must be {what}, got {value!r}"
+        )
+
+    space = _field(config, "feature_space", where)
+    if not isinstance(space, str) or space not in FEATURE_SPACES:
+        raise bad("feature_space", f"one of {FEATURE_SPACES}", space)
+    width = config.get("n_features", n_features(space))
+    if isinstance(width, bool) or width != n_features(space):
+        raise bad("n_features", f"{n_features(space)} for feature space {space!r}", width)
+    rule = _field(config, "rule", where)
+    if not isinstance(rule, str) or rule not in RULES:
+        raise bad("rule", f"one of {RULES}", rule)
+    etas = _field(config, "etas", where)
+    if not isinstance(etas, list):
+        raise bad("etas", "a list of step sizes", etas)
+    specs = _field(config, "regressors", where)
+    if not isinstance(specs, list) or not all(isinstance(spec, dict) for spec in specs):
+        raise bad("regressors", "a list of regressor specs (objects)", specs)
+
+    def named(key: str, check: Any, *args: Any) -> Any:
+        try:
+            return check(*args)
+        except InputError as exc:
+            raise FormatError(f"{where}: corrupt cost model config: field {key}: {exc}") from None
+
+    return {
+        "feature_space": space,
+        "normalizer": named(
+            "normalizer", Normalizer.from_dict, _field(config, "normalizer", where)
+        ),
+        "rule": rule,
+        "c0": named("c0", check_finite, _field(config, "c0", where), "c0"),
+        "etas": [named("etas", check_finite, e, f"etas[{t}]") for t, e in enumerate(etas)],
+        "cell_size": named("cell_size", check_cell_size, _field(config, "cell_size", where)),
+        "training": named("training", check_training, config.get("training")),
+        "regressors": specs,
+    }
+
+
+def check_training(training: Any) -> dict[str, Any]:
+    """The ``training`` record of a model config: an object whose ``history`` (if any) is a
+    training history (:func:`learch.checks.check_history`), as the figures and reports read it.
+
+    Raises
+    ------
+    InputError
+        Naming ``training`` or ``training.history[i]`` and the bad value.
+    """
+    if training is None:
+        return {}
+    if not isinstance(training, dict):
+        raise InputError(f"training must be an object, got {type(training).__name__}")
+    out = dict(training)
+    if "history" in out:
+        out["history"] = check_history(out["history"], "training.history")
+    return out
+
+
+def _check_tensors(tensors: dict[str, torch.Tensor], where: str) -> None:
+    for name, tensor in tensors.items():
+        if not tensor.is_floating_point():
+            raise FormatError(f"{where}: weights {name}: must be floats, got {tensor.dtype}")
+        if not bool(torch.isfinite(tensor).all()):
+            raise FormatError(f"{where}: weights {name}: hold NaN or infinite values")
 
 
 class CostModel:
@@ -148,11 +225,11 @@ class CostModel:
             )
         self.normalizer = normalizer
         self.rule = check_rule(rule)
-        if not (math.isfinite(c0) and c0 > 0):
+        self.c0 = check_finite(c0, "c0")
+        if not self.c0 > 0:
             raise InputError(f"c0 must be a finite number > 0, got {c0!r}")
-        self.c0 = float(c0)
-        self.etas = [float(e) for e in etas]
-        bad = [e for e in self.etas if not (math.isfinite(e) and e >= 0)]
+        self.etas = [check_finite(e, f"etas[{t}]") for t, e in enumerate(etas)]
+        bad = [e for e in self.etas if not e >= 0]
         if bad:
             raise InputError(f"step sizes eta_t must be finite and >= 0, got {bad[0]!r}")
         self.regressors = list(regressors)
@@ -165,7 +242,9 @@ class CostModel:
                     f"{self.n_features}"
                 )
         self.cell_size = check_cell_size(cell_size)
-        self.training = dict(training or {})
+        self.training = check_training(training)
+        self.source = "the cost model"
+        """What the model is called in errors: its folder once :meth:`load` read it."""
 
     @property
     def history(self) -> list[dict[str, Any]]:
@@ -234,7 +313,16 @@ class CostModel:
         if feature_space is not None:
             self.check_feature_space(feature_space)
         f = self._check_features(features)
-        return self.cost_from_score(self.score_normalized(self.normalizer.apply(f)))
+        # A score beyond float64 is an infinite (impassable) cost, not a warning; a NaN is a
+        # broken model, refused by name.
+        with np.errstate(over="ignore", invalid="ignore"):
+            cost = self.cost_from_score(self.score_normalized(self.normalizer.apply(f)))
+        if np.isnan(cost).any():
+            raise InputError(
+                f"{self.source}: gives NaN costs on {int(np.count_nonzero(np.isnan(cost)))} of "
+                f"{cost.size} cells; its weights or step sizes are broken"
+            )
+        return cost
 
     def world_cost(self, world: Any, noise: Any = None, seed: int | None = None) -> np.ndarray:
         """Annotate ``world`` on the model's cell size and return its ``(R, C)`` cost map."""
@@ -248,7 +336,7 @@ class CostModel:
         """The model made of the first ``n_terms`` regressors (training record kept whole)."""
         if not 0 <= n_terms <= self.n_terms:
             raise InputError(f"n_terms must be in [0, {self.n_terms}], got {n_terms!r}")
-        return CostModel(
+        model = CostModel(
             self.feature_space,
             self.normalizer,
             self.rule,
@@ -258,6 +346,8 @@ class CostModel:
             self.cell_size,
             self.training,
         )
+        model.source = self.source
+        return model
 
     def config_dict(self) -> dict[str, Any]:
         """Everything but the weights, JSON-able (the ``config.json`` body, minus the digest)."""
@@ -296,31 +386,21 @@ class CostModel:
     def from_config(
         cls, config: dict[str, Any], tensors: dict[str, torch.Tensor], where: str
     ) -> CostModel:
-        """Build from a :meth:`config_dict` and packed weights; FormatError naming ``where``."""
+        """Build from a :meth:`config_dict` and packed weights; FormatError naming ``where``.
+
+        Every field's type is checked (a string is not a number, a boolean is not a cell size)
+        and each error names the field; the weights must be finite floats.
+        """
         if not isinstance(config, dict) or config.get("format") != MODEL_FORMAT:
             raise FormatError(f"{where}: not a roughnav cost model (field format)")
-        if config.get("version") != MODEL_VERSION:
-            raise FormatError(
-                f"{where}: field version: unknown cost model version {config.get('version')!r} "
-                f"(this roughnav reads version {MODEL_VERSION})"
-            )
+        check_format(config, MODEL_FORMAT, MODEL_VERSION, where, "cost model")
+        fields = _read_fields(config, where)
+        _check_tensors(tensors, where)
+        regressors = unpack_weights(fields.pop("regressors"), tensors, where)
         try:
-            specs = config["regressors"]
-            regressors = unpack_weights(specs, tensors, where)
-            return cls(
-                config["feature_space"],
-                Normalizer.from_dict(config["normalizer"]),
-                config["rule"],
-                float(config["c0"]),
-                [float(e) for e in config["etas"]],
-                regressors,
-                float(config["cell_size"]),
-                config.get("training"),
-            )
-        except FormatError:
-            raise
-        except (KeyError, TypeError, ValueError) as exc:
-            raise FormatError(f"{where}: corrupt cost model config ({exc!r})") from None
+            return cls(regressors=regressors, **fields)
+        except InputError as exc:
+            raise FormatError(f"{where}: corrupt cost model config: {exc}") from None
 
     @classmethod
     def load(cls, folder: str | os.PathLike, feature_space: str | None = None) -> CostModel:
@@ -356,6 +436,7 @@ class CostModel:
         except (SafetensorError, ValueError, json.JSONDecodeError) as exc:
             raise FormatError(f"{weights}: not a readable safetensors file ({exc})") from None
         model = cls.from_config(config, tensors, str(folder))
+        model.source = str(folder)
         if feature_space is not None:
             model.check_feature_space(feature_space)
         return model

@@ -29,6 +29,7 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
+from learch.checks import check_integer
 from learch.errors import FormatError, InputError
 from learch.learning.config import MLPConfig
 from learch.learning.lm import fit_module
@@ -195,11 +196,27 @@ class MLPRegressor:
         return {k: v.detach().clone() for k, v in self.net.state_dict().items()}
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
-        """Load weights from :meth:`state_dict`; a shape or name mismatch is a FormatError."""
-        try:
-            self.net.load_state_dict({k: v.to(torch.float64) for k, v in state.items()})
-        except (RuntimeError, KeyError) as exc:
-            raise FormatError(f"MLP weights do not match its config: {exc}") from None
+        """Load weights from :meth:`state_dict`; a shape or name mismatch is a FormatError.
+
+        The mismatch is described in one line (the first tensor that differs), not in torch's
+        multi-line report.
+        """
+        want = {k: tuple(v.shape) for k, v in self.net.state_dict().items()}
+        got = {k: tuple(v.shape) for k, v in state.items()}
+        missing = sorted(set(want) - set(got))
+        extra = sorted(set(got) - set(want))
+        if missing or extra:
+            raise FormatError(
+                f"MLP weights do not match its config (hidden {list(self.config.hidden)}): "
+                f"missing tensors {missing}, unexpected tensors {extra}"
+            )
+        for key, shape in want.items():
+            if got[key] != shape:
+                raise FormatError(
+                    f"MLP weights do not match its config (hidden {list(self.config.hidden)}): "
+                    f"tensor {key} has shape {got[key]}, the config makes it {shape}"
+                )
+        self.net.load_state_dict({k: v.to(torch.float64) for k, v in state.items()})
 
 
 class LinearRegressor:
@@ -304,11 +321,20 @@ def regressor_from_spec(
     FormatError
         If the spec is malformed or the weights do not fit it.
     """
+    if not isinstance(spec, dict):
+        raise FormatError(f"bad regressor spec: must be an object, got {spec!r}")
     try:
-        kind, n_features, output = spec["kind"], int(spec["n_features"]), spec["output"]
+        kind, output = spec["kind"], spec["output"]
+        n_features = check_integer(spec["n_features"], "n_features")
+        if not isinstance(kind, str) or kind not in REGRESSORS:
+            raise InputError(f"kind must be one of {REGRESSORS}, got {kind!r}")
+        if not isinstance(output, str):
+            raise InputError(f"output must be one of {OUTPUTS}, got {output!r}")
         config = MLPConfig.from_dict(spec["mlp"]) if kind != "linear" else None
         reg = make_regressor(kind, n_features, output, config)
-    except (KeyError, TypeError, ValueError) as exc:
-        raise FormatError(f"bad regressor spec {spec!r}: {exc}") from None
+    except KeyError as exc:
+        raise FormatError(f"bad regressor spec: field {exc} missing") from None
+    except (TypeError, ValueError) as exc:  # InputError and FormatError included
+        raise FormatError(f"bad regressor spec: {exc}") from None
     reg.load_state_dict(state)
     return reg

@@ -62,6 +62,7 @@ import numpy as np
 import torch
 from scipy.ndimage import distance_transform_edt
 
+from learch.checks import check_unique_ids
 from learch.demonstrations.tracks import Demo
 from learch.errors import InputError
 from learch.evaluation.metrics import precision, precision_within_one
@@ -182,10 +183,9 @@ def _check_maps(maps: Sequence[FeatureMap], space: str) -> dict[str, FeatureMap]
     if not maps:
         raise InputError("train needs at least one FeatureMap")
     width = n_features(space)
+    check_unique_ids([m.world_id for m in maps], "maps")
     out: dict[str, FeatureMap] = {}
     for m in maps:
-        if m.world_id in out:
-            raise InputError(f"world_id {m.world_id!r} is given twice")
         if m.features.shape[2] != width:
             raise InputError(
                 f"world {m.world_id!r}: features have {m.features.shape[2]} columns, feature "

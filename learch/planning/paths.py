@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from learch.checks import MAX_SAMPLES, check_polyline
 from learch.errors import InputError
-from learch.grid import cells_to_xy, check_cell_size, xy_to_cells
+from learch.grid import cells_to_xy, check_cell_size, check_cells, first_outside, xy_to_cells
 
 __all__ = ["cells_to_polyline", "check_path", "path_cost", "polyline_to_cells", "visitation"]
 
@@ -20,24 +21,10 @@ def check_path(cells: np.ndarray, shape: tuple[int, int] | None = None) -> np.nd
     """Validate a grid path and return it as ``(K, 2)`` int64.
 
     Raises :class:`InputError` if ``cells`` is not ``(K >= 1, 2)`` integers, leaves a grid of
-    ``shape``, or has a step that is not to one of the 8 neighbours (a repeat or a jump).
+    ``shape`` (both :func:`learch.grid.check_cells`), or has a step that is not to one of the 8
+    neighbours (a repeat or a jump).
     """
-    arr = np.asarray(cells)
-    if arr.ndim != 2 or arr.shape[1] != 2 or len(arr) == 0:
-        raise InputError(f"cells must be a (K >= 1, 2) array of (row, col), got {arr.shape}")
-    if not np.issubdtype(arr.dtype, np.integer):
-        raise InputError(f"cells must hold integers, got dtype {arr.dtype}")
-    arr = arr.astype(np.int64)
-    if shape is not None:
-        rows, cols = int(shape[0]), int(shape[1])
-        out = np.flatnonzero(
-            (arr[:, 0] < 0) | (arr[:, 0] >= rows) | (arr[:, 1] < 0) | (arr[:, 1] >= cols)
-        )
-        if out.size:
-            i = int(out[0])
-            raise InputError(
-                f"cells[{i}] = {tuple(arr[i].tolist())} lies outside the {rows}x{cols} grid"
-            )
+    arr = check_cells(cells, "cells", shape)
     step = np.abs(np.diff(arr, axis=0))
     bad = np.flatnonzero((step.max(axis=1, initial=0) != 1) if len(step) else [])
     if bad.size:
@@ -157,28 +144,23 @@ def polyline_to_cells(
     >>> polyline_to_cells(np.array([[0.5, 0.5], [3.5, 1.5]]), 1.0).tolist()
     [[0, 0], [0, 1], [1, 2], [1, 3]]
     """
-    xy = np.asarray(xy, dtype=np.float64)
-    if xy.ndim != 2 or xy.shape[1] != 2 or len(xy) == 0:
-        raise InputError(f"xy must be a (K >= 1, 2) array of (x, y) metres, got {xy.shape}")
-    if not np.all(np.isfinite(xy)):
-        raise InputError("xy holds NaN or infinite coordinates")
+    xy = check_polyline(xy, "xy", min_points=1)
     vertex = xy_to_cells(xy, cell_size, origin)
     if shape is not None:
         rows, cols = int(shape[0]), int(shape[1])
-        out = np.flatnonzero(
-            (vertex[:, 0] < 0)
-            | (vertex[:, 0] >= rows)
-            | (vertex[:, 1] < 0)
-            | (vertex[:, 1] >= cols)
-        )
-        if out.size:
-            i = int(out[0])
+        i = first_outside(vertex, shape)
+        if i is not None:
             raise InputError(
                 f"xy[{i}] = {tuple(xy[i].tolist())} m lies outside the {rows}x{cols} grid of "
                 f"{cell_size} m cells at origin {tuple(origin)}"
             )
     d = np.diff(vertex, axis=0)
     n = np.abs(d).max(axis=1, initial=0) if len(d) else np.zeros(0, dtype=np.int64)
+    if n.sum(dtype=np.float64) > MAX_SAMPLES:
+        raise InputError(
+            f"xy rasterises to {n.sum(dtype=np.float64):.4g} cells of {cell_size} m, more than "
+            f"{MAX_SAMPLES}"
+        )
     keep = n > 0
     a, d, n = vertex[:-1][keep], d[keep], n[keep]
     seg = np.repeat(np.arange(len(n)), n)

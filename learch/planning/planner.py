@@ -39,6 +39,7 @@ from typing import Literal
 import numpy as np
 
 from learch.errors import InputError, NoPathError
+from learch.grid import check_cell_size, check_cells, first_outside
 from learch.planning import _kernels as _k
 from learch.planning.paths import cells_to_polyline, path_cost, polyline_to_cells, visitation
 
@@ -108,70 +109,51 @@ def _as_loss(loss: np.ndarray, cost: np.ndarray, n_queries: int | None) -> np.nd
 
 
 def _as_cells(cells: np.ndarray, name: str) -> np.ndarray:
-    arr = np.asarray(cells)
-    if arr.ndim == 1:
-        arr = arr[None]
-    if arr.ndim != 2 or arr.shape[1] != 2:
-        raise InputError(f"{name} must be (row, col) pairs, got shape {np.shape(cells)}")
-    if not np.issubdtype(arr.dtype, np.integer):
-        as_int = np.asarray(arr, dtype=np.float64)
-        if not np.all(np.isfinite(as_int)) or np.any(as_int != np.round(as_int)):
-            raise InputError(f"{name} must hold integer (row, col) cells, got {arr.tolist()!r}")
-    return arr.astype(np.int64)
+    """``(row, col)`` query cells as ``(K, 2)`` int64; one cell may be given as a pair."""
+    try:
+        arr = np.asarray(cells)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be (row, col) cells of integers, got {cells!r}") from None
+    return check_cells(arr[None] if arr.ndim == 1 else arr, name, min_cells=0)
 
 
 def _check_endpoints(cost: np.ndarray, cells: np.ndarray, name: str) -> np.ndarray:
     """Flat node indices of ``cells``; raises InputError naming ``name`` and the query index."""
     rows, cols = cost.shape
-    r, c = cells[:, 0], cells[:, 1]
-    bad = np.flatnonzero((r < 0) | (r >= rows) | (c < 0) | (c >= cols))
     which = (lambda i: name) if len(cells) == 1 else (lambda i: f"{name}[{i}]")
-    if bad.size:
-        i = int(bad[0])
+    i = first_outside(cells, cost.shape)
+    if i is not None:
         raise InputError(
             f"{which(i)} {tuple(cells[i].tolist())} lies outside the grid: rows must be in "
             f"[0, {rows - 1}] and cols in [0, {cols - 1}]"
         )
+    r, c = cells[:, 0], cells[:, 1]
     values = cost[r, c]
     bad = np.flatnonzero(~_passable(values))
     if bad.size:
         i = int(bad[0])
         raise InputError(
             f"{which(i)} {tuple(cells[i].tolist())} is on an impassable cell (cost "
-            f"{values[i]!r}); costs must be finite and > 0"
+            f"{float(values[i])!r}); costs must be finite and > 0"
         )
     return r * cols + c
+
+
+def _endpoint(cost: np.ndarray, cell, name: str) -> np.ndarray:
+    """The flat node index, as a (1,) int64 array, of one checked ``(row, col)`` cell."""
+    try:
+        shape = np.shape(cell)
+    except (TypeError, ValueError):  # a ragged sequence
+        shape = None
+    if shape != (2,):
+        raise InputError(f"{name} must be one (row, col) cell of integers, got {cell!r}")
+    return _check_endpoints(cost, _as_cells(cell, name), name)
 
 
 @functools.cache
 def _pool(workers: int) -> ThreadPoolExecutor:
     """One long-lived thread pool per worker count, so small batches do not pay thread start-up."""
     return ThreadPoolExecutor(max_workers=workers, thread_name_prefix="learch-plan")
-
-
-def _endpoint(cost: np.ndarray, cell, name: str) -> np.ndarray:
-    """The flat node index, as a (1,) int64 array, of one checked ``(row, col)`` cell."""
-    try:
-        r, c = cell
-        ri, ci = int(r), int(c)
-        ok = bool(ri == r and ci == c)
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        raise InputError(f"{name} must be one (row, col) cell of integers, got {cell!r}")
-    rows, cols = cost.shape
-    if not (0 <= ri < rows and 0 <= ci < cols):
-        raise InputError(
-            f"{name} {(ri, ci)} lies outside the grid: rows must be in [0, {rows - 1}] and "
-            f"cols in [0, {cols - 1}]"
-        )
-    value = float(cost[ri, ci])
-    if not (0.0 < value < np.inf):
-        raise InputError(
-            f"{name} {(ri, ci)} is on an impassable cell (cost {value!r}); costs must be finite "
-            "and > 0"
-        )
-    return np.array([ri * cols + ci], dtype=np.int64)
 
 
 def _run(cost, loss, per_query, has_loss, margin, eps, cut, s, g, h, heuristic):
@@ -246,9 +228,7 @@ def plan(
     ([[0, 0], [0, 1], [1, 2], [2, 1], [2, 0]], 4.828427)
     """
     cost = _as_cost(cost)
-    h = float(cell_size)
-    if not np.isfinite(h) or h <= 0:
-        raise InputError(f"cell_size must be a finite number > 0 m, got {cell_size!r}")
+    h = check_cell_size(cell_size)
     s = _endpoint(cost, start, "start")
     g = _endpoint(cost, goal, "goal")
     has_loss = loss is not None
@@ -309,9 +289,7 @@ def plan_many(
     [(4, 3.0), (3, 2.0)]
     """
     cost = _as_cost(cost)
-    h = float(cell_size)
-    if not np.isfinite(h) or h <= 0:
-        raise InputError(f"cell_size must be a finite number > 0 m, got {cell_size!r}")
+    h = check_cell_size(cell_size)
     starts = _as_cells(starts, "starts")
     goals = _as_cells(goals, "goals")
     if len(starts) != len(goals):

@@ -23,8 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from learch.checks import check_array, check_point
 from learch.errors import FormatError, InputError
-from learch.fileio import load_npz, save_npz
+from learch.fileio import check_format, load_npz, save_npz
 from learch.grid import check_cell_size
 from learch.terrain.cells import CellStats, cell_stats
 from learch.world.world import World
@@ -120,16 +121,10 @@ class Annotations:
     """Id of the annotated world."""
 
     def __post_init__(self) -> None:
-        slope = np.asarray(self.slope)
-        if slope.ndim != 2:
-            raise InputError(f"Annotations.slope must be (R, C), got shape {slope.shape}")
+        slope = check_array(self.slope, "Annotations.slope", shape=(None, None))
         for name in _ARRAYS:
-            value = np.array(getattr(self, name), dtype=np.float64)
             want = (*slope.shape, 3) if name.endswith(("center", "normal")) else slope.shape
-            if value.shape != want:
-                raise InputError(f"Annotations.{name} has shape {value.shape}, expected {want}")
-            if not np.all(np.isfinite(value)):
-                raise InputError(f"Annotations.{name} holds NaN or infinite values")
+            value = check_array(getattr(self, name), f"Annotations.{name}", shape=want)
             value.setflags(write=False)
             object.__setattr__(self, name, value)
         if self.vegetation.size and (self.vegetation.min() < 0 or self.vegetation.max() > 1):
@@ -140,7 +135,9 @@ class Annotations:
             if np.any(getattr(self, name) < 0):
                 raise InputError(f"Annotations.{name} must be >= 0 m")
         object.__setattr__(self, "cell_size", check_cell_size(self.cell_size))
-        object.__setattr__(self, "origin", tuple(float(v) for v in self.origin))
+        object.__setattr__(self, "origin", check_point(self.origin, "origin"))
+        if not isinstance(self.world_id, str):
+            raise InputError(f"Annotations.world_id must be a string, got {self.world_id!r}")
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -266,11 +263,7 @@ def save_annotations(annotations: Annotations, path: str | os.PathLike) -> None:
 def load_annotations(path: str | os.PathLike) -> Annotations:
     """Read annotations written by :func:`save_annotations`; errors name the file and field."""
     arrays, meta = load_npz(path)
-    if meta.get("format") != ANNOTATIONS_FORMAT or meta.get("version") != ANNOTATIONS_VERSION:
-        raise FormatError(
-            f"{path}: field format/version: expected {ANNOTATIONS_FORMAT!r} v"
-            f"{ANNOTATIONS_VERSION}, got {meta.get('format')!r} v{meta.get('version')!r}"
-        )
+    check_format(meta, ANNOTATIONS_FORMAT, ANNOTATIONS_VERSION, path, "annotations format")
     missing = [name for name in _ARRAYS if name not in arrays]
     if missing:
         raise FormatError(f"{path}: field {missing[0]}: missing")
@@ -278,8 +271,8 @@ def load_annotations(path: str | os.PathLike) -> Annotations:
         return Annotations(
             **{name: arrays[name] for name in _ARRAYS},
             cell_size=meta.get("cell_size", 4.0),
-            origin=tuple(meta.get("origin", (0.0, 0.0))),
-            world_id=str(meta.get("world_id", "world")),
+            origin=meta.get("origin", (0.0, 0.0)),
+            world_id=meta.get("world_id", "world"),
         )
-    except (InputError, TypeError, ValueError) as exc:
+    except InputError as exc:
         raise FormatError(f"{path}: {exc}") from None

@@ -61,12 +61,17 @@ def cell_grid(world: World, cell_size: float) -> tuple[int, int, int]:
     """
     h = check_cell_size(cell_size)
     res = world.resolution
+    rows, cols = world.shape
     if h < res * (1 - 1e-9):
         raise InputError(f"cell_size {h} m is smaller than the world resolution {res} m")
-    k = round(h / res)
+    ratio = h / res  # may be inf (a subnormal resolution): compared before round()
+    if not ratio <= min(rows, cols) * (1 + 1e-9):
+        raise InputError(
+            f"cell_size {h:g} m is larger than the map of {cols * res:g} x {rows * res:g} m"
+        )
+    k = round(ratio)
     if abs(k * res - h) > 1e-9 * h:
         raise InputError(f"cell_size {h} m is not a whole multiple of the resolution {res} m")
-    rows, cols = world.shape
     if rows % k or cols % k:
         raise InputError(
             f"cell_size {h} m does not divide the map of {rows} x {cols} samples "
@@ -120,9 +125,7 @@ def _discs(
             origin[1] + (rows + 0.5) * pixel - xy[ids, 1:],
         )
         centre = np.broadcast_to((dr == 0) & (dc == 0), dist.shape)
-        keep = ((dist <= radius[ids, None]) | centre) & (
-            (rows >= 0) & (rows < shape[0]) & (cols >= 0) & (cols < shape[1])
-        )
+        keep = ((dist <= radius[ids, None]) | centre) & inside(np.stack([rows, cols], -1), shape)
         item = np.broadcast_to(ids[:, None], keep.shape)[keep]
         parts.append((item, (rows * shape[1] + cols)[keep], dist[keep], centre[keep]))
     if not parts:

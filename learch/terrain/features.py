@@ -29,6 +29,7 @@ import numpy as np
 
 import cga
 from cga.basis import NULL_BASIS, from_null_basis, to_null_basis
+from learch.checks import check_finite
 from learch.errors import InputError
 from learch.names import FEATURE_SPACES
 from learch.terrain.annotate import Annotations
@@ -165,8 +166,15 @@ class Normalizer:
     """Feature space the statistics belong to, if known."""
 
     def __post_init__(self) -> None:
-        mean = tuple(float(v) for v in self.mean)
-        scale = tuple(float(v) for v in self.scale)
+        for name in ("mean", "scale"):
+            value = getattr(self, name)
+            if isinstance(value, str | bytes | dict) or not hasattr(value, "__len__"):
+                raise InputError(f"Normalizer: {name} must be a list of numbers, got {value!r}")
+        try:
+            mean = tuple(check_finite(v, "Normalizer: mean") for v in self.mean)
+            scale = tuple(check_finite(v, "Normalizer: scale") for v in self.scale)
+        except InputError as exc:
+            raise InputError(f"{exc}; mean must be finite and scale finite and > 0") from None
         if len(mean) != len(scale) or not mean:
             raise InputError(f"Normalizer: mean has {len(mean)} values, scale {len(scale)}")
         if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(scale)) and min(scale) > 0):
@@ -221,7 +229,12 @@ class Normalizer:
     @classmethod
     def from_dict(cls, d: dict) -> Normalizer:
         """Read :meth:`to_dict` output; raises :class:`InputError` naming a missing field."""
+        if not isinstance(d, dict):
+            raise InputError(f"Normalizer: must be an object, got {type(d).__name__}")
         for key in ("mean", "scale"):
             if key not in d:
                 raise InputError(f"Normalizer: field {key} missing")
-        return cls(tuple(d["mean"]), tuple(d["scale"]), d.get("space"))
+        space = d.get("space")
+        if space is not None and (not isinstance(space, str) or space not in FEATURE_SPACES):
+            raise InputError(f"Normalizer: space must be one of {FEATURE_SPACES}, got {space!r}")
+        return cls(d["mean"], d["scale"], space)

@@ -50,9 +50,11 @@ from pathlib import Path
 
 import numpy as np
 
+from learch.checks import MAX_IMPORT_SAMPLES, check_array, check_length
 from learch.errors import FormatError, InputError
 from learch.fileio import load_npz
 from learch.grid import check_cell_size
+from learch.world.images import decode as decode_image
 from learch.world.world import World
 
 ELEVATION_KEYS = ("elevation", "z", "dem", "height", "heights", "heightmap")
@@ -60,31 +62,41 @@ ELEVATION_KEYS = ("elevation", "z", "dem", "height", "heights", "heightmap")
 EARTH_RADIUS = 6371008.8
 """Mean Earth radius (m), for DEMs spaced in degrees."""
 IMAGE_SUFFIXES = (".png", ".tif", ".tiff")
-MAX_SAMPLES = 4096 * 4096
-"""Largest resampled grid (samples) :func:`import_heightmap` builds."""
+MAX_SAMPLES = MAX_IMPORT_SAMPLES
+"""Largest resampled grid (samples) :func:`import_heightmap` builds (see :mod:`learch.checks`)."""
 
 
 def read_heightmap(
     path: str | os.PathLike,
     pixel_size: float | tuple[float, float] | None = None,
     vertical_scale: float | None = None,
+    *,
+    lossy: bool = False,
 ) -> tuple[np.ndarray, tuple[float, float]]:
     """Read a DEM or heightmap file.
 
     Parameters
     ----------
     path : path-like
-        ``.npz`` DEM, or ``.png``/``.tif``/``.tiff`` heightmap.
+        ``.npz`` DEM, or ``.png``/``.tif``/``.tiff`` heightmap. What an image is comes from its
+        first bytes, not its name (:mod:`learch.world.images`).
     pixel_size : float or (float, float), optional
         Source spacing ``(dx, dy)`` in metres; overrides what the file says. Required for images
         unless the caller supplies a default.
     vertical_scale : float, optional
         Metres per stored unit (default 1).
+    lossy : bool
+        Accept a lossy image (a JPEG, or a JPEG-compressed TIFF); refused by default.
 
     Returns
     -------
     elevation : (H, W) float64, metres, row 0 south
     spacing : (dx, dy) metres
+
+    Raises
+    ------
+    InputError, FormatError
+        Naming the file and the field (or option) at fault.
     """
     path = Path(path)
     if not path.is_file():
@@ -94,28 +106,53 @@ def read_heightmap(
     if suffix == ".npz":
         raw, spacing = _read_npz(path)
     elif suffix in IMAGE_SUFFIXES:
-        raw, spacing = _read_image(path), None
+        raw, spacing = _read_image(path, lossy), None
     else:
         raise FormatError(f"{path}: not a heightmap (expected .npz, {', '.join(IMAGE_SUFFIXES)})")
     if pixel_size is not None:
-        dx, dy = np.broadcast_to(np.asarray(pixel_size, dtype=np.float64), (2,))
-        spacing = (_positive(dx, "pixel_size", path), _positive(dy, "pixel_size", path))
+        pair = (pixel_size, pixel_size) if np.ndim(pixel_size) == 0 else tuple(pixel_size)
+        if len(pair) != 2:
+            raise InputError(f"{path}: field pixel_size: one or two numbers, got {pixel_size!r}")
+        spacing = (_positive(pair[0], "pixel_size", path), _positive(pair[1], "pixel_size", path))
     if spacing is None:
         raise InputError(f"{path}: field pixel_size: the file gives no spacing; pass pixel_size")
-    if raw.ndim != 2 or min(raw.shape) < 2:
-        raise FormatError(f"{path}: field elevation: expected a 2-D array, got shape {raw.shape}")
-    elevation = raw.astype(np.float64) * scale
+    with np.errstate(over="ignore", invalid="ignore"):
+        elevation = raw.astype(np.float64) * scale
     if not np.all(np.isfinite(elevation)):
         bad = int(np.count_nonzero(~np.isfinite(elevation)))
         raise InputError(f"{path}: field elevation: {bad} NaN or infinite values")
     return np.ascontiguousarray(elevation), spacing
 
 
-def _positive(value: float, name: str, path: Path) -> float:
-    value = float(value)
-    if not np.isfinite(value) or value <= 0:
-        raise InputError(f"{path}: field {name}: must be a finite number > 0, got {value!r}")
+def _positive(value: object, name: str, path: Path) -> float:
+    """A positive length or scale read from ``path`` (a real number, not a string or a bool)."""
+    try:
+        return check_length(value, name)
+    except InputError as exc:
+        raise InputError(f"{path}: field {exc}") from None
+
+
+def _real(arrays: dict[str, np.ndarray], name: str, path: Path) -> np.ndarray | None:
+    """The field ``name`` of a DEM ``.npz`` as one or two real numbers, or None if absent."""
+    if name not in arrays:
+        return None
+    try:
+        value = check_array(arrays[name], name, finite=False).ravel()
+    except InputError as exc:
+        raise InputError(f"{path}: field {exc}") from None
+    if value.size not in (1, 2):
+        raise InputError(
+            f"{path}: field {name}: must be one or two numbers, got shape {arrays[name].shape}"
+        )
     return value
+
+
+def _meta_spacing(value: object, path: Path) -> np.ndarray:
+    """The ``resolution`` of a roughnav ``.npz``'s metadata: a number, or a list of one or two."""
+    items = value if isinstance(value, list) else [value]
+    if not 1 <= len(items) <= 2:
+        raise InputError(f"{path}: field resolution (metadata): one or two numbers, got {value!r}")
+    return np.array([_positive(v, "resolution", path) for v in items])
 
 
 def _read_npz(path: Path) -> tuple[np.ndarray, tuple[float, float] | None]:
@@ -126,33 +163,35 @@ def _read_npz(path: Path) -> tuple[np.ndarray, tuple[float, float] | None]:
             f"{path}: field elevation: none of {', '.join(ELEVATION_KEYS)} in {sorted(arrays)}"
         )
     raw = arrays[key]
-    if not np.issubdtype(raw.dtype, np.number):
-        raise FormatError(f"{path}: field {key}: not numeric ({raw.dtype})")
-    if meta.get("format") != "roughnav.world" and raw.ndim == 2:
-        raw = raw[::-1]  # raster order (row 0 north) to the project's (row 0 south)
-
-    def scalar(name: str) -> float | None:
-        if name not in arrays or arrays[name].size not in (1, 2):
-            return None
-        return arrays[name]
-
-    dx, dy = scalar("dx"), scalar("dy")
-    if dx is None:
-        both = next(
-            (scalar(k) for k in ("spacing", "pixel_size", "resolution") if scalar(k) is not None),
-            None,
+    if raw.dtype.kind not in "iuf":
+        raise FormatError(f"{path}: field {key}: must hold real numbers, got dtype {raw.dtype}")
+    if raw.ndim != 2 or min(raw.shape) < 2:
+        raise FormatError(
+            f"{path}: field {key}: expected a 2-D array of at least 2 x 2, got shape {raw.shape}"
         )
-        if both is None:
-            both = meta.get("resolution")  # a roughnav .npz (a world) says it in its metadata
-        if both is None:
+    if meta.get("format") != "roughnav.world":
+        raw = raw[::-1]  # raster order (row 0 north) to the project's (row 0 south)
+    fields = {k: _real(arrays, k, path) for k in ("dx", "dy", "spacing", "pixel_size")}
+    fields["resolution"] = _real(arrays, "resolution", path)
+    bounds = {k: _real(arrays, k, path) for k in ("xmin", "xmax", "ymin", "ymax")}
+    if fields["dx"] is not None:
+        dx = _positive(fields["dx"][0], "dx", path)
+        dy = dx if fields["dy"] is None else _positive(fields["dy"][0], "dy", path)
+    else:
+        name = next(
+            (k for k in ("spacing", "pixel_size", "resolution") if fields[k] is not None), None
+        )
+        if name is not None:
+            both = fields[name]
+        elif "resolution" in meta:  # a roughnav .npz (a world) says it in its metadata
+            name, both = "resolution", _meta_spacing(meta["resolution"], path)
+        else:
             return raw, None
-        dx, dy = np.broadcast_to(np.asarray(both, np.float64).ravel(), (2,))
-    dx = _positive(np.ravel(dx)[0], "dx", path)
-    dy = _positive(np.ravel(dx if dy is None else dy)[0], "dy", path)
-    bounds = [scalar(k) for k in ("xmin", "xmax", "ymin", "ymax")]
-    if all(b is not None for b in bounds) and max(dx, dy) < 0.01:
-        lon = np.array([float(np.ravel(b)[0]) for b in bounds[:2]])
-        lat = np.array([float(np.ravel(b)[0]) for b in bounds[2:]])
+        pair = np.broadcast_to(both, (2,))
+        dx, dy = _positive(pair[0], name, path), _positive(pair[1], name, path)
+    if all(b is not None for b in bounds.values()) and max(dx, dy) < 0.01:
+        lon = np.array([bounds["xmin"][0], bounds["xmax"][0]])
+        lat = np.array([bounds["ymin"][0], bounds["ymax"][0]])
         if np.all(np.abs(lon) <= 180) and np.all(np.abs(lat) <= 90):
             metres_per_degree = EARTH_RADIUS * np.pi / 180.0
             dy = dy * metres_per_degree
@@ -160,12 +199,8 @@ def _read_npz(path: Path) -> tuple[np.ndarray, tuple[float, float] | None]:
     return raw, (float(dx), float(dy))
 
 
-def _read_image(path: Path) -> np.ndarray:
-    import cv2
-
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED | cv2.IMREAD_ANYDEPTH)
-    if image is None:
-        raise FormatError(f"{path}: not a readable image")
+def _read_image(path: Path, lossy: bool = False) -> np.ndarray:
+    image = decode_image(path, lossy)
     if image.ndim == 3:
         if image.shape[2] != 1:
             raise FormatError(
@@ -174,6 +209,8 @@ def _read_image(path: Path) -> np.ndarray:
         image = image[..., 0]
     if image.dtype not in (np.uint8, np.uint16, np.int16, np.float32, np.float64):
         raise FormatError(f"{path}: field dtype: unsupported pixel type {image.dtype}")
+    if image.ndim != 2 or min(image.shape) < 2:
+        raise FormatError(f"{path}: field elevation: expected at least 2 x 2 pixels")
     return image[::-1]  # image rows run north to south
 
 
@@ -193,18 +230,21 @@ def resample(elevation: np.ndarray, spacing: tuple[float, float], resolution: fl
 
     resolution = check_cell_size(resolution, "resolution")
     dx, dy = spacing
-    rows = int(np.floor(elevation.shape[0] * dy / resolution + 1e-9))
-    cols = int(np.floor(elevation.shape[1] * dx / resolution + 1e-9))
-    if rows < 2 or cols < 2:
+    # Counted as floats first: a tiny resolution or a huge spacing overflows int().
+    rows_f = float(np.floor(elevation.shape[0] * dy / resolution + 1e-9))
+    cols_f = float(np.floor(elevation.shape[1] * dx / resolution + 1e-9))
+    if rows_f < 2 or cols_f < 2:
         raise InputError(
             f"resolution {resolution} m leaves fewer than 2 x 2 samples of a "
             f"{elevation.shape[1] * dx:g} x {elevation.shape[0] * dy:g} m source"
         )
-    if rows * cols > MAX_SAMPLES:
+    if not rows_f * cols_f <= MAX_SAMPLES:
         raise InputError(
-            f"resolution {resolution} m makes {rows} x {cols} samples, more than {MAX_SAMPLES}; "
-            "choose a coarser resolution"
+            f"resolution {resolution:g} m makes {cols_f:.4g} x {rows_f:.4g} samples of a "
+            f"{elevation.shape[1]} x {elevation.shape[0]} source of pixel_size ({dx:g}, {dy:g}) m, "
+            f"more than {MAX_SAMPLES}; choose a coarser resolution or a smaller pixel_size"
         )
+    rows, cols = int(rows_f), int(cols_f)
     # A centred (odd) box of about the spacing ratio, so that a plane stays where it is.
     box = tuple(2 * int(resolution / (2 * d)) + 1 for d in (dy, dx))
     source = elevation
@@ -224,6 +264,8 @@ def import_heightmap(
     origin: tuple[float, float] = (0.0, 0.0),
     world_id: str | None = None,
     crop_to: float | None = None,
+    *,
+    lossy: bool = False,
 ) -> World:
     """Import a DEM or heightmap file as a bare :class:`World` (no rocks, no plants).
 
@@ -244,6 +286,9 @@ def import_heightmap(
     crop_to : float, optional
         Crop the east and north edges so that the map is a whole number of ``crop_to``-metre
         cells (a whole multiple of ``resolution``), ready for annotation at that cell size.
+    lossy : bool
+        Accept a lossy image (a JPEG, or a JPEG-compressed TIFF); refused by default, whatever
+        the file is called.
 
     Examples
     --------
@@ -255,14 +300,21 @@ def import_heightmap(
     """
     path = Path(path)
     resolution = check_cell_size(resolution, "resolution")
+    if crop_to is not None:
+        crop_to = check_cell_size(crop_to, "crop_to")
     is_image = path.suffix.lower() in IMAGE_SUFFIXES
     if pixel_size is None and is_image:
         pixel_size = resolution
-    elevation, spacing = read_heightmap(path, pixel_size, vertical_scale)
+    elevation, spacing = read_heightmap(path, pixel_size, vertical_scale, lossy=lossy)
     try:
         grid = resample(elevation, spacing, resolution)
         if crop_to is not None:
-            k = round(check_cell_size(crop_to, "crop_to") / resolution)
+            if crop_to > min(grid.shape) * resolution:
+                raise InputError(
+                    f"crop_to {crop_to:g} m is larger than the map of "
+                    f"{grid.shape[1] * resolution:g} x {grid.shape[0] * resolution:g} m"
+                )
+            k = round(crop_to / resolution)
             if k < 1 or abs(k * resolution - crop_to) > 1e-9 * crop_to:
                 raise InputError(
                     f"crop_to {crop_to} m must be a whole multiple of the resolution {resolution} m"

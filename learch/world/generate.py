@@ -22,13 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from learch.checks import MAX_SAMPLES_PER_SIDE
 from learch.errors import InputError
 from learch.grid import check_cell_size
 from learch.names import WORLD_KINDS
 from learch.world.world import World
-
-MAX_SAMPLES_PER_SIDE = 8192
-"""Largest elevation grid side :func:`generate_world` accepts."""
 
 _REFERENCE_AREA = 200.0 * 200.0
 """Counts of fields, patches and rocks in a :class:`TerrainConfig` are per this area (m²)."""
@@ -162,14 +160,16 @@ def generate_world(
         raise InputError(f"seed must be an integer >= 0, got {seed!r}")
     resolution = check_cell_size(resolution, "resolution")
     size_m = check_cell_size(size_m, "size_m")
-    n = round(size_m / resolution)
+    samples = size_m / resolution  # a float: inf for a subnormal resolution, checked first
+    if not samples <= MAX_SAMPLES_PER_SIDE + 0.5:
+        raise InputError(
+            f"size_m / resolution is {samples:.4g} samples per side (size_m {size_m:g} m, "
+            f"resolution {resolution:g} m); at most {MAX_SAMPLES_PER_SIDE}"
+        )
+    n = round(samples)
     if abs(n * resolution - size_m) > 1e-9 * size_m or n < 4:
         raise InputError(
             f"size_m must be a whole multiple (>= 4) of resolution {resolution} m, got {size_m}"
-        )
-    if n > MAX_SAMPLES_PER_SIDE:
-        raise InputError(
-            f"size_m / resolution is {n} samples per side; at most {MAX_SAMPLES_PER_SIDE}"
         )
     cfg = PRESETS[kind] if config is None else config
     streams = np.random.SeedSequence([int(seed), 0x52474E56]).spawn(4)

@@ -17,8 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from learch.checks import MAX_ELEVATION_M, MAX_SAMPLES, check_array, check_point
 from learch.errors import FormatError, InputError
-from learch.fileio import load_npz, save_npz
+from learch.fileio import check_format, load_npz, save_npz
 from learch.grid import check_cell_size
 
 WORLD_FORMAT = "roughnav.world"
@@ -30,6 +31,25 @@ _PLANT_FIELDS = ("plant_xy", "plant_radius", "plant_height", "plant_density")
 
 def _empty(n: int = 0, d: int | None = None) -> np.ndarray:
     return np.zeros((n,) if d is None else (n, d), dtype=np.float64)
+
+
+def _elevation(value: object) -> np.ndarray:
+    """The elevation checked: real, (H, W) of at least 2 x 2 and at most MAX_SAMPLES, bounded."""
+    try:
+        shape = np.shape(value)
+    except (TypeError, ValueError):  # a ragged sequence
+        shape = None
+    if shape is None or len(shape) != 2 or min(shape) < 2:
+        raise InputError(f"elevation must be a 2-D array of at least 2x2, got {shape}")
+    if shape[0] * shape[1] > MAX_SAMPLES:
+        raise InputError(f"elevation has {shape[0]} x {shape[1]} samples, more than {MAX_SAMPLES}")
+    elevation = check_array(value, "elevation")
+    peak = float(np.abs(elevation).max())
+    if peak > MAX_ELEVATION_M:
+        raise InputError(
+            f"elevation reaches {peak:.4g} m in absolute value; at most {MAX_ELEVATION_M:g} m"
+        )
+    return elevation
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,31 +92,23 @@ class World:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        elevation = np.array(self.elevation, dtype=np.float64)
-        if elevation.ndim != 2 or min(elevation.shape) < 2:
-            raise InputError(
-                f"elevation must be a 2-D array of at least 2x2, got {elevation.shape}"
-            )
-        if not np.all(np.isfinite(elevation)):
-            bad = int(np.count_nonzero(~np.isfinite(elevation)))
-            raise InputError(f"elevation holds {bad} NaN or infinite values; all must be finite")
+        elevation = _elevation(self.elevation)
         set_(self, "elevation", elevation)
         set_(self, "resolution", check_cell_size(self.resolution, "resolution"))
-        origin = tuple(float(v) for v in self.origin)
-        if len(origin) != 2 or not all(np.isfinite(origin)):
-            raise InputError(f"origin must be two finite numbers (x0, y0), got {self.origin!r}")
-        set_(self, "origin", origin)
-        grass = np.zeros_like(elevation) if self.grass is None else np.array(self.grass, float)
-        if grass.shape != elevation.shape:
-            raise InputError(f"grass has shape {grass.shape}, elevation has {elevation.shape}")
+        set_(self, "origin", check_point(self.origin, "origin"))
+        if not isinstance(self.world_id, str):
+            raise InputError(f"world_id must be a string, got {self.world_id!r}")
+        grass = (
+            np.zeros_like(elevation)
+            if self.grass is None
+            else check_array(self.grass, "grass", shape=elevation.shape)
+        )
         set_(self, "grass", grass)
         self._set_group(_ROCK_FIELDS, ("rock_radius", "rock_height"))
         self._set_group(_PLANT_FIELDS, ("plant_radius", "plant_height"))
         for name in ("grass", "plant_density"):
             values = getattr(self, name)
-            if values.size and (
-                not np.all(np.isfinite(values)) or values.min() < 0 or values.max() > 1
-            ):
+            if values.size and (values.min() < 0 or values.max() > 1):
                 raise InputError(f"{name} must lie in [0, 1], got [{values.min()}, {values.max()}]")
         for name in (f.name for f in dataclasses.fields(self)):
             value = getattr(self, name)
@@ -106,18 +118,18 @@ class World:
     def _set_group(self, names: tuple[str, ...], positive: tuple[str, ...]) -> None:
         n = None
         for name in names:
-            dtype = np.int64 if name.endswith("seed") else np.float64
-            value = np.array(getattr(self, name), dtype=dtype)
+            raw = getattr(self, name)
             if name.endswith("xy"):
-                value = value.reshape(-1, 2)
-            if value.ndim != (2 if name.endswith("xy") else 1):
-                raise InputError(f"{name} has shape {value.shape}; expected one entry per item")
+                if np.size(raw) == 0:  # no items: any empty array (or list) will do
+                    raw = np.zeros((0, 2))
+                value = check_array(raw, name, shape=(None, 2))
+            else:
+                kind = "integer" if name.endswith("seed") else "real"
+                value = check_array(raw, name, kind=kind, shape=(None,))
             if n is None:
                 n = len(value)
             elif len(value) != n:
                 raise InputError(f"{name} has {len(value)} entries, {names[0]} has {n}")
-            if not np.all(np.isfinite(value)):
-                raise InputError(f"{name} holds NaN or infinite values")
             if name in positive and value.size and value.min() <= 0:
                 raise InputError(f"{name} must be > 0 m, got a minimum of {value.min()}")
             object.__setattr__(self, name, value)
@@ -183,24 +195,16 @@ def save_world(world: World, path: str | os.PathLike) -> None:
 def load_world(path: str | os.PathLike) -> World:
     """Read a world written by :func:`save_world`; every error names the file and the field."""
     arrays, meta = load_npz(path)
-    if meta.get("format") != WORLD_FORMAT:
-        raise FormatError(
-            f"{path}: field format: expected {WORLD_FORMAT!r}, got {meta.get('format')!r}"
-        )
-    if meta.get("version") != WORLD_VERSION:
-        raise FormatError(
-            f"{path}: field version: unknown world format version {meta.get('version')!r} "
-            f"(this roughnav reads version {WORLD_VERSION})"
-        )
+    check_format(meta, WORLD_FORMAT, WORLD_VERSION, path, "world format")
     if "elevation" not in arrays:
         raise FormatError(f"{path}: field elevation: missing")
-    names = {f.name for f in dataclasses.fields(World)}
+    names = {f.name for f in dataclasses.fields(World)} - {"resolution", "origin", "world_id"}
     kwargs = {k: v for k, v in arrays.items() if k in names}
     try:
         return World(
             resolution=meta.get("resolution", 0.5),
-            origin=tuple(meta.get("origin", (0.0, 0.0))),
-            world_id=str(meta.get("world_id", "world")),
+            origin=meta.get("origin", (0.0, 0.0)),
+            world_id=meta.get("world_id", "world"),
             **kwargs,
         )
     except InputError as exc:

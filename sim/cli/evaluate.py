@@ -136,18 +136,11 @@ def _model_info(model, folder: str) -> dict:
 
 
 def _load_worlds(paths: list[str]) -> list:
+    from learch.checks import check_unique_ids
     from learch.world.world import load_world
 
-    worlds, seen = [], {}
-    for path in paths:
-        world = load_world(path)
-        if world.world_id in seen:
-            raise InputError(
-                f"--world {path}: world_id {world.world_id!r} is also the id of "
-                f"{seen[world.world_id]}"
-            )
-        seen[world.world_id] = path
-        worlds.append(world)
+    worlds = [load_world(path) for path in paths]
+    check_unique_ids([w.world_id for w in worlds], "--world", paths)
     return worlds
 
 

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from learch.checks import check_polyline
 from learch.errors import InputError
 from learch.grid import xy_to_cells
 from learch.world.world import World
@@ -225,13 +226,7 @@ def lift_path(world: World, xy: np.ndarray, lift_m: float, step_m: float) -> np.
 
 
 def check_path(key: str, i: int, xy: Any) -> np.ndarray:
-    arr = np.asarray(xy, dtype=np.float64)
-    if arr.ndim != 2 or arr.shape[1] != 2 or len(arr) < 1 or not np.all(np.isfinite(arr)):
-        raise InputError(
-            f"paths[{key!r}][{i}] must be a (K, 2) array of finite x, y metres with K >= 1, "
-            f"got shape {arr.shape}"
-        )
-    return arr
+    return check_polyline(xy, f"paths[{key!r}][{i}]", min_points=1)
 
 
 def check_trace(planner: str, i: int, rollout: Any) -> dict[str, np.ndarray]:
