@@ -32,6 +32,7 @@ from typing import Any
 from learch.errors import InputError
 
 __all__ = [
+    "MAX_BOOTSTRAP",
     "MAX_COORDINATE_M",
     "MAX_DEMOS",
     "MAX_ELEVATION_M",
@@ -81,6 +82,8 @@ MAX_NPZ_BYTES = 2 * 2**30
 before any member is read."""
 MAX_DEMOS = 100_000
 """Most demonstrations generated in one call (an experiment's split, ``demos generate``)."""
+MAX_BOOTSTRAP = 1_000_000
+"""Most bootstrap resamples of one summary (:func:`learch.evaluation.metrics.summarize`)."""
 MAX_HIDDEN_UNITS = 4096
 """Most units of one hidden layer of an MLP regressor."""
 MAX_HIDDEN_LAYERS = 16

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from learch.checks import check_unique_ids
+from learch.checks import MAX_BOOTSTRAP, check_count, check_seed, check_unique_ids
 from learch.errors import InputError
 from learch.evaluation.metrics import evaluate_paths
 from learch.grid import check_cell_size
@@ -86,6 +86,8 @@ def evaluate_model(
     from learch.planning.planner import plan_many, polyline_to_cells
     from learch.terrain.truecost import true_cost
 
+    seed = check_seed(seed, "seed")  # before any planning: the bootstrap needs them last
+    n_boot = check_count(n_boot, "n_boot", MAX_BOOTSTRAP)
     by_id = dict(zip(check_unique_ids([w.world_id for w in worlds], "worlds"), worlds, strict=True))
     if not demos:
         raise InputError("demos: no demonstrations to evaluate")

@@ -26,7 +26,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.spatial import cKDTree
 
-from learch.checks import check_polyline
+from learch.checks import MAX_BOOTSTRAP, check_count, check_polyline, check_seed
 from learch.errors import InputError
 from learch.grid import cells_to_xy, check_cell_size, check_cells, first_outside
 
@@ -253,7 +253,7 @@ def summarize(values: Sequence[float], seed: int = 0, n_boot: int = 2000) -> dic
     seed : int
         Seed of the bootstrap resampling.
     n_boot : int
-        Number of bootstrap resamples, >= 1.
+        Number of bootstrap resamples, in ``[1, MAX_BOOTSTRAP]`` (:mod:`learch.checks`).
 
     Returns
     -------
@@ -266,8 +266,8 @@ def summarize(values: Sequence[float], seed: int = 0, n_boot: int = 2000) -> dic
     >>> s["median"], s["n"], s["ci95"][0] <= 3.0 <= s["ci95"][1]
     (3.0, 5, True)
     """
-    if int(n_boot) != n_boot or n_boot < 1:
-        raise InputError(f"n_boot must be an integer >= 1, got {n_boot!r}")
+    n_boot = check_count(n_boot, "n_boot", MAX_BOOTSTRAP)
+    seed = check_seed(seed, "seed")
     x = np.asarray(values, dtype=np.float64).ravel()
     if np.any(np.isnan(x)):
         raise InputError("values must not contain NaN")

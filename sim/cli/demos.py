@@ -70,6 +70,7 @@ def generate(args: argparse.Namespace) -> int:
     """Run ``roughnav demos generate``."""
     import numpy as np
 
+    from learch.checks import MAX_DEMOS, check_count
     from learch.demonstrations.expert import ExpertNoise, generate_demos
     from learch.demonstrations.tracks import save_geojson
     from learch.world.world import load_world
@@ -80,8 +81,7 @@ def generate(args: argparse.Namespace) -> int:
         raise InputError(f"{out}: output file exists; pass --force to replace it")
     if out.is_dir():
         raise InputError(f"{out}: output is a folder; expected a .geojson file path")
-    if args.n < 1:
-        raise InputError(f"--n must be >= 1, got {args.n}")
+    check_count(args.n, "--n", MAX_DEMOS)
     worlds = [load_world(path) for path in args.world]
     ids = [w.world_id for w in worlds]
     if len(set(ids)) != len(ids):

@@ -146,13 +146,13 @@ def _load_worlds(paths: list[str]) -> list:
 
 def run_evaluate(args: argparse.Namespace) -> int:
     """Evaluate each ``--model`` on the held-out ``--demos``; write metrics and figures."""
+    from learch.checks import MAX_BOOTSTRAP, check_count
     from learch.demonstrations.tracks import load_geojson
     from learch.evaluation.evaluate import aligned_table, evaluate_model, write_evaluation_figures
     from learch.fileio import write_json
 
     check_new_output(args.out, args.force)
-    if args.n_boot < 1:
-        raise InputError(f"--n-boot must be >= 1, got {args.n_boot}")
+    check_count(args.n_boot, "--n-boot", MAX_BOOTSTRAP)
     names = _model_names(args.model)
     models = [_load_model(folder, args.features) for folder in args.model]
     worlds = _load_worlds(args.world)
