@@ -21,6 +21,7 @@ import torch
 from safetensors import SafetensorError, safe_open
 from safetensors.torch import save as save_tensors
 
+from learch.checks import check_finite, check_history, check_integer
 from learch.errors import FormatError, InputError
 from learch.fileio import atomic_write
 from learch.learning.costmodel import pack_weights, unpack_weights
@@ -119,16 +120,18 @@ def read_checkpoint(
         raise InputError(f"{path}: checkpoint was made with other worlds or demonstrations")
     try:
         state = TrainState(
-            iteration=int(body["iteration"]),
-            etas=[float(e) for e in body["etas"]],
+            iteration=check_integer(body["iteration"], "iteration"),
+            etas=[check_finite(e, "etas") for e in body["etas"]],
             regressors=unpack_weights(body["regressors"], tensors, str(path)),
-            history=list(body["history"]),
-            best_iteration=int(body["best_iteration"]),
-            best_score=-math.inf if body["best_score"] is None else float(body["best_score"]),
-            stale=int(body["stale"]),
+            history=check_history(body["history"], "history"),
+            best_iteration=check_integer(body["best_iteration"], "best_iteration"),
+            best_score=-math.inf
+            if body["best_score"] is None
+            else check_finite(body["best_score"], "best_score"),
+            stale=check_integer(body["stale"], "stale"),
             stop_reason=body["stop_reason"],
         )
         normalizer = Normalizer.from_dict(body["normalizer"])
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, OverflowError) as exc:
         raise FormatError(f"{path}: corrupt checkpoint state ({exc!r})") from None
     return state, normalizer

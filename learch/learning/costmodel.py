@@ -37,11 +37,18 @@ from safetensors import SafetensorError
 from safetensors.torch import load as load_tensors
 from safetensors.torch import save as save_tensors
 
-from learch.checks import check_finite, check_history
+from learch.checks import check_finite
 from learch.errors import FormatError, InputError
 from learch.fileio import atomic_write, check_format, read_json, write_json
 from learch.grid import check_cell_size
-from learch.learning.regressors import LinearRegressor, MLPRegressor, regressor_from_spec
+from learch.learning.modelfile import (
+    check_tensors,
+    check_training,
+    pack_weights,
+    read_config_fields,
+    unpack_weights,
+)
+from learch.learning.regressors import LinearRegressor, MLPRegressor
 from learch.names import RULES
 from learch.terrain.features import FEATURE_SPACES, Normalizer, n_features
 
@@ -60,109 +67,6 @@ def check_rule(rule: str) -> str:
     if rule not in RULES:
         raise InputError(f"rule must be one of {RULES}, got {rule!r}")
     return rule
-
-
-def pack_weights(regressors: Sequence[Regressor]) -> dict[str, torch.Tensor]:
-    """All regressors' tensors in one flat dict, named ``"t{t:03d}.{name}"``."""
-    return {
-        f"t{t:03d}.{name}": tensor.contiguous()
-        for t, reg in enumerate(regressors)
-        for name, tensor in reg.state_dict().items()
-    }
-
-
-def unpack_weights(
-    specs: Sequence[dict[str, Any]], tensors: dict[str, torch.Tensor], where: str
-) -> list[Regressor]:
-    """Rebuild regressors from their specs and :func:`pack_weights` tensors (FormatError if bad)."""
-    regs = []
-    for t, spec in enumerate(specs):
-        prefix = f"t{t:03d}."
-        state = {k[len(prefix) :]: v for k, v in tensors.items() if k.startswith(prefix)}
-        try:
-            regs.append(regressor_from_spec(spec, state))
-        except FormatError as exc:
-            raise FormatError(f"{where}: regressor {t}: {exc}") from None
-    if len(tensors) != sum(len(r.state_dict()) for r in regs):
-        raise FormatError(f"{where}: holds weights of more regressors than its config lists")
-    return regs
-
-
-def _field(config: dict[str, Any], key: str, where: str) -> Any:
-    if key not in config:
-        raise FormatError(f"{where}: corrupt cost model config: field {key}: missing")
-    return config[key]
-
-
-def _read_fields(config: dict[str, Any], where: str) -> dict[str, Any]:
-    """The constructor's arguments from a model config, each checked for its type."""
-
-    def bad(key: str, what: str, value: Any) -> FormatError:
-        return FormatError(
-            f"{where}: corrupt cost model config: field {key}: must be {what}, got {value!r}"
-        )
-
-    space = _field(config, "feature_space", where)
-    if not isinstance(space, str) or space not in FEATURE_SPACES:
-        raise bad("feature_space", f"one of {FEATURE_SPACES}", space)
-    width = config.get("n_features", n_features(space))
-    if isinstance(width, bool) or width != n_features(space):
-        raise bad("n_features", f"{n_features(space)} for feature space {space!r}", width)
-    rule = _field(config, "rule", where)
-    if not isinstance(rule, str) or rule not in RULES:
-        raise bad("rule", f"one of {RULES}", rule)
-    etas = _field(config, "etas", where)
-    if not isinstance(etas, list):
-        raise bad("etas", "a list of step sizes", etas)
-    specs = _field(config, "regressors", where)
-    if not isinstance(specs, list) or not all(isinstance(spec, dict) for spec in specs):
-        raise bad("regressors", "a list of regressor specs (objects)", specs)
-
-    def named(key: str, check: Any, *args: Any) -> Any:
-        try:
-            return check(*args)
-        except InputError as exc:
-            raise FormatError(f"{where}: corrupt cost model config: field {key}: {exc}") from None
-
-    return {
-        "feature_space": space,
-        "normalizer": named(
-            "normalizer", Normalizer.from_dict, _field(config, "normalizer", where)
-        ),
-        "rule": rule,
-        "c0": named("c0", check_finite, _field(config, "c0", where), "c0"),
-        "etas": [named("etas", check_finite, e, f"etas[{t}]") for t, e in enumerate(etas)],
-        "cell_size": named("cell_size", check_cell_size, _field(config, "cell_size", where)),
-        "training": named("training", check_training, config.get("training")),
-        "regressors": specs,
-    }
-
-
-def check_training(training: Any) -> dict[str, Any]:
-    """The ``training`` record of a model config: an object whose ``history`` (if any) is a
-    training history (:func:`learch.checks.check_history`), as the figures and reports read it.
-
-    Raises
-    ------
-    InputError
-        Naming ``training`` or ``training.history[i]`` and the bad value.
-    """
-    if training is None:
-        return {}
-    if not isinstance(training, dict):
-        raise InputError(f"training must be an object, got {type(training).__name__}")
-    out = dict(training)
-    if "history" in out:
-        out["history"] = check_history(out["history"], "training.history")
-    return out
-
-
-def _check_tensors(tensors: dict[str, torch.Tensor], where: str) -> None:
-    for name, tensor in tensors.items():
-        if not tensor.is_floating_point():
-            raise FormatError(f"{where}: weights {name}: must be floats, got {tensor.dtype}")
-        if not bool(torch.isfinite(tensor).all()):
-            raise FormatError(f"{where}: weights {name}: hold NaN or infinite values")
 
 
 class CostModel:
@@ -394,8 +298,8 @@ class CostModel:
         if not isinstance(config, dict) or config.get("format") != MODEL_FORMAT:
             raise FormatError(f"{where}: not a roughnav cost model (field format)")
         check_format(config, MODEL_FORMAT, MODEL_VERSION, where, "cost model")
-        fields = _read_fields(config, where)
-        _check_tensors(tensors, where)
+        fields = read_config_fields(config, where)
+        check_tensors(tensors, where)
         regressors = unpack_weights(fields.pop("regressors"), tensors, where)
         try:
             return cls(regressors=regressors, **fields)
