@@ -13,7 +13,9 @@ import json
 import math
 import os
 import tempfile
+import tokenize
 import zipfile
+import zlib
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -134,6 +136,21 @@ def save_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray], meta: dict)
         np.savez_compressed(handle, **payload)
 
 
+_CORRUPT = (
+    zipfile.BadZipFile,  # not a zip, or a member's CRC fails
+    zlib.error,  # a member's deflate stream is broken
+    OSError,
+    ValueError,  # a bad .npy header or data (FormatError included)
+    EOFError,
+    KeyError,
+    SyntaxError,  # a .npy header whose dict does not parse
+    tokenize.TokenError,
+    NotImplementedError,  # a compression method zipfile lacks
+    RuntimeError,  # an encrypted member
+)
+"""What reading a corrupt ``.npz`` raises, from zipfile, zlib and ``numpy.lib.format``."""
+
+
 def _member_headers(path: Path) -> None:
     """Check every member of the zip ``path`` from its ``.npy`` header, before any is read.
 
@@ -156,7 +173,7 @@ def _member_headers(path: Path) -> None:
                     if read_header is None:
                         raise ValueError(f"unsupported .npy format version {major}")
                     shape, _, dtype = read_header(member)
-                except (ValueError, EOFError, OSError) as exc:
+                except _CORRUPT as exc:
                     raise FormatError(
                         f"{path}: member {name!r} is not an .npy array ({exc})"
                     ) from None
@@ -195,9 +212,9 @@ def load_npz(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict]:
         _member_headers(path)
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as exc:
-        if isinstance(exc, FormatError):
-            raise
+    except FormatError:
+        raise
+    except _CORRUPT as exc:
         raise FormatError(f"{path}: not a readable .npz file ({exc})") from None
     meta: dict = {}
     if META_KEY in arrays:
