@@ -13,6 +13,7 @@ Synthetic demonstrations come from :mod:`learch.demonstrations.expert`.
 from __future__ import annotations
 
 import math
+import numbers
 import os
 import re
 from collections.abc import Sequence
@@ -21,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from learch.checks import check_length, check_polyline, check_unique_ids
+from learch.checks import check_polyline, check_unique_ids
 from learch.errors import FormatError, InputError
 from learch.fileio import read_json, write_json
 from learch.grid import check_cell_size, check_cells
@@ -80,6 +81,13 @@ class Demo:
         return polyline_to_cells(self.xy, cell_size, origin, shape)
 
 
+def _max_gap(value: object) -> float:
+    """``max_gap_m``: a number of metres > 0, or infinity for no limit."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not value > 0:
+        raise InputError(f"max_gap_m must be a number > 0 m (inf: no limit), got {value!r}")
+    return float(value)
+
+
 def check_track(
     xy: np.ndarray,
     where: str,
@@ -107,7 +115,7 @@ def check_track(
         Naming ``where``, the point index, the bad value and the allowed range.
     """
     h = check_cell_size(cell_size)
-    gap = 3.0 * math.sqrt(2.0) * h if max_gap_m is None else check_length(max_gap_m, "max_gap_m")
+    gap = 3.0 * math.sqrt(2.0) * h if max_gap_m is None else _max_gap(max_gap_m)
     xy = check_polyline(xy, where, min_points=2)
     if bounds is not None:
         x0, y0, x1, y1 = bounds
