@@ -110,8 +110,8 @@ def read_heightmap(
     else:
         raise FormatError(f"{path}: not a heightmap (expected .npz, {', '.join(IMAGE_SUFFIXES)})")
     if pixel_size is not None:
-        pair = (pixel_size, pixel_size) if np.ndim(pixel_size) == 0 else tuple(pixel_size)
-        if len(pair) != 2:
+        pair = _pair(pixel_size)
+        if pair is None:
             raise InputError(f"{path}: field pixel_size: one or two numbers, got {pixel_size!r}")
         spacing = (_positive(pair[0], "pixel_size", path), _positive(pair[1], "pixel_size", path))
     if spacing is None:
@@ -122,6 +122,16 @@ def read_heightmap(
         bad = int(np.count_nonzero(~np.isfinite(elevation)))
         raise InputError(f"{path}: field elevation: {bad} NaN or infinite values")
     return np.ascontiguousarray(elevation), spacing
+
+
+def _pair(value: object) -> tuple | None:
+    """``(v, v)`` for a number (or a one-element sequence), ``(a, b)`` for two, else None."""
+    if isinstance(value, np.ndarray | np.generic):
+        value = value.tolist()
+    if isinstance(value, str | bytes) or not hasattr(value, "__len__"):
+        return (value, value)
+    items = tuple(value)
+    return items * 2 if len(items) == 1 else items if len(items) == 2 else None
 
 
 def _positive(value: object, name: str, path: Path) -> float:

@@ -61,6 +61,12 @@ class World:
     each rock's mesh. Plants are shrubs or trees with a canopy of ``plant_radius`` (m), a height
     of ``plant_height`` (m) and a foliage ``plant_density`` in [0, 1]. ``grass`` is a ground-cover
     density field in [0, 1] on the elevation grid.
+
+    Every field is checked on construction, types first: the arrays must hold real numbers
+    (``rock_seed`` integers) of the shapes below, all finite; ``resolution`` is a length
+    (:func:`learch.grid.check_cell_size`), ``origin`` a point (:func:`learch.checks.check_point`)
+    and ``world_id`` a string. The elevation has at most :data:`learch.checks.MAX_SAMPLES`
+    samples, none beyond :data:`learch.checks.MAX_ELEVATION_M` in absolute value.
     """
 
     elevation: np.ndarray
