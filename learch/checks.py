@@ -55,6 +55,7 @@ __all__ = [
     "check_polyline",
     "check_seed",
     "check_unique_ids",
+    "shown",
 ]
 
 MAX_SEED = 2**63 - 1
@@ -93,6 +94,16 @@ MAX_HIDDEN_LAYERS = 16
 # -- scalars -----------------------------------------------------------------------------------
 
 
+def shown(value: object, limit: int = 60) -> str:
+    """``repr(value)`` for an error message: on one line, and cut to about ``limit`` characters.
+
+    >>> shown(list(range(100)), 20)
+    '[0, 1, 2, 3, 4, 5...'
+    """
+    text = " ".join(repr(value).split())
+    return text if len(text) <= limit else text[: limit - 3].rstrip(" ,") + "..."
+
+
 def check_integer(value: object, name: str) -> int:
     """An integer: ``int`` or a numpy integer, or an integral float; never a boolean or a string.
 
@@ -104,13 +115,13 @@ def check_integer(value: object, name: str) -> int:
     learch.errors.InputError: n must be an integer, got 3.5
     """
     if isinstance(value, bool) or getattr(getattr(value, "dtype", None), "kind", "") == "b":
-        raise InputError(f"{name} must be an integer, got {value!r}")
+        raise InputError(f"{name} must be an integer, got {shown(value)}")
     try:
         return operator.index(value)  # int, numpy integers; not floats or strings
     except TypeError:
         if isinstance(value, numbers.Real) and math.isfinite(value) and float(value).is_integer():
             return int(value)
-        raise InputError(f"{name} must be an integer, got {value!r}") from None
+        raise InputError(f"{name} must be an integer, got {shown(value)}") from None
 
 
 def check_seed(value: object, name: str = "seed") -> int:
@@ -146,13 +157,15 @@ def check_finite(value: object, name: str, low: float = -math.inf, high: float =
     learch.errors.InputError: x must be a real number, got True
     """
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise InputError(f"{name} must be a real number, got {value!r}")
+        raise InputError(f"{name} must be a real number, got {shown(value)}")
     try:
         number = float(value)
     except (TypeError, ValueError, OverflowError):
-        raise InputError(f"{name} must be a real number, got {value!r}") from None
+        raise InputError(f"{name} must be a real number, got {shown(value)}") from None
     if not (math.isfinite(number) and low <= number <= high):
-        raise InputError(f"{name} must be a finite number in [{low:g}, {high:g}], got {value!r}")
+        raise InputError(
+            f"{name} must be a finite number in [{low:g}, {high:g}], got {shown(value)}"
+        )
     return number
 
 
@@ -171,7 +184,7 @@ def check_length(value: object, name: str) -> float:
     number = float(value) if isinstance(value, numbers.Real) else math.nan
     if isinstance(value, bool) or not (math.isfinite(number) and 0 < number <= MAX_LENGTH_M):
         raise InputError(
-            f"{name} must be a finite number > 0 m, got {value!r}; at most {MAX_LENGTH_M:g} m"
+            f"{name} must be a finite number > 0 m, got {shown(value)}; at most {MAX_LENGTH_M:g} m"
         )
     return number
 
@@ -185,17 +198,17 @@ def check_point(value: object, name: str) -> tuple[float, float]:
     >>> check_point([1, 2.5], "origin")
     (1.0, 2.5)
     """
-    shown = f"{name} must be two finite numbers (x, y) in metres, got {value!r}"
+    message = f"{name} must be two finite numbers (x, y) in metres, got {shown(value)}"
     if isinstance(value, str | bytes) or not isinstance(value, Sequence | _ndarray()):
-        raise InputError(shown)
+        raise InputError(message)
     if getattr(value, "ndim", 1) != 1 or len(value) != 2:
-        raise InputError(shown)
+        raise InputError(message)
     try:
         return tuple(  # type: ignore[return-value]
             check_finite(v, name, -MAX_COORDINATE_M, MAX_COORDINATE_M) for v in value
         )
     except InputError:
-        raise InputError(f"{shown}; each within +-{MAX_COORDINATE_M:g} m") from None
+        raise InputError(f"{message}; each within +-{MAX_COORDINATE_M:g} m") from None
 
 
 def _ndarray() -> type:
@@ -319,11 +332,11 @@ def check_history(records: Any, name: str) -> list[dict]:
     learch.errors.InputError: history[0].objective must be a number or null, got 'low'
     """
     if isinstance(records, str | bytes) or not isinstance(records, Sequence):
-        raise InputError(f"{name} must be a list of records (objects), got {records!r}")
+        raise InputError(f"{name} must be a list of records (objects), got {shown(records)}")
     out = []
     for i, record in enumerate(records):
         if not isinstance(record, Mapping):
-            raise InputError(f"{name}[{i}] must be a record (an object), got {record!r}")
+            raise InputError(f"{name}[{i}] must be a record (an object), got {shown(record)}")
         for key, value in record.items():
             if key in HISTORY_TEXT:
                 ok, what = isinstance(value, str), "a string"
@@ -333,7 +346,7 @@ def check_history(records: Any, name: str) -> list[dict]:
                 )
                 what = "a number or null"
             if not ok:
-                raise InputError(f"{name}[{i}].{key} must be {what}, got {value!r}")
+                raise InputError(f"{name}[{i}].{key} must be {what}, got {shown(value)}")
         out.append(dict(record))
     return out
 

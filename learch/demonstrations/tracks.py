@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from learch.checks import check_polyline, check_unique_ids
+from learch.checks import check_polyline, check_unique_ids, shown
 from learch.errors import FormatError, InputError
 from learch.fileio import read_json, write_json
 from learch.grid import check_cell_size, check_cells
@@ -67,7 +67,7 @@ class Demo:
         xy.setflags(write=False)
         object.__setattr__(self, "xy", xy)
         if not isinstance(self.world_id, str):
-            raise InputError(f"Demo.world_id must be a string, got {self.world_id!r}")
+            raise InputError(f"Demo.world_id must be a string, got {shown(self.world_id)}")
         for name in ("start", "goal"):
             value = getattr(self, name)
             if value is not None:
@@ -183,7 +183,9 @@ def _cell(value, where: str, name: str) -> tuple[int, int] | None:
         or len(value) != 2
         or not all(isinstance(v, int) and not isinstance(v, bool) for v in value)
     ):
-        raise InputError(f"{where}: property {name} must be [row, col] integers, got {value!r}")
+        raise InputError(
+            f"{where}: property {name} must be [row, col] integers, got {shown(value)}"
+        )
     return (value[0], value[1])
 
 
@@ -244,20 +246,20 @@ def load_geojson(
         if number is not None:
             raise InputError(
                 f"{where}: point {number}: coordinates must be numbers (metres), got "
-                f"{coords[number]!r}"
+                f"{shown(coords[number])}"
             )
         props = feature.get("properties")
         if props is None:
             props = {}
         if not isinstance(props, dict):
             raise InputError(
-                f"{where}: properties must be an object, got {type(props).__name__} {props!r}"
+                f"{where}: properties must be an object, got {type(props).__name__} {shown(props)}"
             )
         wid = props.get("world_id")
         if wid is None and worlds is not None and len(worlds) == 1:
             wid = next(iter(worlds))
         if not isinstance(wid, str):
-            raise InputError(f"{where}: property world_id must be a string, got {wid!r}")
+            raise InputError(f"{where}: property world_id must be a string, got {shown(wid)}")
         bounds = None
         if worlds is not None:
             if wid not in worlds:

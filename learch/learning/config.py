@@ -20,6 +20,7 @@ from learch.checks import (
     MAX_HIDDEN_UNITS,
     check_finite,
     check_integer,
+    shown,
 )
 from learch.errors import FormatError, InputError
 from learch.names import ACTIVATIONS, FEATURE_SPACES, REGRESSORS, RULES
@@ -34,15 +35,15 @@ def check_hidden(hidden: object) -> tuple[int, ...]:
     >>> check_hidden([5, 3])
     (5, 3)
     """
-    shown = f"hidden must be one or more integers >= 1, got {hidden!r}"
+    message = f"hidden must be one or more integers >= 1, got {shown(hidden)}"
     if isinstance(hidden, str | bytes | dict | set) or not hasattr(hidden, "__len__"):
-        raise InputError(shown)
+        raise InputError(message)
     try:
         widths = tuple(check_integer(h, "hidden") for h in hidden)
     except InputError:
-        raise InputError(shown) from None
+        raise InputError(message) from None
     if not widths or min(widths) < 1:
-        raise InputError(shown)
+        raise InputError(message)
     if len(widths) > MAX_HIDDEN_LAYERS or max(widths) > MAX_HIDDEN_UNITS:
         raise InputError(
             f"hidden must be at most {MAX_HIDDEN_LAYERS} layers of at most {MAX_HIDDEN_UNITS} "
@@ -135,13 +136,13 @@ class MLPConfig:
     def from_dict(cls, data: dict[str, Any]) -> MLPConfig:
         """Rebuild from :meth:`to_dict`; unknown or bad fields raise :class:`FormatError`."""
         if not isinstance(data, dict) or not isinstance(data.get("lm"), dict):
-            raise FormatError(f"bad MLP config {data!r}: must be an object with an object lm")
+            raise FormatError(f"bad MLP config {shown(data)}: must be an object with an object lm")
         try:
             data = dict(data)
             data["lm"] = LMConfig(**data["lm"])
             return cls(**data)
         except (KeyError, TypeError, InputError) as exc:
-            raise FormatError(f"bad MLP config {data!r}: {exc}") from None
+            raise FormatError(f"bad MLP config {shown(data)}: {exc}") from None
 
 
 @dataclass(frozen=True)

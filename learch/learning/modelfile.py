@@ -14,7 +14,7 @@ from typing import Any
 
 import torch
 
-from learch.checks import check_finite, check_history
+from learch.checks import check_finite, check_history, shown
 from learch.errors import FormatError, InputError
 from learch.grid import check_cell_size
 from learch.learning.regressors import LinearRegressor, MLPRegressor, regressor_from_spec
@@ -71,7 +71,7 @@ def read_config_fields(config: dict[str, Any], where: str) -> dict[str, Any]:
 
     def bad(key: str, what: str, value: Any) -> FormatError:
         return FormatError(
-            f"{where}: corrupt cost model config: field {key}: must be {what}, got {value!r}"
+            f"{where}: corrupt cost model config: field {key}: must be {what}, got {shown(value)}"
         )
 
     space = _field(config, "feature_space", where)

@@ -29,7 +29,7 @@ import numpy as np
 
 import cga
 from cga.basis import NULL_BASIS, from_null_basis, to_null_basis
-from learch.checks import check_finite
+from learch.checks import check_finite, shown
 from learch.errors import InputError
 from learch.names import FEATURE_SPACES
 from learch.terrain.annotate import Annotations
@@ -169,7 +169,9 @@ class Normalizer:
         for name in ("mean", "scale"):
             value = getattr(self, name)
             if isinstance(value, str | bytes | dict) or not hasattr(value, "__len__"):
-                raise InputError(f"Normalizer: {name} must be a list of numbers, got {value!r}")
+                raise InputError(
+                    f"Normalizer: {name} must be a list of numbers, got {shown(value)}"
+                )
         try:
             mean = tuple(check_finite(v, "Normalizer: mean") for v in self.mean)
             scale = tuple(check_finite(v, "Normalizer: scale") for v in self.scale)

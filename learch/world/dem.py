@@ -50,7 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
-from learch.checks import MAX_IMPORT_SAMPLES, check_array, check_length
+from learch.checks import MAX_IMPORT_SAMPLES, check_array, check_length, shown
 from learch.errors import FormatError, InputError
 from learch.fileio import load_npz
 from learch.grid import check_cell_size
@@ -112,7 +112,9 @@ def read_heightmap(
     if pixel_size is not None:
         pair = _pair(pixel_size)
         if pair is None:
-            raise InputError(f"{path}: field pixel_size: one or two numbers, got {pixel_size!r}")
+            raise InputError(
+                f"{path}: field pixel_size: one or two numbers, got {shown(pixel_size)}"
+            )
         spacing = (_positive(pair[0], "pixel_size", path), _positive(pair[1], "pixel_size", path))
     if spacing is None:
         raise InputError(f"{path}: field pixel_size: the file gives no spacing; pass pixel_size")
@@ -161,7 +163,9 @@ def _meta_spacing(value: object, path: Path) -> np.ndarray:
     """The ``resolution`` of a roughnav ``.npz``'s metadata: a number, or a list of one or two."""
     items = value if isinstance(value, list) else [value]
     if not 1 <= len(items) <= 2:
-        raise InputError(f"{path}: field resolution (metadata): one or two numbers, got {value!r}")
+        raise InputError(
+            f"{path}: field resolution (metadata): one or two numbers, got {shown(value)}"
+        )
     return np.array([_positive(v, "resolution", path) for v in items])
 
 

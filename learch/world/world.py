@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from learch.checks import MAX_ELEVATION_M, MAX_SAMPLES, check_array, check_point
+from learch.checks import MAX_ELEVATION_M, MAX_SAMPLES, check_array, check_point, shown
 from learch.errors import FormatError, InputError
 from learch.fileio import check_format, load_npz, save_npz
 from learch.grid import check_cell_size
@@ -103,7 +103,7 @@ class World:
         set_(self, "resolution", check_cell_size(self.resolution, "resolution"))
         set_(self, "origin", check_point(self.origin, "origin"))
         if not isinstance(self.world_id, str):
-            raise InputError(f"world_id must be a string, got {self.world_id!r}")
+            raise InputError(f"world_id must be a string, got {shown(self.world_id)}")
         grass = (
             np.zeros_like(elevation)
             if self.grass is None

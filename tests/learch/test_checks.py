@@ -365,5 +365,32 @@ def test_xy_to_cells_never_warns_and_agrees_with_the_convention(xy, h):
         warnings.simplefilter("error")
         cells = xy_to_cells(xy, h)
     assert cells.dtype == np.int64
-    small = np.all(np.isfinite(xy), axis=1) & np.all(np.abs(xy / h) < 2**40, axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        small = np.all(np.isfinite(xy), axis=1) & np.all(np.abs(xy / h) < 2**40, axis=1)
     np.testing.assert_array_equal(cells[small], np.floor(xy[small] / h)[:, ::-1].astype(np.int64))
+
+
+ANY_VALUE = st.recursive(
+    st.none() | st.booleans() | st.floats() | st.integers() | st.text(max_size=20),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=5), inner),
+    max_leaves=30,
+) | hnp.arrays(np.float64, hnp.array_shapes(max_dims=3, max_side=6))
+
+
+@settings(max_examples=200, deadline=None)
+@given(value=ANY_VALUE)
+def test_every_refusal_is_one_short_line(value):
+    checks = [
+        lambda v: check_integer(v, "n"),
+        lambda v: check_finite(v, "x"),
+        lambda v: check_length(v, "cell_size"),
+        lambda v: check_point(v, "origin"),
+        lambda v: check_polyline(v, "xy"),
+        lambda v: check_history(v, "history"),
+        lambda v: check_cells(v, "cells"),
+    ]
+    for check in checks:
+        try:
+            check(value)
+        except InputError as exc:
+            assert "\n" not in str(exc) and len(str(exc)) < 300, str(exc)
