@@ -27,7 +27,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from learch.checks import check_count
 from learch.errors import InputError
 from learch.experiment import SHORTEST, TRUE_COST, ExperimentConfig, StageClock, run_experiment
 from learch.experiment import STAGES as EXPERIMENT_STAGES
@@ -45,10 +44,6 @@ BASELINE = SHORTEST
 
 EXPERT = "expert"
 """Name under which the expert's own paths are driven, as the reference."""
-
-MAX_DEMOS = 100_000
-"""Most demonstrations one command makes (``demos generate --n``; the demo's ``train_demos`` and
-``test_demos`` each): far beyond any experiment here, and small enough to fit in memory."""
 
 ORACLE = TRUE_COST
 """Name of the oracle planner in the learning metrics: the hidden true cost itself. With a
@@ -69,8 +64,6 @@ class DemoConfig(ExperimentConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name in ("train_demos", "test_demos"):
-            check_count(getattr(self, name), name, limit=MAX_DEMOS)
         for name in ("rollouts", "record_rollouts"):
             value = getattr(self, name)
             if isinstance(value, bool) or int(value) != value or value < 0:

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -38,10 +37,18 @@ from safetensors import SafetensorError
 from safetensors.torch import load as load_tensors
 from safetensors.torch import save as save_tensors
 
+from learch.checks import check_finite
 from learch.errors import FormatError, InputError
-from learch.fileio import atomic_write, read_json, write_json
+from learch.fileio import atomic_write, check_format, read_json, write_json
 from learch.grid import check_cell_size
-from learch.learning.regressors import LinearRegressor, MLPRegressor, regressor_from_spec
+from learch.learning.modelfile import (
+    check_tensors,
+    check_training,
+    pack_weights,
+    read_config_fields,
+    unpack_weights,
+)
+from learch.learning.regressors import LinearRegressor, MLPRegressor
 from learch.names import RULES
 from learch.terrain.features import FEATURE_SPACES, Normalizer, n_features
 
@@ -60,32 +67,6 @@ def check_rule(rule: str) -> str:
     if rule not in RULES:
         raise InputError(f"rule must be one of {RULES}, got {rule!r}")
     return rule
-
-
-def pack_weights(regressors: Sequence[Regressor]) -> dict[str, torch.Tensor]:
-    """All regressors' tensors in one flat dict, named ``"t{t:03d}.{name}"``."""
-    return {
-        f"t{t:03d}.{name}": tensor.contiguous()
-        for t, reg in enumerate(regressors)
-        for name, tensor in reg.state_dict().items()
-    }
-
-
-def unpack_weights(
-    specs: Sequence[dict[str, Any]], tensors: dict[str, torch.Tensor], where: str
-) -> list[Regressor]:
-    """Rebuild regressors from their specs and :func:`pack_weights` tensors (FormatError if bad)."""
-    regs = []
-    for t, spec in enumerate(specs):
-        prefix = f"t{t:03d}."
-        state = {k[len(prefix) :]: v for k, v in tensors.items() if k.startswith(prefix)}
-        try:
-            regs.append(regressor_from_spec(spec, state))
-        except FormatError as exc:
-            raise FormatError(f"{where}: regressor {t}: {exc}") from None
-    if len(tensors) != sum(len(r.state_dict()) for r in regs):
-        raise FormatError(f"{where}: holds weights of more regressors than its config lists")
-    return regs
 
 
 class CostModel:
@@ -148,11 +129,11 @@ class CostModel:
             )
         self.normalizer = normalizer
         self.rule = check_rule(rule)
-        if not (math.isfinite(c0) and c0 > 0):
+        self.c0 = check_finite(c0, "c0")
+        if not self.c0 > 0:
             raise InputError(f"c0 must be a finite number > 0, got {c0!r}")
-        self.c0 = float(c0)
-        self.etas = [float(e) for e in etas]
-        bad = [e for e in self.etas if not (math.isfinite(e) and e >= 0)]
+        self.etas = [check_finite(e, f"etas[{t}]") for t, e in enumerate(etas)]
+        bad = [e for e in self.etas if not e >= 0]
         if bad:
             raise InputError(f"step sizes eta_t must be finite and >= 0, got {bad[0]!r}")
         self.regressors = list(regressors)
@@ -165,7 +146,9 @@ class CostModel:
                     f"{self.n_features}"
                 )
         self.cell_size = check_cell_size(cell_size)
-        self.training = dict(training or {})
+        self.training = check_training(training)
+        self.source = "the cost model"
+        """What the model is called in errors: its folder once :meth:`load` read it."""
 
     @property
     def history(self) -> list[dict[str, Any]]:
@@ -234,7 +217,16 @@ class CostModel:
         if feature_space is not None:
             self.check_feature_space(feature_space)
         f = self._check_features(features)
-        return self.cost_from_score(self.score_normalized(self.normalizer.apply(f)))
+        # A score beyond float64 is an infinite (impassable) cost, not a warning; a NaN is a
+        # broken model, refused by name.
+        with np.errstate(over="ignore", invalid="ignore"):
+            cost = self.cost_from_score(self.score_normalized(self.normalizer.apply(f)))
+        if np.isnan(cost).any():
+            raise InputError(
+                f"{self.source}: gives NaN costs on {int(np.count_nonzero(np.isnan(cost)))} of "
+                f"{cost.size} cells; its weights or step sizes are broken"
+            )
+        return cost
 
     def world_cost(self, world: Any, noise: Any = None, seed: int | None = None) -> np.ndarray:
         """Annotate ``world`` on the model's cell size and return its ``(R, C)`` cost map."""
@@ -248,7 +240,7 @@ class CostModel:
         """The model made of the first ``n_terms`` regressors (training record kept whole)."""
         if not 0 <= n_terms <= self.n_terms:
             raise InputError(f"n_terms must be in [0, {self.n_terms}], got {n_terms!r}")
-        return CostModel(
+        model = CostModel(
             self.feature_space,
             self.normalizer,
             self.rule,
@@ -258,6 +250,8 @@ class CostModel:
             self.cell_size,
             self.training,
         )
+        model.source = self.source
+        return model
 
     def config_dict(self) -> dict[str, Any]:
         """Everything but the weights, JSON-able (the ``config.json`` body, minus the digest)."""
@@ -296,31 +290,21 @@ class CostModel:
     def from_config(
         cls, config: dict[str, Any], tensors: dict[str, torch.Tensor], where: str
     ) -> CostModel:
-        """Build from a :meth:`config_dict` and packed weights; FormatError naming ``where``."""
+        """Build from a :meth:`config_dict` and packed weights; FormatError naming ``where``.
+
+        Every field's type is checked (a string is not a number, a boolean is not a cell size)
+        and each error names the field; the weights must be finite floats.
+        """
         if not isinstance(config, dict) or config.get("format") != MODEL_FORMAT:
             raise FormatError(f"{where}: not a roughnav cost model (field format)")
-        if config.get("version") != MODEL_VERSION:
-            raise FormatError(
-                f"{where}: field version: unknown cost model version {config.get('version')!r} "
-                f"(this roughnav reads version {MODEL_VERSION})"
-            )
+        check_format(config, MODEL_FORMAT, MODEL_VERSION, where, "cost model")
+        fields = read_config_fields(config, where)
+        check_tensors(tensors, where)
+        regressors = unpack_weights(fields.pop("regressors"), tensors, where)
         try:
-            specs = config["regressors"]
-            regressors = unpack_weights(specs, tensors, where)
-            return cls(
-                config["feature_space"],
-                Normalizer.from_dict(config["normalizer"]),
-                config["rule"],
-                float(config["c0"]),
-                [float(e) for e in config["etas"]],
-                regressors,
-                float(config["cell_size"]),
-                config.get("training"),
-            )
-        except FormatError:
-            raise
-        except (KeyError, TypeError, ValueError) as exc:
-            raise FormatError(f"{where}: corrupt cost model config ({exc!r})") from None
+            return cls(regressors=regressors, **fields)
+        except InputError as exc:
+            raise FormatError(f"{where}: corrupt cost model config: {exc}") from None
 
     @classmethod
     def load(cls, folder: str | os.PathLike, feature_space: str | None = None) -> CostModel:
@@ -356,6 +340,7 @@ class CostModel:
         except (SafetensorError, ValueError, json.JSONDecodeError) as exc:
             raise FormatError(f"{weights}: not a readable safetensors file ({exc})") from None
         model = cls.from_config(config, tensors, str(folder))
+        model.source = str(folder)
         if feature_space is not None:
             model.check_feature_space(feature_space)
         return model

@@ -41,7 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gen.add_argument(
         "--world", action="append", required=True, type=Path, metavar="W.npz", help="a world file"
     )
-    from sim.pipeline import MAX_DEMOS
+    from learch.checks import MAX_DEMOS
 
     gen.add_argument(
         "--n", type=int, default=100, help=f"total demonstrations, 1 to {MAX_DEMOS} (default 100)"
@@ -72,13 +72,12 @@ def generate(args: argparse.Namespace) -> int:
     """Run ``roughnav demos generate``."""
     import numpy as np
 
-    from learch.checks import check_count, check_seed, check_unique_ids
+    from learch.checks import MAX_DEMOS, check_count, check_seed, check_unique_ids
     from learch.demonstrations.expert import ExpertNoise, generate_demos
     from learch.demonstrations.tracks import save_geojson
     from learch.world.world import load_world
     from sim.cli._checks import progress
     from sim.cli._outputs import check_output_file
-    from sim.pipeline import MAX_DEMOS
 
     seed = check_seed(args.seed, "--seed")
     n = check_count(args.n, "--n", limit=MAX_DEMOS)

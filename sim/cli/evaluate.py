@@ -29,9 +29,6 @@ from sim.cli._outputs import check_output_file, check_run_folder, staged_run_fol
 
 log = logging.getLogger(__name__)
 
-MAX_N_BOOT = 100_000
-"""Most bootstrap resamples of ``evaluate --n-boot`` (the default 2000 already gives stable
-95 % intervals)."""
 
 EVALUATION_FORMAT = "roughnav.evaluation"
 EVALUATION_VERSION = 1
@@ -77,8 +74,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="refuse models trained on another feature space",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap intervals")
+    from learch.checks import MAX_BOOTSTRAP
+
     p.add_argument(
-        "--n-boot", type=int, default=2000, help=f"bootstrap resamples, 1 to {MAX_N_BOOT} (2000)"
+        "--n-boot", type=int, default=2000, help=f"bootstrap resamples, 1 to {MAX_BOOTSTRAP} (2000)"
     )
     p.add_argument("--workers", type=int, default=None, help="planner threads (default: all)")
     p.set_defaults(func=run_evaluate)
@@ -143,29 +142,22 @@ def _model_info(model, folder: str) -> dict:
 
 
 def _load_worlds(paths: list[str]) -> list:
+    from learch.checks import check_unique_ids
     from learch.world.world import load_world
 
-    worlds, seen = [], {}
-    for path in paths:
-        world = load_world(path)
-        if world.world_id in seen:
-            raise InputError(
-                f"--world {path}: world_id {world.world_id!r} is also the id of "
-                f"{seen[world.world_id]}"
-            )
-        seen[world.world_id] = path
-        worlds.append(world)
+    worlds = [load_world(path) for path in paths]
+    check_unique_ids([w.world_id for w in worlds], "--world", paths)
     return worlds
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
     """Evaluate each ``--model`` on the held-out ``--demos``; write metrics and figures."""
-    from learch.checks import check_count, check_seed
+    from learch.checks import MAX_BOOTSTRAP, check_count, check_seed
     from learch.evaluation.evaluate import aligned_table, evaluate_model, write_evaluation_figures
     from learch.fileio import write_json
 
     seed = check_seed(args.seed, "--seed")
-    n_boot = check_count(args.n_boot, "--n-boot", limit=MAX_N_BOOT)
+    n_boot = check_count(args.n_boot, "--n-boot", limit=MAX_BOOTSTRAP)
     workers = check_workers(args.workers)
     inputs = [*args.model, *args.world, args.demos]
     check_run_folder(args.out, inputs, args.force)
