@@ -41,6 +41,8 @@ LIGHT_AZIMUTH = np.radians(315.0)
 LIGHT_ALTITUDE = np.radians(45.0)
 """Elevation of the light above the horizon, rad."""
 MAX_PIXELS = 8192 * 8192
+"""Most pixels of a rendered aerial image (an output; the limit on images read is
+:data:`learch.checks.MAX_PIXELS`)."""
 
 
 def hillshade(surface: np.ndarray, pixel: float) -> np.ndarray:
