@@ -33,6 +33,8 @@ import runpy
 import sys
 import traceback
 
+from sim.cli.main import COMMAND_MODULES
+
 PRELOAD = (
     "numpy",
     "scipy.ndimage",
@@ -48,13 +50,7 @@ PRELOAD = (
     "learch.learning.train",
     "learch.evaluation.evaluate",
     "sim.cli",
-    "sim.cli.world",
-    "sim.cli.demos",
-    "sim.cli.train",
-    "sim.cli.evaluate",
-    "sim.cli.simulate",
-    "sim.cli.review",
-    "sim.cli.demo",
+    *COMMAND_MODULES,
     "sim.pipeline",
     "sim.rollout",
     "sim.scene",
