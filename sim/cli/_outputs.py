@@ -19,6 +19,7 @@ the same folder removes what a dead run left behind.
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import fcntl
 import os
@@ -31,9 +32,24 @@ from pathlib import Path
 from learch.errors import InputError
 from learch.fileio import UMASK
 
-__all__ = ["check_output_file", "check_run_folder", "hold_output", "staged_run_folder"]
+__all__ = [
+    "add_output_options",
+    "check_output_file",
+    "check_run_folder",
+    "hold_output",
+    "staged_run_folder",
+]
 
 PathLike = str | os.PathLike
+
+
+def add_output_options(
+    parser: argparse.ArgumentParser, *, force_help: str = "replace an existing output", **out
+) -> None:
+    """Add the pair every writing command has: ``--out`` (with the keywords ``out``) and
+    ``--force`` (without which an existing output is refused)."""
+    parser.add_argument("--out", **out)
+    parser.add_argument("--force", action="store_true", help=force_help)
 
 
 def _location(path: PathLike) -> Path:

@@ -9,7 +9,7 @@ from pathlib import Path
 from learch.names import REGRESSORS, WORLD_KINDS
 from sim.cli._checks import progress
 from sim.cli._options import add_config_options, config_from_args
-from sim.cli._outputs import staged_run_folder
+from sim.cli._outputs import add_output_options, staged_run_folder
 
 DESCRIPTION = """\
 Builds training and held-out worlds, makes expert demonstrations, trains a hybrid and a
@@ -31,8 +31,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--quick", action="store_true", help="a reduced run (a few minutes at most)")
-    p.add_argument("--out", default="runs/demo", metavar="RUN/", help="run folder (runs/demo)")
-    p.add_argument("--force", action="store_true", help="replace an existing run folder")
+    add_output_options(
+        p,
+        default="runs/demo",
+        metavar="RUN/",
+        help="run folder (runs/demo)",
+        force_help="replace an existing run folder",
+    )
     from sim.pipeline import DemoConfig
 
     add_config_options(

@@ -13,6 +13,8 @@ import argparse
 import logging
 from pathlib import Path
 
+from sim.cli._outputs import add_output_options
+
 log = logging.getLogger(__name__)
 
 GENERATE_HELP = """\
@@ -63,8 +65,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="none",
         help="none: exact optima of the true cost; human: seeded human-like imperfection",
     )
-    gen.add_argument("--out", required=True, type=Path, metavar="D.geojson", help="output file")
-    gen.add_argument("--force", action="store_true", help="replace an existing output file")
+    add_output_options(
+        gen,
+        required=True,
+        type=Path,
+        metavar="D.geojson",
+        help="output file",
+        force_help="replace an existing output file",
+    )
     gen.set_defaults(func=generate)
 
 

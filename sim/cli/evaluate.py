@@ -25,7 +25,12 @@ from pathlib import Path
 from learch.errors import InputError
 from learch.names import FEATURE_SPACES
 from sim.cli._checks import check_workers, parse_xy, read_tracks
-from sim.cli._outputs import check_output_file, check_run_folder, staged_run_folder
+from sim.cli._outputs import (
+    add_output_options,
+    check_output_file,
+    check_run_folder,
+    staged_run_folder,
+)
 
 log = logging.getLogger(__name__)
 
@@ -65,8 +70,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="held-out demonstrations on those worlds (GeoJSON), or one track (.csv of x,y "
         "rows) with a single --world",
     )
-    p.add_argument("--out", required=True, metavar="E/", help="run folder to write")
-    p.add_argument("--force", action="store_true", help="replace an existing run folder")
+    add_output_options(
+        p,
+        required=True,
+        metavar="E/",
+        help="run folder to write",
+        force_help="replace an existing run folder",
+    )
     p.add_argument(
         "--features",
         choices=FEATURE_SPACES,
@@ -94,8 +104,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     q.add_argument("--world", required=True, metavar="W.npz", help="the world to plan on")
     q.add_argument("--start", required=True, metavar="X,Y", help="start point, metres")
     q.add_argument("--goal", required=True, metavar="X,Y", help="goal point, metres")
-    q.add_argument("--out", required=True, metavar="path.geojson", help="file to write")
-    q.add_argument("--force", action="store_true", help="replace an existing output file")
+    add_output_options(
+        q,
+        required=True,
+        metavar="path.geojson",
+        help="file to write",
+        force_help="replace an existing output file",
+    )
     q.add_argument(
         "--features",
         choices=FEATURE_SPACES,

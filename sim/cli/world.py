@@ -20,7 +20,7 @@ from pathlib import Path
 from learch.checks import check_seed
 from learch.errors import InputError
 from sim.cli._checks import native_stderr, parse_xy
-from sim.cli._outputs import check_output_file
+from sim.cli._outputs import add_output_options, check_output_file
 
 FORCE_HELP = "replace an existing output file"
 
@@ -37,8 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gen.add_argument("--size", type=float, default=200.0, help="map edge in metres (200)")
     gen.add_argument("--kind", choices=WORLD_KINDS, default="mixed", help="preset (mixed)")
     gen.add_argument("--resolution", type=float, default=0.5, help="sample spacing, m (0.5)")
-    gen.add_argument("--out", required=True, help="world file to write (.npz)")
-    gen.add_argument("--force", action="store_true", help=FORCE_HELP)
+    add_output_options(gen, required=True, help="world file to write (.npz)", force_help=FORCE_HELP)
     gen.set_defaults(func=run_generate)
 
     imp = commands.add_parser("import", help="import a DEM (.npz) or a PNG/TIFF heightmap")
@@ -60,15 +59,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="H",
         help="crop the east and north edges to a whole number of H-metre cells",
     )
-    imp.add_argument("--out", required=True, help="world file to write (.npz)")
-    imp.add_argument("--force", action="store_true", help=FORCE_HELP)
+    add_output_options(imp, required=True, help="world file to write (.npz)", force_help=FORCE_HELP)
     imp.set_defaults(func=run_import)
 
     show = commands.add_parser("show", help="draw a world's aerial image and annotations")
     show.add_argument("world", help="world file (.npz)")
     show.add_argument("--cell-size", type=float, default=4.0, help="annotation cell, m (4)")
-    show.add_argument("--out", required=True, help="PNG file to write")
-    show.add_argument("--force", action="store_true", help=FORCE_HELP)
+    add_output_options(show, required=True, help="PNG file to write", force_help=FORCE_HELP)
     show.set_defaults(func=run_show)
 
 
