@@ -86,7 +86,7 @@ MAX_DEMOS = 100_000
 MAX_BOOTSTRAP = 1_000_000
 """Most bootstrap resamples of one summary (:func:`learch.evaluation.metrics.summarize`)."""
 MAX_HIDDEN_UNITS = 4096
-"""Most units of one hidden layer of an MLP regressor."""
+"""Most units of one layer of a regressor: each hidden layer of an MLP, and its input width."""
 MAX_HIDDEN_LAYERS = 16
 """Most hidden layers of an MLP regressor."""
 

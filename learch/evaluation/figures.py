@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import io
 import os
+import warnings
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -318,35 +319,33 @@ def training_curves_figure(
     """
     if not histories:
         raise InputError("histories must hold at least one training log")
-    fig = Figure(figsize=(10.0, 4.0), layout="constrained")
-    left, right = fig.subplots(1, 2)
-    styles = ("-", "--", ":", "-.")
+    histories = {n: check_history(r, f"histories[{n!r}]") for n, r in histories.items()}
 
     def series(records: Sequence[Mapping[str, float]], key: str) -> np.ndarray:
         return np.array([np.nan if r.get(key) is None else r[key] for r in records], np.float64)
 
-    histories = {n: check_history(r, f"histories[{n!r}]") for n, r in histories.items()}
-    for i, (name, records) in enumerate(histories.items()):
-        it = np.arange(1, len(records) + 1)
-        obj = series(records, objective_key)
-        left.plot(it, obj, "o-", color=f"C{i}", ms=3, label=name)
-        for j, key in enumerate(precision_keys):
-            p = series(records, key)
-            if np.isfinite(p).any():
-                right.plot(it, p, styles[j % 4], color=f"C{i}", marker=".", label=f"{name} {key}")
-    left.set_title("objective (eq. 7)")
-    left.set_xlabel("iteration")
-    left.set_ylabel("objective")
-    if all(np.nanmin(series(r, objective_key), initial=np.inf) > 0 for r in histories.values()):
-        left.set_yscale("log")
-    right.set_title("precision")
-    right.set_xlabel("iteration")
-    right.set_ylabel("precision")
-    right.set_ylim(-0.02, 1.02)
-    for ax in (left, right):
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize="small")
-    _save(fig, path)
+    # Absurd values (a hand-edited history of 1e308) are drawn as well as matplotlib can; its
+    # overflow warnings are not the caller's concern.
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        fig = Figure(figsize=(10.0, 4.0), layout="constrained")
+        left, right = fig.subplots(1, 2)
+        for i, (name, records) in enumerate(histories.items()):
+            it = np.arange(1, len(records) + 1)
+            left.plot(it, series(records, objective_key), "o-", color=f"C{i}", ms=3, label=name)
+            for j, key in enumerate(precision_keys):
+                p = series(records, key)
+                if np.isfinite(p).any():
+                    style = ("-", "--", ":", "-.")[j % 4]
+                    right.plot(it, p, style, color=f"C{i}", marker=".", label=f"{name} {key}")
+        left.set(title="objective (eq. 7)", xlabel="iteration", ylabel="objective")
+        if all(np.nanmin(series(r, objective_key), initial=np.inf) > 0 for r in histories.values()):
+            left.set_yscale("log")
+        right.set(title="precision", xlabel="iteration", ylabel="precision", ylim=(-0.02, 1.02))
+        for ax in (left, right):
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize="small")
+        _save(fig, path)
 
 
 def labelled_path_map(

@@ -29,7 +29,7 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
-from learch.checks import check_integer
+from learch.checks import MAX_HIDDEN_UNITS, check_count
 from learch.errors import FormatError, InputError
 from learch.learning.config import MLPConfig
 from learch.learning.lm import fit_module
@@ -325,7 +325,7 @@ def regressor_from_spec(
         raise FormatError(f"bad regressor spec: must be an object, got {spec!r}")
     try:
         kind, output = spec["kind"], spec["output"]
-        n_features = check_integer(spec["n_features"], "n_features")
+        n_features = check_count(spec["n_features"], "n_features", MAX_HIDDEN_UNITS)
         if not isinstance(kind, str) or kind not in REGRESSORS:
             raise InputError(f"kind must be one of {REGRESSORS}, got {kind!r}")
         if not isinstance(output, str):
@@ -334,7 +334,7 @@ def regressor_from_spec(
         reg = make_regressor(kind, n_features, output, config)
     except KeyError as exc:
         raise FormatError(f"bad regressor spec: field {exc} missing") from None
-    except (TypeError, ValueError) as exc:  # InputError and FormatError included
-        raise FormatError(f"bad regressor spec: {exc}") from None
+    except (TypeError, ValueError, OverflowError, RuntimeError) as exc:  # InputError too
+        raise FormatError(f"bad regressor spec: {' '.join(str(exc).split())[:200]}") from None
     reg.load_state_dict(state)
     return reg
