@@ -154,8 +154,9 @@ _CORRUPT = (
 def _member_headers(path: Path) -> None:
     """Check every member of the zip ``path`` from its ``.npy`` header, before any is read.
 
-    Each member must be a plain ``.npy`` array (no folder, no other file, no object dtype), and
-    their declared sizes together at most :data:`learch.checks.MAX_NPZ_BYTES`.
+    Each member must be a plain ``.npy`` array (no folder, no other file) of booleans, integers
+    or floats (no strings, complex numbers, records or objects), and their declared sizes
+    together at most :data:`learch.checks.MAX_NPZ_BYTES`.
     """
     total = 0
     with zipfile.ZipFile(path) as archive:
@@ -179,6 +180,11 @@ def _member_headers(path: Path) -> None:
                     ) from None
             if dtype.hasobject:
                 raise FormatError(f"{path}: field {name[:-4]}: holds Python objects ({dtype})")
+            if dtype.kind not in "biuf":
+                raise FormatError(
+                    f"{path}: field {name[:-4]}: an array of {dtype}, not of numbers (an .npz of "
+                    "roughnav holds booleans, integers and floats only)"
+                )
             total += math.prod(shape) * dtype.itemsize
             if total > MAX_NPZ_BYTES:
                 raise FormatError(
@@ -191,8 +197,8 @@ def load_npz(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict]:
     """Load an ``.npz`` written by :func:`save_npz` (never with pickle).
 
     Every member's ``.npy`` header is read first: the file is refused, before any array is
-    read, if a member is not an array, holds objects, or the declared sizes together exceed
-    :data:`learch.checks.MAX_NPZ_BYTES`.
+    read, if a member is not an array, is not of booleans, integers or floats, or the declared
+    sizes together exceed :data:`learch.checks.MAX_NPZ_BYTES`.
 
     Returns
     -------

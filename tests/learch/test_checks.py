@@ -259,6 +259,8 @@ def _plain_npy(path):
         (_zip("notes.txt", "hello"), "member 'notes.txt' is not an .npy array"),
         (_zip("elevation.npy/", ""), "member 'elevation.npy/' is not an .npy array"),
         (_zip("a.npy", _npy((2,), "|O")), "field a: holds Python objects"),
+        (_zip("a.npy", _npy((2,), "<U3")), "field a: an array of <U3, not of numbers"),
+        (_zip("a.npy", _npy((2,), "<c16")), "field a: an array of complex128, not of numbers"),
     ],
 )
 def test_npz_containers_refused_from_their_headers(tmp_path, make, match):
