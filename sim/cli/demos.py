@@ -70,7 +70,7 @@ def generate(args: argparse.Namespace) -> int:
     """Run ``roughnav demos generate``."""
     import numpy as np
 
-    from learch.checks import MAX_DEMOS, check_count
+    from learch.checks import MAX_DEMOS, check_count, check_unique_ids
     from learch.demonstrations.expert import ExpertNoise, generate_demos
     from learch.demonstrations.tracks import save_geojson
     from learch.world.world import load_world
@@ -83,9 +83,7 @@ def generate(args: argparse.Namespace) -> int:
         raise InputError(f"{out}: output is a folder; expected a .geojson file path")
     check_count(args.n, "--n", MAX_DEMOS)
     worlds = [load_world(path) for path in args.world]
-    ids = [w.world_id for w in worlds]
-    if len(set(ids)) != len(ids):
-        raise InputError(f"--world: the worlds must have distinct world ids, got {ids}")
+    check_unique_ids([w.world_id for w in worlds], "--world", args.world)
     counts = [args.n // len(worlds) + (i < args.n % len(worlds)) for i in range(len(worlds))]
     seeds = np.random.SeedSequence(args.seed).spawn(len(worlds))
     noise = ExpertNoise() if args.noise == "human" else None
