@@ -91,7 +91,7 @@ def generate(args: argparse.Namespace) -> int:
     n = check_count(args.n, "--n", limit=MAX_DEMOS)
     out = check_output_file(args.out, args.world, args.force)
     worlds = [load_world(path) for path in args.world]
-    check_unique_ids([w.world_id for w in worlds], "--world")
+    check_unique_ids([w.world_id for w in worlds], "--world", args.world)
     counts = [n // len(worlds) + (i < n % len(worlds)) for i in range(len(worlds))]
     seeds = np.random.SeedSequence(seed).spawn(len(worlds))
     noise = ExpertNoise() if args.noise == "human" else None
