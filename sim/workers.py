@@ -83,6 +83,11 @@ def stop_pool(pool: ProcessPoolExecutor) -> None:
     for process in processes:
         with contextlib.suppress(Exception):
             process.join(timeout=5)
+    # The pool's manager thread then fails the futures of the killed workers; wait for it, so
+    # that every future is settled when this returns.
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if manager is not None:
+        manager.join(timeout=5)
 
 
 @contextlib.contextmanager
