@@ -6,8 +6,7 @@ size ``h`` on a grid whose south-west corner is ``(x0, y0)`` has its centre at
 ``(x0 + (c + 1/2) h, y0 + (r + 1/2) h)``.
 
 Elevation samples of a :class:`learch.world.world.World` follow the same rule with ``h`` equal to
-the
-world's resolution: sample ``(r, c)`` is the height at the centre of its square.
+the world's resolution: sample ``(r, c)`` is the height at the centre of its square.
 """
 
 from __future__ import annotations

@@ -25,8 +25,7 @@ it makes every sample farther than ``corridor`` from the path (or closer than ``
 the edge of the terrain) impassable, adds ``deviation_cost * (d / corridor)^2`` at distance
 ``d`` from the path (which keeps the refined path on the global one where nothing is in the
 way), plans start to goal with :func:`learch.planning.planner.plan` and returns the cells' centres
-with
-the exact start and goal. All costs are finite inside the corridor, so a refined path always
+with the exact start and goal. All costs are finite inside the corridor, so a refined path always
 exists there and crosses an obstacle only where the corridor holds no way around it: a path
 across a wall of rocks or down a ravine still fails, as it should.
 """

@@ -80,9 +80,8 @@ def summarize_rollouts(
     dict, JSON-safe
         Per planner ``{"n", "success_rate", "verdicts", "time_s", "energy_j"}``. ``verdicts``
         counts every verdict of :data:`sim.outcomes.VERDICTS` (zeros included) and any other one
-        met. The time
-        and energy summaries are over the rollouts that reached their goal only (their ``n``);
-        ``success_rate`` is ``None`` for a planner without rollouts.
+        met. The time and energy summaries are over the rollouts that reached their goal only (their
+        ``n``); ``success_rate`` is ``None`` for a planner without rollouts.
 
     Examples
     --------

@@ -4,8 +4,7 @@
 obstacles of its corridor (:mod:`sim.local`, unless ``DriveConfig.local`` is None), sets the
 robot down at the path's start facing along it, lets it settle, then runs pure pursuit
 (:mod:`sim.control`) at ``control_period`` until one verdict of :data:`sim.outcomes.VERDICTS`
-holds. The
-checks run in this order at every control step:
+holds. The checks run in this order at every control step:
 
 1. ``unstable``: MuJoCo raised a warning (it resets the state on a bad acceleration) or the state
    is not finite;

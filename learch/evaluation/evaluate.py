@@ -2,8 +2,7 @@
 
 :func:`evaluate_model` re-plans every held-out demonstration on a model's cost map and scores
 the paths with :mod:`learch.evaluation.metrics`; :func:`write_evaluation_figures` draws the paper's
-Fig. 1-3
-and the training curves of a set of evaluations (used by ``roughnav evaluate`` and
+Fig. 1-3 and the training curves of a set of evaluations (used by ``roughnav evaluate`` and
 ``roughnav demo``).
 """
 
@@ -59,10 +58,9 @@ def evaluate_model(
 
     For each world the model's cost map comes from ``model.world_cost(world)`` (for a
     :class:`learch.learning.costmodel.CostModel`: the world's annotations and features at the
-    model's
-    cell size), and each demonstration is re-planned between the first and the last cell of its
-    rasterised track (:func:`learch.planning.planner.plan_many`). Demonstrations that get no path
-    are
+    model's cell size), and each demonstration is re-planned between the first and the last cell of
+    its rasterised track (:func:`learch.planning.planner.plan_many`). Demonstrations that get no
+    path are
     counted in :attr:`ModelEvaluation.no_path` and left out of the metrics.
 
     Parameters

@@ -172,8 +172,7 @@ def cost_ratio(
     """True cost of the planned path over the true cost of the example path.
 
     Both costs follow the planner's convention (:func:`learch.planning.planner.path_cost`): each
-    step
-    costs its length times the mean of its two cells' costs. A ratio near 1 means the planned
+    step costs its length times the mean of its two cells' costs. A ratio near 1 means the planned
     path is as good as the example under the hidden cost, even where it takes other cells.
 
     Parameters
@@ -186,8 +185,7 @@ def cost_ratio(
         Edge length of a cell, metres.
     cut_corners : bool
         The planner's corner rule (:func:`learch.planning.planner.plan`): when False (its default),
-        a
-        diagonal step beside an impassable cell drives over it, so it is impassable too.
+        a diagonal step beside an impassable cell drives over it, so it is impassable too.
 
     Returns
     -------

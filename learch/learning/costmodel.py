@@ -91,8 +91,7 @@ class CostModel:
         How the model was trained (JSON-able): ``config`` (the
         :class:`learch.learning.train.TrainConfig`
         as a dict), ``history`` (one :class:`learch.learning.train.IterationLog` dict per
-        iteration),
-        ``stop_reason`` and ``best_iteration``.
+        iteration), ``stop_reason`` and ``best_iteration``.
 
     Examples
     --------

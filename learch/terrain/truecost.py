@@ -1,8 +1,7 @@
 """The hidden true cost of the synthetic expert: what makes terrain hard for a wheeled robot.
 
 The expert of :mod:`learch.demonstrations.expert` plans on this cost; no feature space reads it
-(features come
-from :mod:`learch.terrain.annotate`, the true cost straight from the physical
+(features come from :mod:`learch.terrain.annotate`, the true cost straight from the physical
 :class:`learch.terrain.cells.CellStats` of the world). Per cell, with ``θ`` the slope of the cell's
 best-fit ground plane (rad), ``h_r`` the highest rock surface above the ground (m), ``a_r`` the
 fraction of the cell covered by rock, ``ρ_v`` the vegetation density in [0, 1] and ``h_v`` its

@@ -39,8 +39,7 @@ height over horizontal distance, so the horizontal scale matters:
   interpolation is linear along x and along y between source samples, so it adds no slope
   the source did not have.
 - Cell slopes (:mod:`learch.terrain.cells`) are those of the plane fitted over a cell, an average
-  over
-  the cell: they are lower than, or equal to, the steepest sample-scale slope inside it.
+  over the cell: they are lower than, or equal to, the steepest sample-scale slope inside it.
 """
 
 from __future__ import annotations

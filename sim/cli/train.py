@@ -3,8 +3,7 @@
 The output folder ``M/`` receives ``checkpoint.safetensors`` after every iteration (written
 atomically, so a killed run loses at most one iteration) and, at the end, the cost model:
 ``model.safetensors`` and ``config.json`` (see :mod:`learch.learning.costmodel`). Re-running the
-same
-command with ``--resume`` continues from the checkpoint and ends with the same model as an
+same command with ``--resume`` continues from the checkpoint and ends with the same model as an
 uninterrupted run; ``--iterations`` may be raised on resume to train further.
 
 While a run trains, ``M/`` is locked (:func:`sim.cli._outputs.hold_output`): a second ``train``

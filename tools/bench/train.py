@@ -11,15 +11,13 @@ Workloads:
   iterations; seconds per iteration. Target: under 5 s.
 - **LM against scipy**: one weighted fit of the size LEARCH makes at the paper's scale
   (3000 cells, 3 features, 5 hidden units, sign targets) by :func:`learch.learning.lm.fit_module`
-  (with
-  the training default of 50 iterations, and with 500) and by
+  (with the training default of 50 iterations, and with 500) and by
   ``scipy.optimize.least_squares(method="lm")`` (MINPACK, finite-difference Jacobian, default
   tolerances) from the same start; wall times and final losses side by side.
 
 Peak memory is the process's maximum resident set size (``ru_maxrss``) at the end; the
 machine's load average at the end is recorded too, since other work on the machine slows
-every timing. Data
-generation (worlds, features, demonstrations) is not timed. Run:
+every timing. Data generation (worlds, features, demonstrations) is not timed. Run:
 ``python tools/bench/train.py [--quick] [--out PATH]``; it prints a summary and writes JSON
 (default ``tools/bench/results/train.json``).
 """
