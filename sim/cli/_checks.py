@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import math
 import os
 import sys
 import tempfile
@@ -13,7 +12,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import TypeVar
 
-from learch.checks import check_count
+from learch.checks import check_count, check_point
 from learch.errors import InputError
 
 T = TypeVar("T")
@@ -25,17 +24,16 @@ MAX_WORKERS = 1024
 
 
 def parse_xy(text: str, name: str) -> tuple[float, float]:
-    """Parse ``"X,Y"`` (metres, finite) into a pair of floats, or raise :class:`InputError`."""
+    """Parse ``"X,Y"`` (metres) into a pair of floats checked by
+    :func:`learch.checks.check_point`, or raise :class:`InputError`."""
     parts = text.split(",")
     try:
         if len(parts) != 2:
             raise ValueError
-        x, y = (float(p) for p in parts)
+        xy = [float(p) for p in parts]
     except ValueError:
         raise InputError(f"{name} must be X,Y in metres, got {text!r}") from None
-    if not (math.isfinite(x) and math.isfinite(y)):
-        raise InputError(f"{name} must be finite X,Y in metres, got {text!r}")
-    return x, y
+    return check_point(xy, name)
 
 
 def check_workers(value: int | None, name: str = "--workers") -> int | None:
