@@ -18,7 +18,7 @@ pin_at_startup()  # before anything loads numpy or torch
 _EXPORTS = {
     "build_scene": "sim.scene",
     "export_scene": "sim.scene",
-    "VegetationDrag": "sim.vegetation",
+    "VegetationDrag": "learch.terrain.vegetation",
     "PursuitConfig": "sim.control",
     "DriveConfig": "sim.configs",
     "Rollout": "sim.rollout",

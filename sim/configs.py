@@ -14,8 +14,8 @@ import math
 from dataclasses import dataclass, field
 
 from learch.errors import InputError
+from learch.terrain.vegetation import VegetationDrag
 from sim.control import PursuitConfig
-from sim.vegetation import VegetationDrag
 
 __all__ = ["DriveConfig", "LocalConfig"]
 

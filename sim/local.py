@@ -16,7 +16,8 @@ builds a fine cost per metre of ``1 + hazards``:
   them after smoothing); lower rocks are driven over and cost nothing;
 - **slopes**: an elevation sample whose gradient is steeper than ``max_slope`` costs
   ``obstacle_cost``;
-- **vegetation** adds its resistance (:func:`sim.vegetation.vegetation_resistance`, N) divided by
+- **vegetation** adds its resistance
+  (:func:`learch.terrain.vegetation.vegetation_resistance`, N) divided by
   ``vegetation_scale``, and costs ``obstacle_cost`` from ``vegetation_limit`` on, where it
   stalls the robot.
 
@@ -42,11 +43,11 @@ from learch.errors import InputError, NoPathError
 from learch.grid import xy_to_cells
 from learch.planning.paths import cells_to_polyline, polyline_to_cells
 from learch.planning.planner import plan
+from learch.terrain.vegetation import vegetation_resistance
 from learch.world.world import World
 from sim.configs import LocalConfig
 from sim.control import check_path
 from sim.scene import terrain_extent
-from sim.vegetation import vegetation_resistance
 
 logger = logging.getLogger(__name__)
 

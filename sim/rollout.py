@@ -19,10 +19,10 @@ holds. The checks run in this order at every control step:
 ``error`` is the seventh verdict, given only by :func:`sim.batch.drive_batch` to a rollout whose
 worker raised or died. The verdicts and trace keys are defined once, in :mod:`sim.outcomes`.
 
-Vegetation acts through the force law of :class:`sim.vegetation.VegetationDrag`, applied to the
-chassis through ``xfrc_applied`` at ground level under its centre of mass (like a rolling
-resistance, so it does not pitch the robot). The force is refreshed at every control step where
-that is numerically stable and at every physics step where the vegetation is stiffer.
+Vegetation acts through the force law of :class:`learch.terrain.vegetation.VegetationDrag`,
+applied to the chassis through ``xfrc_applied`` at ground level under its centre of mass (like
+a rolling resistance, so it does not pitch the robot). The force is refreshed at every control
+step where that is numerically stable and at every physics step where the vegetation is stiffer.
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ import mujoco
 import numpy as np
 
 from learch.errors import InputError
+from learch.terrain.vegetation import vegetation_resistance
 from learch.world.world import World
 from sim import constants as C
 from sim.configs import DriveConfig
@@ -44,7 +45,6 @@ from sim.local import refine_path
 from sim.outcomes import TRACE_KEYS
 from sim.robot import RobotIds, pose_on_ground
 from sim.scene import build_scene, terrain_extent
-from sim.vegetation import vegetation_resistance
 
 logger = logging.getLogger(__name__)
 

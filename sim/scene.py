@@ -13,9 +13,9 @@ The model, built through :class:`mujoco.MjSpec`:
   A fraction ``loose_rocks`` of them become free bodies of granite density.
 - **Vegetation.** Plants are non-colliding visuals (a stem and a canopy each, geom group
   :data:`sim.constants.VISUAL_GROUP`). Their resistance to motion is a force field, see
-  :class:`sim.vegetation.VegetationDrag`, which :func:`sim.rollout.drive` applies to the chassis
-  through ``xfrc_applied``. Colliding stems would block the robot like posts, and jointed stems cost
-  about 5x in speed; the force field costs nothing measurable.
+  :class:`learch.terrain.vegetation.VegetationDrag`, which :func:`sim.rollout.drive` applies to
+  the chassis through ``xfrc_applied``. Colliding stems would block the robot like posts, and
+  jointed stems cost about 5x in speed; the force field costs nothing measurable.
 """
 
 from __future__ import annotations

@@ -10,10 +10,10 @@ from hypothesis import strategies as st
 
 from learch.errors import InputError
 from learch.planning.paths import polyline_to_cells
+from learch.terrain.vegetation import vegetation_resistance
 from learch.world.world import World
 from sim.local import LocalConfig, obstacle_cost, refine_path
 from sim.rollout import DriveConfig, drive
-from sim.vegetation import vegetation_resistance
 
 N = 60  # 30 m at 0.5 m
 STRAIGHT = np.array([[4.0, 15.0], [26.0, 15.0]])

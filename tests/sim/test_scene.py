@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 from learch.errors import InputError
+from learch.terrain.vegetation import VegetationDrag, vegetation_resistance
 from learch.world.world import World
 from sim import constants as C
 from sim.robot import RobotIds, pose_on_ground
 from sim.scene import build_scene, export_scene, rock_mesh, terrain_extent
-from sim.vegetation import VegetationDrag, vegetation_resistance
 
 N = 60  # 30 m at 0.5 m
 
