@@ -7,7 +7,7 @@ Library modules, the CLI's option choices and the experiment driver all read the
 True
 """
 
-__all__ = ["ACTIVATIONS", "FEATURE_SPACES", "REGRESSORS", "RULES", "WORLD_KINDS"]
+__all__ = ["ACTIVATIONS", "FEATURE_SPACES", "REGRESSORS", "RULES", "TRUTHS", "WORLD_KINDS"]
 
 FEATURE_SPACES = ("hybrid", "geometric5", "geometric")
 """Feature spaces of :func:`learch.terrain.features.compute_features`."""
@@ -23,3 +23,7 @@ WORLD_KINDS = ("flat", "slopes", "rubble", "vegetation", "mixed")
 
 ACTIVATIONS = ("tanh", "logistic")
 """Hidden-unit nonlinearities of :class:`learch.learning.regressors.MLPRegressor`."""
+
+TRUTHS = ("calibrated", "handset")
+"""The hidden true costs of :mod:`learch.terrain.truecost`: measured in physics (the default), or
+the hand-set formula that earlier results were made with."""

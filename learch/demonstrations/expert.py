@@ -29,7 +29,7 @@ from learch.errors import InputError, NoPathError
 from learch.grid import check_cell_size, inside
 from learch.planning.paths import cells_to_polyline, polyline_to_cells
 from learch.planning.planner import plan, plan_many
-from learch.terrain.truecost import TrueCostConfig, true_cost
+from learch.terrain.truecost import Truth, true_cost
 from learch.world.world import World
 
 __all__ = ["ExpertNoise", "generate_demos"]
@@ -152,7 +152,7 @@ def generate_demos(
     *,
     noise: ExpertNoise | None = None,
     min_separation_m: float = 100.0,
-    cost_config: TrueCostConfig | None = None,
+    truth: str | Truth | None = None,
 ) -> list[Demo]:
     """Demonstrations of the synthetic expert on ``world``.
 
@@ -169,8 +169,9 @@ def generate_demos(
         Human-like imperfection; None plans exact optima of the true cost.
     min_separation_m : float
         Least straight-line distance between start and goal cell centres, metres.
-    cost_config : TrueCostConfig, optional
-        The true cost's weights and limits.
+    truth : str, TrueCostConfig or CalibratedTruth, optional
+        The true cost the expert plans on (:func:`learch.terrain.truecost.true_cost`); None
+        for the calibrated one.
 
     Returns
     -------
@@ -181,7 +182,7 @@ def generate_demos(
     h = check_cell_size(cell_size)
     min_separation_m = check_finite(min_separation_m, "min_separation_m", low=0.0)
     rng = np.random.default_rng(seed)
-    cost = true_cost(world, h, cost_config)
+    cost = true_cost(world, h, truth)
     starts, goals = _sample_pairs(np.isfinite(cost), n, h, min_separation_m, rng, world.world_id)
     if noise is None:
         routes = [cells for cells, _ in plan_many(cost, starts, goals, h)]

@@ -53,6 +53,7 @@ def evaluate_model(
     seed: int = 0,
     n_boot: int = 2000,
     workers: int | None = None,
+    truth=None,
 ) -> ModelEvaluation:
     """Plan every held-out demonstration with a cost model and score the paths.
 
@@ -75,6 +76,9 @@ def evaluate_model(
         Bootstrap settings of :func:`summarize`.
     workers : int, optional
         Planner threads (:func:`learch.planning.planner.plan_many`).
+    truth : str, TrueCostConfig or CalibratedTruth, optional
+        The true cost the paths are scored against (:func:`learch.terrain.truecost.true_cost`);
+        None for the calibrated one.
 
     Raises
     ------
@@ -111,7 +115,7 @@ def evaluate_model(
                 f"{int(np.count_nonzero(np.isnan(cost)))} NaN costs"
             )
         cost_maps[wid] = cost
-        true_costs[wid] = np.asarray(true_cost(world, h), dtype=np.float64)
+        true_costs[wid] = np.asarray(true_cost(world, h, truth), dtype=np.float64)
         for i in index:
             try:
                 examples[i] = polyline_to_cells(demos[i].xy, h, world.origin, cost.shape)

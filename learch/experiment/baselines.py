@@ -107,17 +107,20 @@ class TrueCost:
 
     name = TRUE_COST
 
-    def __init__(self, cell_size: float) -> None:
+    def __init__(self, cell_size: float, truth: Any = None) -> None:
         self.cell_size = cell_size
+        self.truth = truth
 
     def world_cost(self, world: Any) -> Any:
         """The ``(R, C)`` true cost of ``world`` (inf where impassable)."""
         from learch.terrain.truecost import true_cost
 
-        return true_cost(world, self.cell_size)
+        return true_cost(world, self.cell_size, self.truth)
 
 
-def cell_samples(worlds: Sequence[Any], space: str, cell_size: float) -> tuple[Any, Any]:
+def cell_samples(
+    worlds: Sequence[Any], space: str, cell_size: float, truth: Any = None
+) -> tuple[Any, Any]:
     """Features ``(N, F)`` and log true cost ``(N,)`` of every passable cell of ``worlds``."""
     import numpy as np
 
@@ -128,7 +131,7 @@ def cell_samples(worlds: Sequence[Any], space: str, cell_size: float) -> tuple[A
     xs, ys = [], []
     for w in worlds:
         f = compute_features(annotate(w, cell_size), space).reshape(-1, n_features(space))
-        c = true_cost(w, cell_size).ravel()
+        c = true_cost(w, cell_size, truth).ravel()
         keep = np.isfinite(c)
         xs.append(f[keep])
         ys.append(np.log(c[keep]))
@@ -139,9 +142,11 @@ class SupervisedCost:
     """Baseline: ``exp`` of a regressor fitted straight to log true cost from one feature space
     (made by :func:`fit_supervised`)."""
 
-    def __init__(self, space: str, cell_size: float, normalizer: Any, regressor: Any) -> None:
+    def __init__(
+        self, space: str, cell_size: float, normalizer: Any, regressor: Any, truth: Any = None
+    ) -> None:
         self.name = f"{space}-supervised"
-        self.space, self.cell_size = space, cell_size
+        self.space, self.cell_size, self.truth = space, cell_size, truth
         self.normalizer, self.regressor = normalizer, regressor
 
     def world_cost(self, world: Any) -> Any:
@@ -158,7 +163,7 @@ class SupervisedCost:
         """R² of the fit of log true cost over the passable cells of ``worlds``."""
         import numpy as np
 
-        x, y = cell_samples(worlds, self.space, self.cell_size)
+        x, y = cell_samples(worlds, self.space, self.cell_size, self.truth)
         pred = self.regressor.predict(self.normalizer.apply(x))
         return float(1.0 - np.sum((y - pred) ** 2) / np.sum((y - y.mean()) ** 2))
 
@@ -179,12 +184,12 @@ def fit_supervised(
 
     if space not in FEATURE_SPACES:
         raise InputError(f"space must be one of {FEATURE_SPACES}, got {space!r}")
-    x, y = cell_samples(worlds, space, config.cell_size)
+    x, y = cell_samples(worlds, space, config.cell_size, config.truth_model())
     norm = Normalizer.fit([x[None]], space)
     mlp = MLPConfig(hidden=config.hidden) if regressor.startswith("mlp") else None
     reg = make_regressor(regressor, n_features(space), config=mlp, seed=config.seed)
     reg.fit(norm.apply(x), y, np.ones_like(y))
-    return SupervisedCost(space, config.cell_size, norm, reg)
+    return SupervisedCost(space, config.cell_size, norm, reg, config.truth_model())
 
 
 register_baseline(
@@ -194,7 +199,7 @@ register_baseline(
 )
 register_baseline(
     TRUE_COST,
-    lambda config, worlds, demos: TrueCost(config.cell_size),
+    lambda config, worlds, demos: TrueCost(config.cell_size, config.truth_model()),
     "the hidden true cost, the expert's own (the oracle)",
 )
 for _space in FEATURE_SPACES:

@@ -15,7 +15,7 @@ from typing import Any
 from learch.checks import MAX_DEMOS, MAX_SAMPLES_PER_SIDE, check_length
 from learch.errors import InputError
 from learch.learning.config import check_hidden
-from learch.names import FEATURE_SPACES, REGRESSORS, RULES, WORLD_KINDS
+from learch.names import FEATURE_SPACES, REGRESSORS, RULES, TRUTHS, WORLD_KINDS
 
 MAX_WORLDS = 500
 """Most worlds per split: the held-out world seeds start 500 above the training ones."""
@@ -73,6 +73,13 @@ class ExperimentConfig:
     """Training demonstrations, shared evenly over the training worlds."""
     test_demos: int = 100
     """Held-out demonstrations, shared evenly over the held-out worlds."""
+    truth: str = "calibrated"
+    """The hidden true cost the expert plans on and paths are scored against (see
+    :data:`learch.names.TRUTHS`): ``calibrated`` from the robot's calibration, or ``handset``, the
+    formula of earlier results."""
+    calibration: str | None = None
+    """The robot's calibration file (JSON) behind the calibrated truth; None for the bundled
+    ``assets/husky_calibration.json``."""
     human_noise: bool = False
     """Give the expert human-like imperfection; off, demonstrations are exact true-cost optima.
     See :class:`learch.demonstrations.expert.ExpertNoise`."""
@@ -131,6 +138,12 @@ class ExperimentConfig:
                 f"min_separation_m must be None or a finite number >= 0 m, got "
                 f"{self.min_separation_m!r}"
             )
+        if self.truth not in TRUTHS:
+            raise InputError(f"truth must be one of {TRUTHS}, got {self.truth!r}")
+        if self.calibration is not None and not (
+            isinstance(self.calibration, str) and self.calibration
+        ):
+            raise InputError(f"calibration must be a file name or None, got {self.calibration!r}")
         if self.kind not in WORLD_KINDS:
             raise InputError(f"kind must be one of {WORLD_KINDS}, got {self.kind!r}")
         if self.regressor not in REGRESSORS:
@@ -154,6 +167,13 @@ class ExperimentConfig:
         if self.min_separation_m is not None:
             return float(self.min_separation_m)
         return min(100.0, 0.5 * self.size_m)
+
+    def truth_model(self) -> Any:
+        """The true cost of :attr:`truth` (its calibration read and checked), for
+        :func:`learch.terrain.truecost.true_cost`."""
+        from learch.terrain.truecost import truth_named
+
+        return truth_named(self.truth, self.calibration)
 
     def model_name(self, space: str, rule: str) -> str:
         """The name of the model of ``space`` and ``rule``: the space alone when one rule runs."""

@@ -91,5 +91,6 @@ def make_demos(config: ExperimentConfig, split: str, worlds: Sequence) -> list:
             config.cell_size,
             noise=noise,
             min_separation_m=config.separation_m,
+            truth=config.truth_model(),
         )
     return demos

@@ -89,7 +89,12 @@ def evaluate_all(
     progress = progress or no_progress
     return {
         name: evaluate_model(
-            cost_functions[name], worlds, demos, seed=config.seed, workers=config.workers
+            cost_functions[name],
+            worlds,
+            demos,
+            seed=config.seed,
+            workers=config.workers,
+            truth=config.truth_model(),
         )
         for name in progress(list(cost_functions), "evaluate")
     }
@@ -168,6 +173,7 @@ def run_experiment(
     """
     progress = progress or no_progress
     clock = clock or StageClock()
+    config.truth_model()  # a bad calibration file is refused before any work
     train_worlds, test_worlds = make_worlds(config, "train"), make_worlds(config, "test")
     clock.lap("worlds")
     train_demos = make_demos(config, "train", train_worlds)

@@ -1,11 +1,42 @@
-"""The hidden true cost of the synthetic expert: what makes terrain hard for a wheeled robot.
+"""The hidden true cost of the synthetic expert: what makes terrain hard for the robot.
 
-The expert of :mod:`learch.demonstrations.expert` plans on this cost; no feature space reads it
+The expert of :mod:`learch.demonstrations.expert` plans on a true cost; no feature space reads it
 (features come from :mod:`learch.terrain.annotate`, the true cost straight from the physical
-:class:`learch.terrain.cells.CellStats` of the world). Per cell, with ``θ`` the slope of the cell's
-best-fit ground plane (rad), ``h_r`` the highest rock surface above the ground (m), ``a_r`` the
-fraction of the cell covered by rock, ``ρ_v`` the vegetation density in [0, 1] and ``h_v`` its
-density-weighted height (m)::
+world). Two truths are available by name (:data:`learch.names.TRUTHS`).
+
+**calibrated** (the default) is the robot's expected time to cross a metre of the cell, relative
+to flat open ground, from what :mod:`learch.terrain.calibration` measured in physics. It is
+decided at the scale of the robot, the world's 0.5 m samples, not only the 4 m plane fit:
+
+1. A sample is a *hazard* where the ground's slope there (central differences, about the
+   robot's length) exceeds the slope the robot passes at every heading (the least of its climb,
+   descent and cross limits), where a rock's surface is taller than the tallest rock it drives
+   over, or where the vegetation resistance
+   (:func:`learch.terrain.vegetation.vegetation_resistance`) exceeds what it pushes through.
+2. Hazards are inflated by half the robot's width: the rest is where its centre can stand.
+3. A cell is **impassable** unless one 4-connected region of those free samples touches all four
+   of its sides: a local planner can then get round whatever blocks the rest of it, whichever
+   neighbour the path comes from and goes to. A partly blocked cell is therefore impassable
+   only as far as the robot cannot get round the blockage.
+4. A passable cell costs, per metre, with ``f_s``, ``f_r``, ``f_v`` the measured time factors of
+   along-track slope, roughness and vegetation::
+
+       C = 1 + (mean f_s - 1) + (f_r(roughness) - 1) + (mean f_v - 1) + (1 - free share)
+
+   ``mean f_s`` averages the slope factor over 16 headings (the along-track slope at heading
+   ``φ`` from the fall line is ``atan(tan θ cos φ)``) and over the cell's free samples; ``mean
+   f_v`` averages the vegetation factor over the free samples; the roughness is the cell's RMS
+   height about its plane (:class:`learch.terrain.cells.CellStats`); the last term is the detour
+   round the blocked share of the cell, a geometric estimate (not measured). The excess times
+   add: each hazard is measured alone, and the sum is the first-order model of their joint
+   delay. Time, not energy, because the verdicts and the comparisons of paths are in time; the
+   calibration holds the energy curves too.
+
+**handset** is the formula the project used before the calibration, kept for comparison and for
+reproducing earlier results. Per cell, with ``θ`` the slope of the cell's best-fit ground plane
+(rad), ``h_r`` the highest rock surface above the ground (m), ``a_r`` the fraction of the cell
+covered by rock, ``ρ_v`` the vegetation density in [0, 1] and ``h_v`` its density-weighted height
+(m)::
 
     C = 1 + w_s (θ / θ_max)^2                      slope: 0 on flat ground, w_s at the limit
           + w_r a_r min(h_r / h_ref, h_cap)        rubble: cover times (capped) relative height
@@ -13,24 +44,37 @@ density-weighted height (m)::
 
     C = inf  where  θ > θ_max  or  h_r > h_max     too steep to climb, or a rock too tall to pass
 
-So flat open ground costs exactly 1 (per metre), every term is continuous and monotone in its
-physical quantity, and costs stay within ``[1, 1 + w_s + w_r h_cap + w_v v_cap]`` on passable
-cells. Units: the cost is dimensionless per metre of travel; the planner multiplies it by the
-step length in metres.
+Both are dimensionless costs per metre of travel, exactly 1 on flat open ground; the planner
+multiplies them by the step length in metres.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
 from learch.errors import InputError
-from learch.terrain.cells import CellStats, cell_stats
+from learch.names import TRUTHS
+from learch.terrain.calibration import DEFAULT_CALIBRATION, RobotCalibration, load_calibration
+from learch.terrain.cells import CellStats, blocks, cell_grid, cell_stats, surface_layers
+from learch.terrain.vegetation import vegetation_resistance
 from learch.world.world import World
 
-__all__ = ["TrueCostConfig", "cost_from_stats", "true_cost"]
+__all__ = [
+    "BLOCK_REASONS",
+    "CalibratedTruth",
+    "TrueCostConfig",
+    "TruthMap",
+    "calibrated_truth",
+    "cost_from_stats",
+    "default_calibration",
+    "true_cost",
+    "truth_named",
+]
 
 
 @dataclass(frozen=True)
@@ -120,9 +164,200 @@ def cost_from_stats(stats: CellStats, config: TrueCostConfig | None = None) -> n
     return cost
 
 
-def true_cost(
-    world: World, cell_size: float = 4.0, config: TrueCostConfig | None = None
-) -> np.ndarray:
+# --- the calibrated truth -------------------------------------------------------------------
+
+BLOCK_REASONS = ("passable", "slope", "rock", "vegetation", "cut")
+"""Why a cell is impassable (:attr:`TruthMap.reason` codes index this tuple): ``slope``, ``rock``
+and ``vegetation`` when that hazard alone leaves no way across, ``cut`` when only the hazards
+together do, ``passable`` otherwise."""
+
+_HEADINGS = 16
+
+
+@dataclass(frozen=True)
+class CalibratedTruth:
+    """The true cost from a robot's calibration (:mod:`learch.terrain.calibration`).
+
+    See the module docstring for the formula. ``calibration`` None reads the bundled one
+    (:data:`learch.terrain.calibration.DEFAULT_CALIBRATION`).
+    """
+
+    calibration: RobotCalibration | None = None
+    """The robot's measured limits and curves; None for the bundled calibration."""
+    half_width: float = 0.335
+    """Half the robot's width, wheels included, m: blocked ground is inflated by it."""
+    limit_margin: float = 1.0
+    """Share of each measured limit the truth allows (1: the limit itself), in (0, 1]."""
+
+    def __post_init__(self) -> None:
+        if self.calibration is not None and not isinstance(self.calibration, RobotCalibration):
+            raise InputError(
+                f"calibration must be a RobotCalibration or None, got {self.calibration!r}"
+            )
+        if not (math.isfinite(self.half_width) and self.half_width >= 0):
+            raise InputError(f"half_width must be a finite number >= 0 m, got {self.half_width}")
+        if not 0.0 < self.limit_margin <= 1.0:
+            raise InputError(f"limit_margin must lie in (0, 1], got {self.limit_margin!r}")
+
+    @property
+    def robot(self) -> RobotCalibration:
+        """The calibration in use."""
+        return default_calibration() if self.calibration is None else self.calibration
+
+    def limits(self) -> dict[str, float]:
+        """The limits the truth applies: slope (deg, every heading), rock (m), vegetation (N)."""
+        cal, m = self.robot, self.limit_margin
+        return {
+            "slope_deg": m * cal.slope_limit_deg,
+            "rock_m": m * cal.limit("rock_m"),
+            "vegetation_n": m * cal.limit("vegetation_n"),
+        }
+
+
+@functools.lru_cache(maxsize=4)
+def _cached_calibration(path: str, mtime_ns: int) -> RobotCalibration:
+    return load_calibration(path)
+
+
+def default_calibration() -> RobotCalibration:
+    """The bundled calibration (read once, and again only if the file changes)."""
+    path = DEFAULT_CALIBRATION
+    if not path.is_file():
+        raise InputError(f"{path}: the bundled calibration is missing; run roughnav calibrate")
+    return _cached_calibration(str(path), path.stat().st_mtime_ns)
+
+
+@dataclass(frozen=True, eq=False)
+class TruthMap:
+    """The calibrated truth of one world, with the evidence behind it; ``(R, C)`` arrays."""
+
+    cost: np.ndarray
+    """Expected time per metre relative to flat open ground; ``inf`` where impassable."""
+    reason: np.ndarray
+    """int8 index into :data:`BLOCK_REASONS` (0 where passable)."""
+    free: np.ndarray
+    """Share of the cell's samples where the robot's centre can stand."""
+    slope_time: np.ndarray
+    """The slope term: heading-averaged time factor on the cell's free samples."""
+    roughness_time: np.ndarray
+    """The roughness term: time factor at the cell's roughness."""
+    vegetation_time: np.ndarray
+    """The vegetation term: mean time factor of the vegetation on the cell's free samples."""
+    sample_blocked: np.ndarray
+    """(H, W) bool, samples where the robot's centre cannot stand (hazards inflated)."""
+    sample_slope_deg: np.ndarray
+    """(H, W) float64, the ground's slope at each sample (central differences), degrees."""
+
+
+def _crossable(free: np.ndarray, k: int) -> np.ndarray:
+    """Cells whose free samples hold one 4-connected region touching all four of their sides."""
+    b = blocks(free, k)  # (R, C, k k)
+    rows, cols = b.shape[:2]
+    stack = b.reshape(rows * cols, k, k)
+    structure = np.zeros((3, 3, 3), dtype=bool)
+    structure[1] = ndimage.generate_binary_structure(2, 1)  # no links between cells
+    labels, n = ndimage.label(stack, structure=structure)
+    touch = np.ones(n + 1, dtype=bool)
+    for side in (labels[:, 0, :], labels[:, -1, :], labels[:, :, 0], labels[:, :, -1]):
+        touch &= np.bincount(side.ravel(), minlength=n + 1) > 0
+    touch[0] = False
+    cell_of = np.zeros(n + 1, dtype=np.int64)
+    cell_of[labels.ravel()] = np.repeat(np.arange(rows * cols), k * k)
+    ok = np.zeros(rows * cols, dtype=bool)
+    ok[cell_of[np.flatnonzero(touch)]] = True
+    return ok.reshape(rows, cols)
+
+
+def calibrated_truth(
+    world: World, cell_size: float = 4.0, truth: CalibratedTruth | None = None
+) -> TruthMap:
+    """The calibrated true cost of ``world`` and why each cell costs what it does.
+
+    See the module docstring for the formula and :class:`TruthMap` for what is returned.
+    """
+    truth = CalibratedTruth() if truth is None else truth
+    cal, lim = truth.robot, truth.limits()
+    k, rows, cols = cell_grid(world, cell_size)
+    res = world.resolution
+    gy, gx = np.gradient(world.elevation, res)
+    grad = np.hypot(gx, gy)
+    slope_deg = np.degrees(np.arctan(grad))
+    layers = surface_layers(world)
+    resistance = vegetation_resistance(world)
+    hazards = {
+        "slope": slope_deg > lim["slope_deg"],
+        "rock": layers.rock_height > lim["rock_m"],
+        "vegetation": resistance > lim["vegetation_n"],
+    }
+    reach = math.ceil(truth.half_width / res - 1e-9)
+    grow = np.ones((2 * reach + 1,) * 2, dtype=bool) if reach else None
+
+    def inflate(mask: np.ndarray) -> np.ndarray:
+        return ndimage.binary_dilation(mask, structure=grow) if reach else mask
+
+    blocked = inflate(hazards["slope"] | hazards["rock"] | hazards["vegetation"])
+    free = ~blocked
+    passable = _crossable(free, k)
+    reason = np.zeros((rows, cols), dtype=np.int8)
+    for code, name in enumerate(BLOCK_REASONS[1:4], start=1):
+        alone = ~_crossable(~inflate(hazards[name]), k)
+        reason[alone & ~passable & (reason == 0)] = code
+    reason[~passable & (reason == 0)] = BLOCK_REASONS.index("cut")
+
+    # Time factors of the free ground, each relative to flat open ground.
+    fb = blocks(free, k).astype(np.float64)
+    n_free = np.maximum(fb.sum(axis=-1), 1.0)
+    phi = (np.arange(_HEADINGS) + 0.5) * (2 * np.pi / _HEADINGS)
+    along = np.degrees(np.arctan(grad[..., None] * np.cos(phi)))  # (H, W, headings)
+    slope_factor = cal.curves["slope"].time_at(along).mean(axis=-1)
+    slope_time = (blocks(slope_factor, k) * fb).sum(axis=-1) / n_free
+    veg_factor = cal.curves["vegetation"].time_at(resistance)
+    vegetation_time = (blocks(veg_factor, k) * fb).sum(axis=-1) / n_free
+    stats = cell_stats(world, cell_size)
+    roughness_time = cal.curves["roughness"].time_at(stats.roughness)
+    detour = 1.0 - fb.mean(axis=-1)
+    cost = 1.0 + (slope_time - 1.0) + (roughness_time - 1.0) + (vegetation_time - 1.0) + detour
+    cost = np.maximum(cost, MIN_COST)
+    cost[~passable] = np.inf
+    return TruthMap(
+        cost=cost,
+        reason=reason,
+        free=fb.mean(axis=-1),
+        slope_time=slope_time,
+        roughness_time=roughness_time,
+        vegetation_time=vegetation_time,
+        sample_blocked=blocked,
+        sample_slope_deg=slope_deg,
+    )
+
+
+MIN_COST = 0.1
+"""Floor of the calibrated cost per metre (a steep descent can be faster than flat ground)."""
+
+Truth = TrueCostConfig | CalibratedTruth
+
+
+def truth_named(truth: str | Truth | None, calibration: str | None = None) -> Truth:
+    """The truth of a name of :data:`learch.names.TRUTHS` (None: ``calibrated``), or ``truth``.
+
+    ``calibration`` names the robot's calibration file behind the calibrated truth (None: the
+    bundled one); it is read and checked here (:func:`learch.terrain.calibration.load_calibration`).
+    """
+    if isinstance(truth, TrueCostConfig | CalibratedTruth):
+        return truth
+    if truth not in (None, *TRUTHS):
+        raise InputError(f"truth must be one of {', '.join(TRUTHS)}, got {truth!r}")
+    if truth == "handset":
+        if calibration is not None:
+            raise InputError("a calibration file applies to the calibrated truth, not to handset")
+        return TrueCostConfig()
+    if calibration is None:
+        default_calibration()  # a missing or stale bundled file fails here, not mid-run
+        return CalibratedTruth()
+    return CalibratedTruth(calibration=load_calibration(calibration))
+
+
+def true_cost(world: World, cell_size: float = 4.0, truth: str | Truth | None = None) -> np.ndarray:
     """The hidden true cost of ``world`` on cells of ``cell_size`` metres.
 
     Parameters
@@ -130,17 +365,24 @@ def true_cost(
     world : World
     cell_size : float
         Cell edge, metres; a whole multiple of the world resolution that divides the map.
-    config : TrueCostConfig, optional
+    truth : {"calibrated", "handset"}, TrueCostConfig or CalibratedTruth, optional
+        Which truth: the calibrated one (None, the default) or the hand-set formula, by name or
+        with its settings.
 
     Returns
     -------
     (R, C) float64
-        Cost per metre of travel, exactly 1 on flat bare ground, ``inf`` where impassable.
+        Cost per metre of travel, 1 on flat open ground, ``inf`` where impassable.
 
     Examples
     --------
     >>> w = World(elevation=np.zeros((16, 16)), resolution=0.5)
-    >>> true_cost(w, cell_size=4.0).tolist()
+    >>> true_cost(w, 4.0, "handset").tolist()
+    [[1.0, 1.0], [1.0, 1.0]]
+    >>> true_cost(w, 4.0).tolist()
     [[1.0, 1.0], [1.0, 1.0]]
     """
-    return cost_from_stats(cell_stats(world, cell_size), config)
+    model = truth_named(truth)
+    if isinstance(model, TrueCostConfig):
+        return cost_from_stats(cell_stats(world, cell_size), model)
+    return calibrated_truth(world, cell_size, model).cost

@@ -33,11 +33,18 @@ import textwrap
 import types
 import typing
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any
 
 from learch.errors import InputError
 
-__all__ = ["add_config_options", "config_from_args", "field_docs"]
+__all__ = [
+    "add_config_options",
+    "add_truth_options",
+    "config_from_args",
+    "field_docs",
+    "truth_from_args",
+]
 
 _DEST = "config:"
 _RAD = re.compile(r",\s*rad\b")
@@ -238,3 +245,31 @@ def config_from_args(args: argparse.Namespace, cls: type, base: Any = None) -> A
     except TypeError as exc:
         raise InputError(f"{cls.__name__}: {exc}") from None
     return _build(cls, base, _changes(args), "")
+
+
+def add_truth_options(parser: argparse.ArgumentParser) -> None:
+    """Add ``--truth`` and ``--calibration``: which hidden true cost, from which calibration."""
+    from learch.names import TRUTHS
+
+    parser.add_argument(
+        "--truth",
+        choices=TRUTHS,
+        default="calibrated",
+        help="hidden true cost: calibrated from the robot's calibration, or the hand-set "
+        "formula of earlier results (calibrated)",
+    )
+    parser.add_argument(
+        "--calibration",
+        type=Path,
+        default=None,
+        metavar="C.json",
+        help="the robot's calibration behind the calibrated truth (the bundled one)",
+    )
+
+
+def truth_from_args(args: argparse.Namespace) -> Any:
+    """The true cost chosen by :func:`add_truth_options`' options (its calibration checked)."""
+    from learch.terrain.truecost import truth_named
+
+    calibration = None if args.calibration is None else str(args.calibration)
+    return truth_named(args.truth, calibration)

@@ -13,6 +13,7 @@ import argparse
 import logging
 from pathlib import Path
 
+from sim.cli._options import add_truth_options, truth_from_args
 from sim.cli._outputs import add_output_options
 
 log = logging.getLogger(__name__)
@@ -65,6 +66,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="none",
         help="none: exact optima of the true cost; human: seeded human-like imperfection",
     )
+    add_truth_options(gen)
     add_output_options(
         gen,
         required=True,
@@ -90,6 +92,7 @@ def generate(args: argparse.Namespace) -> int:
     seed = check_seed(args.seed, "--seed")
     n = check_count(args.n, "--n", limit=MAX_DEMOS)
     out = check_output_file(args.out, args.world, args.force)
+    truth = truth_from_args(args)
     worlds = [load_world(path) for path in args.world]
     check_unique_ids([w.world_id for w in worlds], "--world", args.world)
     counts = [n // len(worlds) + (i < n % len(worlds)) for i in range(len(worlds))]
@@ -108,6 +111,7 @@ def generate(args: argparse.Namespace) -> int:
             args.cell_size,
             noise=noise,
             min_separation_m=args.min_separation,
+            truth=truth,
         )
         log.info("%s: %d demonstrations", world.world_id, count)
     save_geojson(demos, out)

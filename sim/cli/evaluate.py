@@ -25,6 +25,7 @@ from pathlib import Path
 from learch.errors import InputError
 from learch.names import FEATURE_SPACES
 from sim.cli._checks import check_workers, parse_xy, read_tracks
+from sim.cli._options import add_truth_options, truth_from_args
 from sim.cli._outputs import (
     add_output_options,
     check_output_file,
@@ -90,6 +91,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--n-boot", type=int, default=2000, help=f"bootstrap resamples, 1 to {MAX_BOOTSTRAP} (2000)"
     )
     p.add_argument("--workers", type=int, default=None, help="planner threads (default: all)")
+    add_truth_options(p)
     p.set_defaults(func=run_evaluate)
 
     q = subparsers.add_parser(
@@ -117,6 +119,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help="refuse a model trained on another feature space",
     )
+    add_truth_options(q)
     q.set_defaults(func=run_plan)
 
 
@@ -176,6 +179,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     workers = check_workers(args.workers)
     inputs = [*args.model, *args.world, args.demos]
     check_run_folder(args.out, inputs, args.force)
+    truth = truth_from_args(args)
     names = _model_names(args.model)
     models = [_load_model(folder, args.features) for folder in args.model]
     worlds = _load_worlds(args.world)
@@ -194,6 +198,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
                     seed=seed,
                     n_boot=n_boot,
                     workers=workers,
+                    truth=truth,
                 )
             except BadModelError:
                 raise
@@ -277,12 +282,13 @@ def run_plan(args: argparse.Namespace) -> int:
 
     start, goal = parse_xy(args.start, "--start"), parse_xy(args.goal, "--goal")
     out = check_output_file(args.out, (args.model, args.world), args.force)
+    truth_model = truth_from_args(args)
     model = _load_model(args.model, args.features)
     world = load_world(args.world)
     h = model.cell_size
     cost = np.asarray(model.world_cost(world), dtype=np.float64)
     check_costs(cost, args.model, world)
-    truth = np.asarray(true_cost(world, h))
+    truth = np.asarray(true_cost(world, h, truth_model))
     x0, y0 = world.origin
     x1, y1 = x0 + cost.shape[1] * h, y0 + cost.shape[0] * h
     cells = []

@@ -5,9 +5,12 @@ import numpy as np
 import pytest
 
 from learch.errors import InputError
+from learch.names import TRUTHS
 from learch.terrain.cells import cell_stats
 from learch.terrain.truecost import TrueCostConfig, cost_from_stats, true_cost
 from learch.world.world import World
+
+HANDSET = "handset"
 
 
 def _tilted(deg, shape=(32, 32), res=0.5):
@@ -23,20 +26,21 @@ def _stats(**fields):
 
 
 def test_flat_open_ground_costs_one():
-    cost = true_cost(World(elevation=np.zeros((40, 24))), cell_size=4.0)
-    assert cost.shape == (5, 3) and np.all(cost == 1.0)
+    for truth in TRUTHS:
+        cost = true_cost(World(elevation=np.zeros((40, 24))), 4.0, truth)
+        assert cost.shape == (5, 3) and np.all(cost == 1.0)
 
 
-def test_slope_term_and_limit():
+def test_handset_slope_term_and_limit():
     cfg = TrueCostConfig()
-    cost = true_cost(_tilted(20.0), cell_size=4.0)
+    cost = true_cost(_tilted(20.0), 4.0, HANDSET)
     np.testing.assert_allclose(cost, 1.0 + cfg.slope_weight * (20.0 / 30.0) ** 2, rtol=1e-9)
-    assert np.all(np.isinf(true_cost(_tilted(31.0), cell_size=4.0)))
+    assert np.all(np.isinf(true_cost(_tilted(31.0), 4.0, HANDSET)))
     steeper = true_cost(_tilted(31.0), 4.0, TrueCostConfig(max_slope=math.radians(35)))
     np.testing.assert_allclose(steeper, 1.0 + 4.0 * (31.0 / 35.0) ** 2, rtol=1e-9)
 
 
-def test_formula_by_hand():
+def test_handset_formula_by_hand():
     stats = _stats(
         slope=[[0.0, math.radians(15), 0.0]],
         rock_height_max=[[0.25, 0.0, 1.5]],
@@ -53,17 +57,17 @@ def test_formula_by_hand():
     assert loose[0, 2] == pytest.approx(1.0 + 4.0 * 0.2 * 2.0 + 3.0 * 1.0 * 0.5)
 
 
-def test_rocks_and_vegetation_raise_cost_locally():
+def test_handset_rocks_and_vegetation_raise_cost_locally():
     flat = np.zeros((32, 32))
     low = World(
         elevation=flat, rock_xy=[[2.0, 2.0]], rock_radius=[1.0], rock_height=[0.4], rock_seed=[7]
     )
     tall = low.replace(rock_height=[1.1])
-    cost = true_cost(low, 4.0)
+    cost = true_cost(low, 4.0, HANDSET)
     stats = cell_stats(low, 4.0)
     assert cost[0, 0] == pytest.approx(1.0 + 4.0 * stats.rock_cover[0, 0] * 0.8)
     assert cost[0, 0] > 1.0 and np.all(cost.ravel()[1:] == 1.0)
-    assert np.isinf(true_cost(tall, 4.0)[0, 0])
+    assert np.isinf(true_cost(tall, 4.0, HANDSET)[0, 0])
 
     def veg(density):
         return World(
@@ -74,12 +78,12 @@ def test_rocks_and_vegetation_raise_cost_locally():
             plant_density=[density],
         )
 
-    sparse, dense = true_cost(veg(0.3), 4.0), true_cost(veg(0.9), 4.0)
+    sparse, dense = true_cost(veg(0.3), 4.0, HANDSET), true_cost(veg(0.9), 4.0, HANDSET)
     assert np.all(dense >= sparse) and dense.max() > sparse.max() > 1.0
     assert np.all(np.isfinite(dense))
 
 
-def test_passable_costs_are_bounded():
+def test_handset_passable_costs_are_bounded():
     rng = np.random.default_rng(0)
     stats = _stats(
         slope=rng.uniform(0, 0.6, (1, 3)),

@@ -1,0 +1,175 @@
+"""The calibrated truth: impassable where the robot cannot get across, time factors elsewhere."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from learch.errors import InputError
+from learch.terrain.calibration import Curve, Limit, RobotCalibration
+from learch.terrain.truecost import (
+    BLOCK_REASONS,
+    CalibratedTruth,
+    TrueCostConfig,
+    calibrated_truth,
+    true_cost,
+    truth_named,
+)
+from learch.world.world import World
+
+RES, CELL = 0.5, 4.0
+
+
+def _calibration(slope=None, vegetation=None, roughness=None, **limits) -> RobotCalibration:
+    values = {
+        "climb_deg": 30.0,
+        "descend_deg": 35.0,
+        "cross_deg": 32.0,
+        "step_m": 0.15,
+        "rock_m": 0.2,
+        "vegetation_n": 500.0,
+    } | limits
+    flat = Curve(np.array([0.0, 1e5]), np.ones(2), np.ones(2))
+    return RobotCalibration(
+        robot="husky",
+        robot_sha256="0" * 64,
+        limits={k: Limit(v, v + 0.5, "stuck") for k, v in values.items()},
+        curves={
+            "slope": slope or Curve(np.array([-80.0, 80.0]), np.ones(2), np.ones(2)),
+            "roughness": roughness or Curve(np.array([0.0, 2.0]), np.ones(2), np.ones(2)),
+            "vegetation": vegetation or flat,
+        },
+        flat_speed=1.0,
+        flat_energy=30.0,
+    )
+
+
+def _truth(**kwargs) -> CalibratedTruth:
+    return CalibratedTruth(calibration=_calibration(**kwargs))
+
+
+def _tilted(deg: float, n: int = 32) -> World:
+    y = (np.arange(n) + 0.5) * RES
+    return World(np.repeat(math.tan(math.radians(deg)) * y[:, None], n, axis=1), resolution=RES)
+
+
+def test_flat_open_ground_costs_one_and_is_passable():
+    m = calibrated_truth(World(np.zeros((32, 24)), resolution=RES), CELL, _truth())
+    assert m.cost.shape == (4, 3) and np.all(m.cost == 1.0)
+    assert np.all(m.reason == 0) and np.all(m.free == 1.0)
+
+
+@pytest.mark.parametrize("deg", [5.0, 15.0, 25.0])
+def test_an_odd_slope_curve_averages_out_over_headings(deg):
+    # time factor 1 + sigma / 100: uphill slower, downhill faster by as much; the headings
+    # average to exactly 1 on any plane within the limits
+    odd = Curve(np.array([-80.0, 80.0]), np.array([0.2, 1.8]), np.ones(2))
+    m = calibrated_truth(_tilted(deg), CELL, _truth(slope=odd))
+    np.testing.assert_allclose(m.cost, 1.0, atol=1e-12)
+
+
+def test_an_even_slope_curve_costs_the_heading_mean():
+    # time factor 1 + |sigma| / 10 (degrees): the mean over headings of |atan(tan t cos phi)|
+    even = Curve(np.array([-80.0, 0.0, 80.0]), np.array([9.0, 1.0, 9.0]), np.ones(3))
+    deg = 20.0
+    m = calibrated_truth(_tilted(deg), CELL, _truth(slope=even))
+    phi = (np.arange(16) + 0.5) * 2 * np.pi / 16
+    along = np.degrees(np.abs(np.arctan(math.tan(math.radians(deg)) * np.cos(phi))))
+    np.testing.assert_allclose(m.cost, 1.0 + along.mean() / 10.0, rtol=1e-9)
+
+
+def test_a_slope_over_the_least_limit_is_impassable_at_every_heading():
+    # 31 deg is within climb (30 is not) ... the least of climb, descent and cross decides
+    m = calibrated_truth(_tilted(31.0), CELL, _truth())
+    assert np.all(np.isinf(m.cost))
+    assert np.all(m.reason == BLOCK_REASONS.index("slope"))
+    ok = calibrated_truth(_tilted(31.0), CELL, _truth(climb_deg=33.0))
+    assert np.all(np.isfinite(ok.cost))
+
+
+def _rocks(xy, height=0.5, radius=0.4) -> World:
+    xy = np.asarray(xy, dtype=float)
+    n = len(xy)
+    return World(
+        np.zeros((16, 16)),
+        resolution=RES,
+        rock_xy=xy,
+        rock_radius=np.full(n, radius),
+        rock_height=np.full(n, height),
+        rock_seed=np.arange(n),
+    )
+
+
+def test_a_rock_the_robot_can_get_round_leaves_its_cell_passable():
+    m = calibrated_truth(_rocks([[2.0, 2.0]]), CELL, _truth())
+    assert np.isfinite(m.cost[0, 0]) and m.cost[0, 0] > 1.0  # the detour round it
+    assert m.free[0, 0] < 1.0 and np.all(m.cost.ravel()[1:] == 1.0)
+
+
+def test_a_wall_of_rocks_across_a_cell_blocks_it():
+    wall = [[x, 2.0] for x in np.arange(0.25, 4.0, 0.5)]
+    m = calibrated_truth(_rocks(wall), CELL, _truth())
+    assert np.isinf(m.cost[0, 0]) and m.reason[0, 0] == BLOCK_REASONS.index("rock")
+    low = calibrated_truth(_rocks(wall, height=0.15), CELL, _truth())
+    assert np.isfinite(low.cost[0, 0])  # rocks under the limit are driven over
+
+
+def _shrub(density: float, n: int = 16) -> World:
+    return World(
+        np.zeros((n, n)),
+        resolution=RES,
+        plant_xy=[[n * RES / 2, n * RES / 2]],
+        plant_radius=[20.0],
+        plant_height=[1.0],
+        plant_density=[density],
+    )
+
+
+def test_vegetation_costs_its_measured_time_and_blocks_beyond_the_limit():
+    curve = Curve(np.array([0.0, 1000.0]), np.array([1.0, 5.0]), np.ones(2))
+    m = calibrated_truth(_shrub(0.25), CELL, _truth(vegetation=curve))  # 250 N everywhere
+    np.testing.assert_allclose(m.cost, 1.0 + 4.0 * 250.0 / 1000.0, rtol=1e-9)
+    dense = calibrated_truth(_shrub(0.6), CELL, _truth(vegetation=curve))  # 600 N > 500 N
+    assert np.all(np.isinf(dense.cost))
+    assert np.all(dense.reason == BLOCK_REASONS.index("vegetation"))
+
+
+def test_hazards_that_only_block_together_are_cut():
+    w = _rocks([[x, 2.0] for x in np.arange(0.25, 2.0, 0.5)])
+    # the rocks close the west half of a line across the cell, a steep bank the east half
+    z = np.zeros((16, 16))
+    z[3:5, 4:8] = np.array([0.0, 1.0])[:, None]  # 45 deg over the rows 3-4, columns 4-7
+    w = w.replace(elevation=z)
+    m = calibrated_truth(w, CELL, _truth())
+    assert np.isinf(m.cost[0, 0])
+    assert BLOCK_REASONS[m.reason[0, 0]] == "cut"
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(0.0, 0.45), st.floats(0.0, 0.45))
+def test_denser_vegetation_never_costs_less(a, b):
+    curve = Curve(np.array([0.0, 200.0, 1000.0]), np.array([1.0, 1.5, 5.0]), np.ones(3))
+    lo, hi = sorted((a, b))
+    c_lo = calibrated_truth(_shrub(lo), CELL, _truth(vegetation=curve)).cost
+    c_hi = calibrated_truth(_shrub(hi), CELL, _truth(vegetation=curve)).cost
+    assert np.all(c_hi >= c_lo)
+
+
+def test_truths_by_name_and_their_refusals(tmp_path):
+    assert isinstance(truth_named("handset"), TrueCostConfig)
+    assert isinstance(truth_named(None), CalibratedTruth)
+    with pytest.raises(InputError, match="truth must be one of"):
+        truth_named("guessed")
+    with pytest.raises(InputError, match="not to handset"):
+        truth_named("handset", "robot.json")
+    with pytest.raises(InputError, match="does not exist"):
+        truth_named("calibrated", str(tmp_path / "missing.json"))
+    with pytest.raises(InputError, match="limit_margin"):
+        CalibratedTruth(limit_margin=0.0)
+
+
+def test_the_bundled_calibration_gives_flat_ground_one():
+    cost = true_cost(World(np.zeros((16, 16)), resolution=RES), CELL)
+    assert np.all(cost == 1.0)
