@@ -9,7 +9,14 @@ report, the figures and the rerun recording comes from here.
 
 from __future__ import annotations
 
-__all__ = ["TRACE_KEYS", "VERDICTS", "VERDICT_COLOURS", "verdict_hex"]
+__all__ = [
+    "FAILURE_CLASSES",
+    "FAILURE_COLOURS",
+    "TRACE_KEYS",
+    "VERDICTS",
+    "VERDICT_COLOURS",
+    "verdict_hex",
+]
 
 VERDICTS = ("reached", "stuck", "flipped", "timeout", "left_map", "unstable", "error")
 """Every verdict a rollout can carry, in the order tables list them. ``error`` is given only to a
@@ -28,6 +35,18 @@ VERDICT_COLOURS: dict[str, tuple[int, int, int]] = {
     "error": (128, 128, 128),
 }
 """RGB colour (0–255) of each verdict, in figures, recordings and the verdict log alike."""
+
+FAILURE_CLASSES = ("start", "vegetation", "slope", "rock", "control")
+"""Why a rollout failed (:func:`sim.failures.explain_failure`), in the order tables list them."""
+
+FAILURE_COLOURS = {
+    "start": "#808080",
+    "vegetation": "#2ca02c",
+    "slope": "#d62728",
+    "rock": "#1f77b4",
+    "control": "#ff7f0e",
+}
+"""The colour of each failure class in the failure maps."""
 
 
 def verdict_hex(verdict: str) -> str:

@@ -158,6 +158,7 @@ def run_demo(
     """
     from learch.fileio import write_json
     from learch.planning.planner import cells_to_polyline
+    from sim.failures import explain_failures, write_failure_maps
     from sim.report import summarize_rollouts, write_report
     from sim.scene import export_scene
 
@@ -190,6 +191,7 @@ def run_demo(
     clock.lap("drive")
 
     rollouts = {name: [r for _, r in pairs] for name, pairs in driven.items()}
+    failures = explain_failures(test_worlds, test_demos, driven, _failure_truth(config))
     metrics: dict[str, Any] = {
         "config": config.to_dict(),
         "worlds": {
@@ -202,10 +204,20 @@ def run_demo(
         "rollouts": {
             name: [{"demo": i, **r.to_json()} for i, r in pairs] for name, pairs in driven.items()
         },
+        "failures": failures,
         "training": result.training(),
         "environment": numeric_environment(),
     }
     metrics["figures"] = write_figures(out, test_worlds[0], result, driven, config)
+    metrics["figures"] += write_failure_maps(
+        out,
+        test_worlds,
+        result.true_costs,
+        test_demos,
+        driven,
+        failures.get(EXPERT, []),
+        config.cell_size,
+    )
     metrics["recording"] = write_recording(out, test_worlds[0], result, paths, driven, config)
     (out / "scene").mkdir()
     metrics["scene"] = str(export_scene(test_worlds[0], out / "scene").relative_to(out))
@@ -215,6 +227,14 @@ def run_demo(
     write_report(out, metrics)
     log.info("stage timings: %s", metrics["timings"])
     return metrics
+
+
+def _failure_truth(config: DemoConfig) -> Any:
+    """The calibrated truth whose limits explain failures (the bundled one under ``handset``)."""
+    from learch.terrain.truecost import CalibratedTruth
+
+    truth = config.truth_model()
+    return truth if isinstance(truth, CalibratedTruth) else CalibratedTruth()
 
 
 def _on_world(world, demos: Sequence, pairs: Sequence, limit: int | None = None) -> list:

@@ -35,7 +35,7 @@ from typing import Any
 from learch.errors import InputError
 from learch.evaluation.metrics import METRICS, summarize
 from learch.fileio import write_text
-from sim.outcomes import VERDICTS
+from sim.outcomes import FAILURE_CLASSES, VERDICTS
 
 METRIC_TITLES = {
     "precision": "precision",
@@ -339,6 +339,38 @@ def recording_lines(metrics: Mapping[str, Any], run_dir: Path) -> list[str]:
     ]
 
 
+def failure_lines(metrics: Mapping[str, Any]) -> list[str]:
+    """Failed rollouts by class (:mod:`sim.failures`) per cost function, and the expert's one
+    by one, each with where it ended (marked on the ``failures_<world>.png`` maps)."""
+    failures = metrics.get("failures")
+    if not isinstance(failures, Mapping) or not failures:
+        return ["No failure analysis in this run."]
+    seen = {str(f.get("class")) for rows in failures.values() for f in rows}
+    classes = [*FAILURE_CLASSES, *sorted(seen - set(FAILURE_CLASSES))]
+    rows = []
+    for planner, found in failures.items():
+        counts = {c: sum(f.get("class") == c for f in found) for c in classes}
+        rows.append(
+            [planner, format_number(len(found))] + [format_number(counts[c]) for c in classes]
+        )
+    lines = [
+        "Each failed rollout is classed by the hazard found within 1.5 m of where it ended, "
+        "against the robot's calibrated limits: `start` (failed within 1 s, set down where it "
+        "cannot stand), `vegetation`, `slope`, `rock` (at 90 % of a limit or more), or "
+        "`control` (the ground there is within the limits).",
+        "",
+        *_table(["cost function", "failed", *classes], rows),
+    ]
+    expert = failures.get("expert") or []
+    if expert:
+        lines += ["", "The expert's failures (maps: `failures_<world>.png`):", ""]
+        lines += [
+            f"- demo {f.get('demo')} on {f.get('world')}: **{f.get('class')}**, {f.get('detail')}"
+            for f in expert
+        ]
+    return lines
+
+
 def render_report(metrics: Mapping[str, Any], run_dir: str | os.PathLike = ".") -> str:
     """The markdown of ``report.md`` for ``metrics`` (the ``metrics.json`` schema)."""
     if not isinstance(metrics, Mapping):
@@ -348,6 +380,7 @@ def render_report(metrics: Mapping[str, Any], run_dir: str | os.PathLike = ".") 
         ("Configuration", configuration_lines(metrics)),
         ("Learning metrics", learning_lines(metrics)),
         ("Traversal verdicts by cost function", traversal_lines(metrics)),
+        ("Failures explained", failure_lines(metrics)),
         ("Figures", figure_lines(metrics, run_dir)),
         ("Recording", recording_lines(metrics, run_dir)),
         ("Stage timings", timing_lines(metrics)),

@@ -66,14 +66,17 @@ from learch.world.world import World
 
 __all__ = [
     "BLOCK_REASONS",
+    "SIDES",
     "CalibratedTruth",
     "TrueCostConfig",
     "TruthMap",
     "calibrated_truth",
     "cost_from_stats",
+    "crossing_sides",
     "default_calibration",
     "true_cost",
     "truth_named",
+    "vegetation_limit",
 ]
 
 
@@ -188,6 +191,9 @@ class CalibratedTruth:
     """Half the robot's width, wheels included, m: blocked ground is inflated by it."""
     limit_margin: float = 1.0
     """Share of each measured limit the truth allows (1: the limit itself), in (0, 1]."""
+    around_m: float = 1.0
+    """How far beyond a cell the robot may go round what blocks it, m: the window whose
+    crossing decides the cell reaches this far (the local planner's corridor reaches 3 m)."""
 
     def __post_init__(self) -> None:
         if self.calibration is not None and not isinstance(self.calibration, RobotCalibration):
@@ -196,6 +202,8 @@ class CalibratedTruth:
             )
         if not (math.isfinite(self.half_width) and self.half_width >= 0):
             raise InputError(f"half_width must be a finite number >= 0 m, got {self.half_width}")
+        if not (math.isfinite(self.around_m) and 0.0 <= self.around_m <= 10.0):
+            raise InputError(f"around_m must be a length in [0, 10] m, got {self.around_m!r}")
         if not 0.0 < self.limit_margin <= 1.0:
             raise InputError(f"limit_margin must lie in (0, 1], got {self.limit_margin!r}")
 
@@ -243,29 +251,65 @@ class TruthMap:
     """The roughness term: time factor at the cell's roughness."""
     vegetation_time: np.ndarray
     """The vegetation term: mean time factor of the vegetation on the cell's free samples."""
+    sides: np.ndarray
+    """(R, C) int64, the sides (bit mask over :data:`SIDES`) that the free region touching the
+    most of them touches; a cell is passable where it touches all four (15)."""
     sample_blocked: np.ndarray
     """(H, W) bool, samples where the robot's centre cannot stand (hazards inflated)."""
     sample_slope_deg: np.ndarray
     """(H, W) float64, the ground's slope at each sample (central differences), degrees."""
 
 
-def _crossable(free: np.ndarray, k: int) -> np.ndarray:
-    """Cells whose free samples hold one 4-connected region touching all four of their sides."""
-    b = blocks(free, k)  # (R, C, k k)
-    rows, cols = b.shape[:2]
-    stack = b.reshape(rows * cols, k, k)
+SIDES = ("south", "north", "west", "east")
+"""The sides of a cell, in the bit order of :attr:`TruthMap.sides` (bit 0: south)."""
+
+
+def crossing_sides(free: np.ndarray, k: int, margin: int = 0) -> np.ndarray:
+    """Per cell, the sides of its window touched by the one 4-connected region of ``free``
+    samples in the window that touches the most of them: a bit mask over :data:`SIDES`,
+    ``(R, C)`` int64 (15: all four).
+
+    A cell's window is its ``k x k`` samples and ``margin`` samples more on every side (beyond
+    the map's edge, the edge sample repeated); regions do not link across windows.
+    """
+    rows, cols = free.shape[0] // k, free.shape[1] // k
+    n = k + 2 * margin
+    padded = np.pad(np.asarray(free, dtype=bool), margin, mode="edge")
+    windows = np.lib.stride_tricks.sliding_window_view(padded, (n, n))[::k, ::k][:rows, :cols]
+    stack = np.ascontiguousarray(windows).reshape(rows * cols, n, n)
     structure = np.zeros((3, 3, 3), dtype=bool)
-    structure[1] = ndimage.generate_binary_structure(2, 1)  # no links between cells
-    labels, n = ndimage.label(stack, structure=structure)
-    touch = np.ones(n + 1, dtype=bool)
-    for side in (labels[:, 0, :], labels[:, -1, :], labels[:, :, 0], labels[:, :, -1]):
-        touch &= np.bincount(side.ravel(), minlength=n + 1) > 0
-    touch[0] = False
-    cell_of = np.zeros(n + 1, dtype=np.int64)
-    cell_of[labels.ravel()] = np.repeat(np.arange(rows * cols), k * k)
-    ok = np.zeros(rows * cols, dtype=bool)
-    ok[cell_of[np.flatnonzero(touch)]] = True
-    return ok.reshape(rows, cols)
+    structure[1] = ndimage.generate_binary_structure(2, 1)  # no links between windows
+    labels, count = ndimage.label(stack, structure=structure)
+    mask = np.zeros(count + 1, dtype=np.int64)
+    for bit, side in enumerate(
+        (labels[:, 0, :], labels[:, -1, :], labels[:, :, 0], labels[:, :, -1])
+    ):
+        mask |= (np.bincount(side.ravel(), minlength=count + 1) > 0).astype(np.int64) << bit
+    mask[0] = 0
+    touched = np.array([bin(m).count("1") for m in range(16)])[mask]
+    window_of = np.zeros(count + 1, dtype=np.int64)
+    window_of[labels.ravel()] = np.repeat(np.arange(rows * cols), n * n)
+    best = np.zeros(rows * cols, dtype=np.int64)  # the most sides first, then the larger mask
+    np.maximum.at(best, window_of[1:], 16 * touched[1:] + mask[1:])
+    return (best % 16).reshape(rows, cols)
+
+
+def vegetation_limit(calibration: RobotCalibration, slope_deg: np.ndarray) -> np.ndarray:
+    """The vegetation resistance (N) the robot pushes through uphill on ``slope_deg`` (deg).
+
+    On flat ground it is the calibrated ``vegetation_n``; at the climb limit ``θ_c`` nothing is
+    left. In between, the wheels' Coulomb traction on a slope ``σ``, ``m g (μ cos σ - sin σ)``
+    with ``μ = tan θ_c`` (the climb limit read as the friction angle), scales it by
+    ``sin(θ_c - σ) / sin θ_c``.
+
+    >>> cal_like = type("C", (), {"limit": lambda self, n: {"climb_deg": 30.0,
+    ...                                                      "vegetation_n": 600.0}[n]})()
+    >>> vegetation_limit(cal_like, np.array([0.0, 30.0, 40.0])).round(6).tolist()
+    [600.0, 0.0, 0.0]
+    """
+    climb = math.radians(calibration.limit("climb_deg"))
+    sigma = np.radians(np.clip(slope_deg, 0.0, math.degrees(climb)))
+    return calibration.limit("vegetation_n") * np.sin(climb - sigma) / math.sin(climb)
 
 
 def calibrated_truth(
@@ -287,8 +331,9 @@ def calibrated_truth(
     hazards = {
         "slope": slope_deg > lim["slope_deg"],
         "rock": layers.rock_height > lim["rock_m"],
-        "vegetation": resistance > lim["vegetation_n"],
+        "vegetation": resistance > truth.limit_margin * vegetation_limit(cal, slope_deg),
     }
+    margin = round(truth.around_m / res)
     reach = math.ceil(truth.half_width / res - 1e-9)
     grow = np.ones((2 * reach + 1,) * 2, dtype=bool) if reach else None
 
@@ -297,10 +342,11 @@ def calibrated_truth(
 
     blocked = inflate(hazards["slope"] | hazards["rock"] | hazards["vegetation"])
     free = ~blocked
-    passable = _crossable(free, k)
+    sides = crossing_sides(free, k, margin)
+    passable = sides == 15
     reason = np.zeros((rows, cols), dtype=np.int8)
     for code, name in enumerate(BLOCK_REASONS[1:4], start=1):
-        alone = ~_crossable(~inflate(hazards[name]), k)
+        alone = crossing_sides(~inflate(hazards[name]), k, margin) != 15
         reason[alone & ~passable & (reason == 0)] = code
     reason[~passable & (reason == 0)] = BLOCK_REASONS.index("cut")
 
@@ -326,6 +372,7 @@ def calibrated_truth(
         slope_time=slope_time,
         roughness_time=roughness_time,
         vegetation_time=vegetation_time,
+        sides=sides,
         sample_blocked=blocked,
         sample_slope_deg=slope_deg,
     )

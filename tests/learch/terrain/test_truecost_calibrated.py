@@ -108,12 +108,22 @@ def test_a_rock_the_robot_can_get_round_leaves_its_cell_passable():
     assert m.free[0, 0] < 1.0 and np.all(m.cost.ravel()[1:] == 1.0)
 
 
-def test_a_wall_of_rocks_across_a_cell_blocks_it():
-    wall = [[x, 2.0] for x in np.arange(0.25, 4.0, 0.5)]
+def test_a_wall_of_rocks_across_a_cell_blocks_it_unless_it_ends_near_enough_to_go_round():
+    wall = [[x, 2.0] for x in np.arange(0.25, 8.0, 0.5)]  # across the whole map
     m = calibrated_truth(_rocks(wall), CELL, _truth())
-    assert np.isinf(m.cost[0, 0]) and m.reason[0, 0] == BLOCK_REASONS.index("rock")
+    assert np.all(np.isinf(m.cost[0])) and np.all(m.reason[0] == BLOCK_REASONS.index("rock"))
+    assert np.all(np.isfinite(m.cost[1]))
     low = calibrated_truth(_rocks(wall, height=0.15), CELL, _truth())
-    assert np.isfinite(low.cost[0, 0])  # rocks under the limit are driven over
+    assert np.all(np.isfinite(low.cost))  # rocks under the limit are driven over
+    # a wall across one cell only, open 0.5 m beyond its east side: the robot goes round it
+    short = calibrated_truth(
+        _rocks(wall[:7]),
+        CELL,
+        _truth(),
+    )
+    assert np.isfinite(short.cost[0, 0]) and short.cost[0, 0] > 1.0
+    closed = calibrated_truth(_rocks(wall[:7]), CELL, CalibratedTruth(_calibration(), around_m=0))
+    assert np.isinf(closed.cost[0, 0])
 
 
 def _shrub(density: float, n: int = 16) -> World:
