@@ -35,6 +35,7 @@ COMMAND_MODULES = (
     "sim.cli.evaluate",
     "sim.cli.simulate",
     "sim.cli.review",
+    "sim.cli.calibrate",
     "sim.cli.demo",
 )
 """Modules that register subcommands, in the order ``--help`` lists them."""
