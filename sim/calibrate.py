@@ -248,7 +248,7 @@ def rough_world(rms_m: float, seed: int = 0) -> TestTerrain:
     over ``rms_m`` compares like with like.
 
     >>> t = rough_world(0.1, seed=3)
-    >>> z = t.world.elevation[:, 15:33]
+    >>> z = t.world.elevation[:, 14:34]  # the samples of the test section, x in (7, 17) m
     >>> round(float(np.sqrt(np.mean(z**2))), 3)
     0.1
     """
