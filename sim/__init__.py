@@ -27,6 +27,8 @@ _EXPORTS = {
     "drive_batch": "sim.batch",
     "LocalConfig": "sim.configs",
     "refine_path": "sim.local",
+    "calibrate": "sim.calibrate",
+    "CalibrationConfig": "sim.calibrate",
 }
 """Public names, imported lazily (so that ``import sim.cli`` does not pay for MuJoCo)."""
 

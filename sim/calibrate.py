@@ -43,7 +43,6 @@ calibration (apart from ``provenance["timing"]``).
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import logging
 import math
@@ -382,12 +381,12 @@ class CalibrationConfig:
         }
     )
     """Largest ``failed - passed`` each bisection stops at."""
-    slope_step: float = 5.0
+    slope_step: float = 2.5
     """Spacing of the slope curve's points, degrees (plus the two limits)."""
     roughness: tuple[float, ...] = _range(0.0, 0.2, 0.025)
     """RMS heights of the roughness curve, metres."""
     roughness_seed: int = 0
-    vegetation_points: int = 6
+    vegetation_points: int = 11
     """Points of the vegetation curve, from 0 to the vegetation limit."""
     slide_tolerance: float = 0.5
     """Largest distance across the path of a drive that passes, metres."""
@@ -413,7 +412,8 @@ class CalibrationConfig:
         for name, scan in self.scans.items():
             gap = (scan[1] - scan[0]) if len(scan) > 1 else scan[0]
             n += len(scan) + max(math.ceil(math.log2(gap / self.tolerances[name])), 0)
-        return n + len(self.roughness) + self.vegetation_points + 18
+        slopes = math.ceil(70.0 / self.slope_step) + 3  # about -35 to +35 degrees
+        return n + len(self.roughness) + self.vegetation_points + slopes
 
     def to_json(self) -> dict:
         return {
@@ -638,59 +638,78 @@ def _version() -> str:
         return "unknown"
 
 
-def replace_scans(config: CalibrationConfig, **scans) -> CalibrationConfig:
-    """``config`` with some coarse scans replaced (a small helper for tests)."""
-    return dataclasses.replace(config, scans={**config.scans, **scans})
+SLID_COLOUR = (0, 150, 210)
+"""RGB colour of ``slid`` in the figure (a verdict of the calibration only)."""
 
 
 def calibration_figure(calibration: RobotCalibration, path) -> None:
-    """Draw the limits with their scan points and the time/energy curves to a PNG at ``path``."""
+    """Draw the limits with their scan points and the time/energy curves to a PNG at ``path``.
+
+    Top row: each limit's scan and bisection points, coloured by verdict, and the bracket
+    ``[passed, failed]``. Bottom row: each curve's time factor (left axis) and energy factor
+    (right axis, logarithmic).
+    """
     from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
 
     from learch.evaluation.figures import _save
+    from sim.outcomes import VERDICT_COLOURS
+
+    def colour(verdict: str) -> tuple[float, float, float]:
+        rgb = SLID_COLOUR if verdict == "slid" else VERDICT_COLOURS.get(verdict, (128, 128, 128))
+        return tuple(c / 255 for c in rgb)
 
     fig = Figure(figsize=(15.0, 7.0), layout="constrained")
-    grid = fig.add_gridspec(2, 6)
+    grid = fig.add_gridspec(2, 6, height_ratios=(1.0, 2.2))
     scans = calibration.provenance.get("scans", {})
-    for i, (name, (what, _, _)) in enumerate(LIMITS.items()):
+    seen: set[str] = set()
+    units = {
+        "climb_deg": "slope up (deg)",
+        "descend_deg": "slope down (deg)",
+        "cross_deg": "slope across (deg)",
+        "step_m": "step up (m)",
+        "rock_m": "rock height (m)",
+        "vegetation_n": "resistance (N)",
+    }
+    for i, name in enumerate(LIMITS):
         ax = fig.add_subplot(grid[0, i])
         lim = calibration.limits[name]
-        points = scans.get(name, {}).get("points", [])
-        for p in points:
-            ok = p["passed"]
-            ax.plot(p["value"], 0.0, "o" if ok else "x", color="tab:green" if ok else "tab:red")
-            if not ok:
-                ax.annotate(
-                    p["verdict"],
-                    (p["value"], 0.0),
-                    xytext=(0, 6 + 10 * (len(p["verdict"]) % 3)),
-                    textcoords="offset points",
-                    fontsize=6,
-                    rotation=60,
-                    color="tab:red",
-                )
-        ax.axvspan(lim.passed, lim.failed, color="tab:orange", alpha=0.4)
+        for p in scans.get(name, {}).get("points", []):
+            seen.add(p["verdict"])
+            ax.plot(p["value"], 0.0, "o" if p["passed"] else "X", color=colour(p["verdict"]))
+        ax.axvspan(lim.passed, lim.failed, color="0.6", alpha=0.5, lw=0)
         ax.axvline(lim.passed, color="k", lw=0.8)
         ax.set_yticks([])
-        ax.set_ylim(-0.5, 1.0)
-        ax.set_title(f"{name}\n{lim.passed:g} ({lim.failure} at {lim.failed:g})", fontsize=8)
-        ax.set_xlabel(what, fontsize=7)
+        ax.set_ylim(-1.0, 1.0)
+        ax.set_title(f"{name} = {lim.passed:g}\n({lim.failure} at {lim.failed:g})", fontsize=9)
+        ax.set_xlabel(units.get(name, name), fontsize=8)
         ax.tick_params(labelsize=7)
+    order = ["reached", "slid", *(v for v in VERDICT_COLOURS if v != "reached")]
+    handles = [
+        Line2D([], [], ls="", marker="o" if v == "reached" else "X", color=colour(v), label=v)
+        for v in order
+        if v in seen
+    ]
+    fig.legend(handles=handles, loc="outside upper right", ncols=len(handles), fontsize=8)
     labels = {
         "slope": "along-track slope (deg, < 0 downhill)",
-        "roughness": "RMS height (m)",
+        "roughness": "RMS height about the plane (m)",
         "vegetation": "vegetation resistance (N)",
     }
     for j, (name, c) in enumerate(calibration.curves.items()):
         ax = fig.add_subplot(grid[1, 2 * j : 2 * j + 2])
-        ax.plot(c.x, c.time_factor, "o-", label="time factor")
-        ax.plot(c.x, c.energy_factor, "s-", label="energy factor")
-        ax.axhline(1.0, color="grey", lw=0.6)
+        ax.plot(c.x, c.time_factor, "o-", color="tab:blue")
+        ax.axhline(1.0, color="0.7", lw=0.6)
         ax.set_xlabel(labels.get(name, name))
-        ax.set_ylabel("per metre, relative to flat")
-        ax.legend(fontsize=8)
+        ax.set_ylabel("time per metre / flat", color="tab:blue")
+        ax.set_ylim(bottom=0.0)
+        energy = ax.twinx()
+        energy.semilogy(c.x, c.energy_factor, "s--", color="tab:red")
+        energy.set_ylabel("energy per metre / flat (log)", color="tab:red")
     fig.suptitle(
-        f"{calibration.robot}: measured limits (green passed, red failed) and curves; flat "
-        f"{calibration.flat_speed:.2f} m/s, {calibration.flat_energy:.0f} J/m"
+        f"{calibration.robot}: measured limits and curves (flat ground: "
+        f"{calibration.flat_speed:.2f} m/s, {calibration.flat_energy:.1f} J/m)",
+        x=0.02,
+        ha="left",
     )
     _save(fig, path)
