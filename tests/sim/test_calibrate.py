@@ -19,6 +19,9 @@ from sim.calibrate import (
     STEADY,
     TEST,
     CalibrationConfig,
+    DriveResult,
+    _limit_search,
+    _run_searches,
     calibrate,
     drive_test,
     rock_world,
@@ -125,8 +128,11 @@ def _without_timing(data: dict) -> dict:
 
 
 def test_tiny_calibration_is_deterministic(tmp_path):
+    from sim.workers import worker_pool
+
     first = calibrate(TINY)
-    second = calibrate(TINY)
+    with worker_pool(max_workers=2) as pool:
+        second = calibrate(TINY, executor=pool)
     assert _without_timing(first.to_json()) == _without_timing(second.to_json())
     first.save(tmp_path / "c.json")
     loaded = load_calibration(tmp_path / "c.json")
@@ -136,6 +142,52 @@ def test_tiny_calibration_is_deterministic(tmp_path):
     assert slope.x.tolist() == [-30.0, 0.0, 30.0]
     assert slope.time_factor[1] == 1.0 and slope.energy_factor[1] == 1.0
     assert loaded.provenance["drives"] > 0 and "wall_s" in loaded.provenance["timing"]
+
+
+def _fake(passes) -> callable:
+    """A drive runner for the searches: a value passes when ``passes(value)``."""
+
+    def run(requests):
+        return {
+            (k, v): DriveResult("reached" if passes(v) else "stuck", passes(v), 0.0, 1.0, 1.0)
+            for k, v in requests
+        }
+
+    return run
+
+
+def test_bisection_brackets_the_limit_within_its_tolerance():
+    searches = {"step_m": _limit_search("step_m", (0.1, 0.2, 0.3), 0.01)}
+    found = _run_searches(searches, _fake(lambda v: v <= 0.137))["step_m"]
+    lim = found["limit"]
+    assert lim.passed <= 0.137 < lim.failed and lim.margin <= 0.01
+    assert lim.failure == "stuck" and found["monotone"]
+    assert len(found["points"]) == 3 + 4  # 0.1 -> 0.0125 in four halvings
+
+
+def test_a_non_monotone_scan_is_reported():
+    searches = {"rock_m": _limit_search("rock_m", (0.1, 0.2, 0.3, 0.4), 0.05)}
+    found = _run_searches(searches, _fake(lambda v: v < 0.15 or v > 0.35))["rock_m"]
+    assert not found["monotone"] and found["passed_above_failure"] == [0.4]
+    assert found["limit"].passed == 0.1 and found["limit"].failed == 0.15
+
+
+@pytest.mark.parametrize(
+    ("passes", "words"), [(lambda v: True, "widen"), (lambda v: False, "lower")]
+)
+def test_a_scan_without_a_bracket_is_refused(passes, words):
+    searches = {"climb_deg": _limit_search("climb_deg", (10.0, 20.0), 1.0)}
+    with pytest.raises(ValueError, match=words):
+        _run_searches(searches, _fake(passes))
+
+
+def test_summary_lists_every_limit(bundled):
+    from sim.cli.calibrate import summary
+
+    text = summary(bundled)
+    for name in LIMITS:
+        assert name in text
+    assert len(text.splitlines()) <= 24
 
 
 def test_config_refuses_a_bad_scan():
