@@ -304,17 +304,25 @@ class DriveResult:
     """Time between the steady stations, seconds (NaN unless it passed)."""
     energy_j: float
     """Actuator work between the steady stations, joules (NaN unless it passed)."""
+    end_m: float = math.nan
+    """x of the robot's centre when the verdict was given, metres (where a failure happened)."""
+    top_speed: float = math.nan
+    """Highest horizontal speed of the drive, m/s (above cruise speed: sliding downhill)."""
 
     def to_json(self) -> dict:
         return {
             "verdict": self.verdict,
             "passed": self.passed,
             "offset_m": round(self.offset_m, 4),
+            "end_m": round(self.end_m, 3),
+            "top_speed_mps": round(self.top_speed, 3),
         }
 
 
 def _crossing(x: np.ndarray, values: np.ndarray, station: float) -> float:
     """``values`` interpolated at the first moment ``x`` reaches ``station``."""
+    if not np.any(x >= station):
+        return math.nan
     i = int(np.argmax(x >= station))
     if i == 0:
         return float(values[0])
@@ -341,7 +349,9 @@ def drive_test(
         x, s0, s1 = pos[:, 0], *test.steady
         t = _crossing(x, rollout.trace["t"], s1) - _crossing(x, rollout.trace["t"], s0)
         e = _crossing(x, rollout.trace["energy"], s1) - _crossing(x, rollout.trace["energy"], s0)
-    return DriveResult(verdict, passed, offset, t, e)
+    end = float(pos[-1, 0]) if len(pos) else math.nan
+    top = float(rollout.trace["speed"].max()) if len(pos) else math.nan
+    return DriveResult(verdict, passed, offset, t, e, end, top)
 
 
 def _run_one(spec: tuple) -> DriveResult:
