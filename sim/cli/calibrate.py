@@ -1,4 +1,4 @@
-"""``roughnav calibrate``: measure the robot's limits and time/energy curves in MuJoCo.
+"""``roughnav calibrate``: measure the robot's limits and time/energy curves in MuJoCo; draw them.
 
 ``roughnav calibrate [--out FILE.json] [--figure FILE.png] [--workers N] [--force]`` drives the
 robot over the test terrains of :mod:`sim.calibrate` and writes the calibration
@@ -10,10 +10,7 @@ existing output is replaced only with ``--force``, and only once the whole calib
 from __future__ import annotations
 
 import argparse
-import logging
 from pathlib import Path
-
-logger = logging.getLogger(__name__)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -86,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         if args.figure.suffix.lower() != ".png":
             raise InputError(f"--figure {args.figure}: must be a .png file")
 
-    from sim.calibrate import CalibrationConfig, calibrate, calibration_figure
+    from sim.calibrate import CalibrationConfig, calibrate
     from sim.cli._checks import progress
     from sim.workers import worker_pool
 
@@ -107,3 +104,81 @@ def run(args: argparse.Namespace) -> int:
     if args.figure is not None:
         print(f"wrote {args.figure}")
     return 0
+
+
+SLID_COLOUR = (0, 150, 210)
+"""RGB colour of ``slid`` in the figure (a verdict of the calibration only)."""
+
+
+def calibration_figure(calibration, path) -> None:
+    """Draw the limits with their scan points and the time/energy curves to a PNG at ``path``.
+
+    Top row: each limit's scan and bisection points, coloured by verdict, and the bracket
+    ``[passed, failed]``. Bottom row: each curve's time factor (left axis) and energy factor
+    (right axis, logarithmic).
+    """
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    from learch.evaluation.figures import _save
+    from learch.terrain.calibration import LIMITS
+    from sim.outcomes import VERDICT_COLOURS
+
+    def colour(verdict: str) -> tuple[float, float, float]:
+        rgb = SLID_COLOUR if verdict == "slid" else VERDICT_COLOURS.get(verdict, (128, 128, 128))
+        return tuple(c / 255 for c in rgb)
+
+    fig = Figure(figsize=(15.0, 7.0), layout="constrained")
+    grid = fig.add_gridspec(2, 6, height_ratios=(1.0, 2.2))
+    scans = calibration.provenance.get("scans", {})
+    seen: set[str] = set()
+    units = {
+        "climb_deg": "slope up (deg)",
+        "descend_deg": "slope down (deg)",
+        "cross_deg": "slope across (deg)",
+        "step_m": "step up (m)",
+        "rock_m": "rock height (m)",
+        "vegetation_n": "resistance (N)",
+    }
+    for i, name in enumerate(LIMITS):
+        ax = fig.add_subplot(grid[0, i])
+        lim = calibration.limits[name]
+        for p in scans.get(name, {}).get("points", []):
+            seen.add(p["verdict"])
+            ax.plot(p["value"], 0.0, "o" if p["passed"] else "X", color=colour(p["verdict"]))
+        ax.axvspan(lim.passed, lim.failed, color="0.6", alpha=0.5, lw=0)
+        ax.axvline(lim.passed, color="k", lw=0.8)
+        ax.set_yticks([])
+        ax.set_ylim(-1.0, 1.0)
+        ax.set_title(f"{name} = {lim.passed:g}\n({lim.failure} at {lim.failed:g})", fontsize=9)
+        ax.set_xlabel(units.get(name, name), fontsize=8)
+        ax.tick_params(labelsize=7)
+    order = ["reached", "slid", *(v for v in VERDICT_COLOURS if v != "reached")]
+    handles = [
+        Line2D([], [], ls="", marker="o" if v == "reached" else "X", color=colour(v), label=v)
+        for v in order
+        if v in seen
+    ]
+    fig.legend(handles=handles, loc="outside upper right", ncols=len(handles), fontsize=8)
+    labels = {
+        "slope": "along-track slope (deg, < 0 downhill)",
+        "roughness": "RMS height about the plane (m)",
+        "vegetation": "vegetation resistance (N)",
+    }
+    for j, (name, c) in enumerate(calibration.curves.items()):
+        ax = fig.add_subplot(grid[1, 2 * j : 2 * j + 2])
+        ax.plot(c.x, c.time_factor, "o-", color="tab:blue")
+        ax.axhline(1.0, color="0.7", lw=0.6)
+        ax.set_xlabel(labels.get(name, name))
+        ax.set_ylabel("time per metre / flat", color="tab:blue")
+        ax.set_ylim(bottom=0.0)
+        energy = ax.twinx()
+        energy.semilogy(c.x, c.energy_factor, "s--", color="tab:red")
+        energy.set_ylabel("energy per metre / flat (log)", color="tab:red")
+    fig.suptitle(
+        f"{calibration.robot}: measured limits and curves (flat ground: "
+        f"{calibration.flat_speed:.2f} m/s, {calibration.flat_energy:.1f} J/m)",
+        x=0.02,
+        ha="left",
+    )
+    _save(fig, path)

@@ -16,14 +16,16 @@ import pytest
 from learch.terrain.calibration import LIMITS, load_calibration
 from learch.terrain.vegetation import vegetation_resistance
 from sim.calibrate import (
-    STEADY,
-    TEST,
     CalibrationConfig,
     DriveResult,
     _limit_search,
     _run_searches,
     calibrate,
     drive_test,
+)
+from sim.calibration_terrains import (
+    STEADY,
+    TEST,
     rock_world,
     rough_world,
     slope_world,
@@ -188,6 +190,13 @@ def test_summary_lists_every_limit(bundled):
     for name in LIMITS:
         assert name in text
     assert len(text.splitlines()) <= 24
+
+
+def test_figure(bundled, tmp_path):
+    from sim.cli.calibrate import calibration_figure
+
+    calibration_figure(bundled, tmp_path / "c.png")
+    assert (tmp_path / "c.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_config_refuses_a_bad_scan():
