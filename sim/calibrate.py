@@ -265,6 +265,15 @@ def _run_searches(
     return done
 
 
+def _canonical(kind: str, value: float) -> Request:
+    """The one name of a drive: a curve point on a limit's terrain is that limit's drive."""
+    if kind == "slope":
+        return ("climb_deg", value) if value >= 0 else ("descend_deg", -value)
+    if kind == "vegetation":
+        return ("vegetation_n", value)
+    return (kind, value)
+
+
 def _factors(results: Iterable[DriveResult], reference: DriveResult) -> tuple[list, list]:
     times, energies = [], []
     for r in results:
@@ -303,7 +312,7 @@ def calibrate(
     cache: dict[tuple, DriveResult] = {}
 
     def run(requests: list[Request]) -> dict[Request, DriveResult]:
-        todo = sorted({r for r in requests if r not in cache})
+        todo = sorted({_canonical(*r) for r in requests} - cache.keys())
         specs = [
             (k, v, config.roughness_seed, config.drive, config.slide_tolerance) for k, v in todo
         ]
@@ -312,7 +321,7 @@ def calibrate(
             cache[request] = outcome
         if progress is not None and todo:
             progress(len(todo))
-        return {r: cache[r] for r in requests}
+        return {r: cache[_canonical(*r)] for r in requests}
 
     def curve(points: list[Request]) -> Search:
         yield points
@@ -340,30 +349,37 @@ def calibrate(
     vegetation = [round(veg_limit * i / (n - 1), 3) for i in range(n)]
     run([("slope", v) for v in slopes] + [("vegetation", v) for v in vegetation])
 
-    curves, dropped = {}, {}
+    def drove(kind: str, value: float) -> DriveResult:
+        return cache[_canonical(kind, value)]
+
+    curves, dropped, points = {}, {}, {}
     for name, values, reference in (
         ("slope", slopes, ("slope", 0.0)),
         ("roughness", list(config.roughness), ("roughness", 0.0)),
         ("vegetation", vegetation, ("vegetation", 0.0)),
     ):
-        if reference not in cache:
-            raise InputError(f"the {name} curve must start at 0")
-        ref = cache[reference]
-        kept, fails = [], []
-        for v in values:
-            result = cache[(name, v)]
-            if not result.passed:
-                fails.append(v)
-                break  # the curve spans passable values only
-            kept.append(v)
+        if 0.0 not in values:
+            raise InputError(f"the {name} curve must include 0")
+        ref = drove(*reference)
+        # Outwards from 0 on each side, up to the first value that fails: the curve spans
+        # passable values only.
+        kept, fails = [0.0], []
+        for side in (sorted(v for v in values if v < 0)[::-1], sorted(v for v in values if v > 0)):
+            for v in side:
+                if not drove(name, v).passed:
+                    fails.append(v)
+                    break
+                kept.append(v)
+        kept.sort()
         if len(kept) < 2:
             raise InputError(f"the {name} curve has fewer than 2 passable points: {kept}")
-        times, energies = _factors([cache[(name, v)] for v in kept], ref)
+        times, energies = _factors([drove(name, v) for v in kept], ref)
         curves[name] = Curve(np.array(kept), np.array(times), np.array(energies))
+        points[name] = [{"value": v, **drove(name, v).to_json()} for v in sorted(values)]
         if fails:
-            dropped[name] = {"first_failure": fails[0], "verdict": cache[(name, fails[0])].verdict}
+            dropped[name] = [{"first_failure": v, "verdict": drove(name, v).verdict} for v in fails]
 
-    flat = cache[("slope", 0.0)]
+    flat = drove("slope", 0.0)
     span = STEADY[1] - STEADY[0]
     wall = time.perf_counter() - started
     provenance = {
@@ -386,9 +402,7 @@ def calibrate(
         },
         "curves": {
             name: {
-                "points": [
-                    {"value": v, **r.to_json()} for (k, v), r in sorted(cache.items()) if k == name
-                ],
+                "points": points[name],
                 **({"stopped_at": dropped[name]} if name in dropped else {}),
             }
             for name in ("slope", "roughness", "vegetation")

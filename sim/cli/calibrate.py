@@ -95,9 +95,9 @@ def run(args: argparse.Namespace) -> int:
             calibration = calibrate(config, executor=pool, progress=step)
     finally:
         getattr(bar, "close", lambda: None)()
-    calibration.save(out)
-    if args.figure is not None:
+    if args.figure is not None:  # first: a figure that fails leaves the calibration file as it was
         calibration_figure(calibration, args.figure)
+    calibration.save(out)
     print(summary(calibration))
     timing = calibration.provenance["timing"]["wall_s"]
     print(f"{calibration.provenance['drives']} drives in {timing:.0f} s; wrote {out}")
