@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import time
 from collections.abc import Callable, Generator, Iterable
 from concurrent.futures import Executor
@@ -301,7 +302,8 @@ def calibrate(
     Returns
     -------
     RobotCalibration
-        ``provenance["timing"]`` holds the wall times; everything else is deterministic.
+        ``provenance["timing"]`` holds the wall time, the CPU count and the machine's load (1-min
+        average at the start and the end); everything else is deterministic.
     """
     import mujoco
 
@@ -309,6 +311,7 @@ def calibrate(
 
     config = CalibrationConfig() if config is None else config
     started = time.perf_counter()
+    load_before = os.getloadavg()[0]
     cache: dict[tuple, DriveResult] = {}
 
     def run(requests: list[Request]) -> dict[Request, DriveResult]:
@@ -407,7 +410,11 @@ def calibrate(
             }
             for name in ("slope", "roughness", "vegetation")
         },
-        "timing": {"wall_s": round(wall, 1)},
+        "timing": {
+            "wall_s": round(wall, 1),
+            "cpus": os.cpu_count(),
+            "load_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)],
+        },
     }
     return RobotCalibration(
         robot="husky",
