@@ -223,3 +223,45 @@ def test_start_or_goal_inside_an_impassable_area(tmp_path, world_file, trained):
     )  # fmt: skip
     assert_bad_input(result, "--start", "impassable")
     assert_only(tmp_path, names)
+
+
+def _calibration_file(folder: Path, change) -> Path:
+    from learch.terrain.calibration import DEFAULT_CALIBRATION
+
+    data = json.loads(DEFAULT_CALIBRATION.read_text())
+    change(data)
+    path = folder / "calibration.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("change", "words"),
+    [
+        (lambda d: d.update(robot="jackal"), ("jackal", "husky")),
+        (lambda d: d.update(version=7), ("version", "7")),
+        (lambda d: d["limits"]["climb_deg"].update(passed=95.0, value=95.0), ("climb_deg",)),
+        (lambda d: d["limits"]["vegetation_n"].update(failed=-1.0), ("vegetation_n",)),
+    ],
+    ids=["other-robot", "other-version", "climb-out-of-range", "vegetation-out-of-range"],
+)
+def test_a_bad_calibration_is_refused_before_any_work(world_file, tmp_path, change, words):
+    calibration = _calibration_file(tmp_path, change)
+    out = tmp_path / "d.geojson"
+    result = roughnav(
+        "demos",
+        "generate",
+        "--world",
+        str(world_file),
+        "--n",
+        "2",
+        "--min-separation",
+        "10",
+        "--calibration",
+        str(calibration),
+        "--out",
+        str(out),
+        cwd=tmp_path,
+    )
+    assert_bad_input(result, "calibration.json", *words)
+    assert not out.exists()

@@ -158,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
         chosen += [(label, *pool[i]) for i in sorted(picks)]
 
     k = round(h / worlds[0].resolution)
-    probes, skipped = [], 0
+    probes = []
     for label, wi, r, c in chosen:
         world = worlds[wi]
         truth, gradient, handset = maps[world.world_id]
@@ -166,9 +166,10 @@ def main(argv: list[str] | None = None) -> int:
         centre = np.array(world.origin) + (np.array([c, r]) + 0.5) * h
         d = np.array([math.cos(heading), math.sin(heading)])
         ends = _free_ends(truth, world, centre, d, h)
-        if ends is None:
-            skipped += 1
-            continue
+        on_free = ends is not None
+        if not on_free:
+            reach = h / 2 + LEAD_M
+            ends = np.array([centre - reach * d, centre + reach * d])
         probes.append(
             {
                 "world": world.world_id,
@@ -179,6 +180,7 @@ def main(argv: list[str] | None = None) -> int:
                 "heading_deg": math.degrees(heading) % 360.0,
                 "sides": int(truth.sides[r, c]),
                 "free": float(truth.free[r, c]),
+                "ends_free": on_free,
                 "path": ends,
             }
         )
@@ -191,10 +193,10 @@ def main(argv: list[str] | None = None) -> int:
                 p["path"] = p["path"].tolist()
     wall = time.perf_counter() - started
 
-    def score(key: str) -> dict:
+    def score(key: str, free_ends: bool = False) -> dict:
         out = {}
         for label, want in (("passable", True), ("impassable", False)):
-            group = [p for p in probes if p[key] == label]
+            group = [p for p in probes if p[key] == label and (p["ends_free"] or not free_ends)]
             right = sum((p["verdict"] == "reached") == want for p in group)
             out[label] = {
                 "cells": len(group),
@@ -221,7 +223,7 @@ def main(argv: list[str] | None = None) -> int:
         "seed": args.seed,
         "worlds": [w.world_id for w in worlds],
         "cells": len(probes),
-        "skipped": skipped,
+        "free_ends": score("truth", free_ends=True),
         "calibrated": score("truth"),
         "handset": score("handset"),
         "impassable_by_reason": by_reason,
@@ -233,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_json(args.out, result)
-    for key in ("calibrated", "handset"):
+    for key in ("calibrated", "handset", "free_ends"):
         s = result[key]
         print(
             f"{key:>10}: passable crossed {s['passable']['agree']}/{s['passable']['cells']} "
@@ -241,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{s['impassable']['agree']}/{s['impassable']['cells']} "
             f"({s['impassable']['rate']:.1%})"
         )
-    print(f"by reason: {by_reason}; skipped (no free ground to start or stop on): {skipped}")
+    print(f"by reason: {by_reason}")
     print(f"verdicts: {verdicts}")
     print(f"{len(probes)} probes in {wall:.0f} s on {args.workers} workers; wrote {args.out}")
     return 0

@@ -14,8 +14,10 @@ from learch.terrain.truecost import (
     CalibratedTruth,
     TrueCostConfig,
     calibrated_truth,
+    crossing_sides,
     true_cost,
     truth_named,
+    vegetation_limit,
 )
 from learch.world.world import World
 
@@ -183,3 +185,26 @@ def test_truths_by_name_and_their_refusals(tmp_path):
 def test_the_bundled_calibration_gives_flat_ground_one():
     cost = true_cost(World(np.zeros((16, 16)), resolution=RES), CELL)
     assert np.all(cost == 1.0)
+
+
+def test_crossing_sides_by_hand():
+    free = np.ones((4, 8), dtype=bool)
+    free[1, 0:4] = False  # a wall across the first cell, west to east
+    free[:, 6] = False  # a wall down the second cell, south to north
+    sides = crossing_sides(free, 4)
+    # bits: south 1, north 2, west 4, east 8. Cell 0: south of its wall, south west east (13);
+    # north of it, north west east (14). Cell 1: west of its wall, south north west (7); east of
+    # it, south north east (11). Each region touches three sides; on a tie the larger mask wins.
+    assert sides.tolist() == [[14, 11]]
+    wider = crossing_sides(free, 4, margin=1)  # the edge repeated beyond the map
+    # cell 0's wall ends at its east side: a window a sample wider goes round it; cell 1's wall
+    # runs across the whole map
+    assert wider[0, 0] == 15 and wider[0, 1] != 15
+
+
+def test_vegetation_the_robot_pushes_through_falls_uphill():
+    cal = _calibration(climb_deg=30.0, vegetation_n=600.0)
+    limit = vegetation_limit(cal, np.array([0.0, 10.0, 20.0, 30.0, 45.0]))
+    assert limit[0] == 600.0 and limit[-2] == pytest.approx(0.0, abs=1e-9) and limit[-1] == 0.0
+    assert np.all(np.diff(limit) <= 0)
+    np.testing.assert_allclose(limit[1], 600.0 * np.sin(np.radians(20)) / np.sin(np.radians(30)))
