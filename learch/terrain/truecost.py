@@ -12,12 +12,16 @@ decided at the scale of the robot, the world's 0.5 m samples, not only the 4 m p
    robot's length) exceeds the slope the robot passes at every heading (the least of its climb,
    descent and cross limits), where a rock's surface is taller than the tallest rock it drives
    over, or where the vegetation resistance
-   (:func:`learch.terrain.vegetation.vegetation_resistance`) exceeds what it pushes through.
+   (:func:`learch.terrain.vegetation.vegetation_resistance`) exceeds what it pushes through on
+   that ground (:func:`vegetation_limit`: the calibrated limit on flat ground, shrinking uphill
+   with the wheels' traction).
 2. Hazards are inflated by half the robot's width: the rest is where its centre can stand.
-3. A cell is **impassable** unless one 4-connected region of those free samples touches all four
-   of its sides: a local planner can then get round whatever blocks the rest of it, whichever
-   neighbour the path comes from and goes to. A partly blocked cell is therefore impassable
-   only as far as the robot cannot get round the blockage.
+3. A cell is **impassable** unless, in its *window* (the cell and ``around_m`` = 1 m beyond each
+   side: the local planner's 3 m corridor about a path through the cell's centre reaches that
+   far past a 4 m cell), one 4-connected region of free samples touches all four sides of the
+   window. The local planner can then get round whatever blocks the rest, whichever neighbour
+   the path comes from and goes to; a partly blocked cell is impassable only as far as it
+   cannot.
 4. A passable cell costs, per metre, with ``f_s``, ``f_r``, ``f_v`` the measured time factors of
    along-track slope, roughness and vegetation::
 

@@ -24,6 +24,7 @@ SECTIONS = [
     "Configuration",
     "Learning metrics",
     "Traversal verdicts by cost function",
+    "Failures explained",
     "Figures",
     "Recording",
     "Stage timings",
