@@ -61,7 +61,7 @@ from learch.experiment import (
     run_experiment,
 )
 from learch.fileio import write_json, write_text
-from learch.names import FEATURE_SPACES, RULES
+from learch.names import FEATURE_SPACES, RULES, TRUTHS
 from learch.planning.planner import cells_to_polyline
 from learch.world.aerial import render_aerial
 
@@ -383,6 +383,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--iterations", type=int, default=None, help="override the setup")
     parser.add_argument("--spaces", nargs="+", choices=FEATURE_SPACES, default=FEATURE_SPACES)
     parser.add_argument("--rules", nargs="+", choices=RULES, default=RULES)
+    parser.add_argument(
+        "--truth",
+        choices=TRUTHS,
+        default="calibrated",
+        help="hidden true cost (handset: the formula of the results before the calibration)",
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     overrides = {"train_demos": args.train_demos, "iterations": args.iterations}
@@ -390,7 +396,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = paper_config(
             args.quick, seed=args.seed, workers=args.workers, features=tuple(args.spaces),
-            rules=tuple(args.rules), **changes,
+            rules=tuple(args.rules), truth=args.truth, **changes,
         )  # fmt: skip
     except InputError as exc:
         parser.error(str(exc))
