@@ -191,7 +191,7 @@ def run_demo(
     clock.lap("drive")
 
     rollouts = {name: [r for _, r in pairs] for name, pairs in driven.items()}
-    failures = explain_failures(test_worlds, test_demos, driven, _failure_truth(config))
+    failures = explain_failures(test_worlds, test_demos, driven, failure_truth(config))
     metrics: dict[str, Any] = {
         "config": config.to_dict(),
         "worlds": {
@@ -229,7 +229,7 @@ def run_demo(
     return metrics
 
 
-def _failure_truth(config: DemoConfig) -> Any:
+def failure_truth(config: DemoConfig) -> Any:
     """The calibrated truth whose limits explain failures (the bundled one under ``handset``)."""
     from learch.terrain.truecost import CalibratedTruth
 

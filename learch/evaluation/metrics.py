@@ -230,6 +230,25 @@ def cost_ratio(
     return c_planned / c_example
 
 
+def wilson_interval(successes: int, trials: int, z: float = 1.96) -> list[float]:
+    """The Wilson score interval (95 % for ``z = 1.96``) of a success rate.
+
+    Unlike a bootstrap of 0/1 outcomes, it does not collapse to a point at 0 or 100 %.
+
+    >>> [round(v, 4) for v in wilson_interval(98, 100)]
+    [0.93, 0.9945]
+    >>> wilson_interval(0, 0)
+    [nan, nan]
+    """
+    if trials <= 0:
+        return [math.nan, math.nan]
+    p = successes / trials
+    centre = (p + z * z / (2 * trials)) / (1 + z * z / trials)
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials))
+    half /= 1 + z * z / trials
+    return [centre - half, centre + half]
+
+
 def _json_float(value: float) -> float | None:
     """A float for JSON: ``None`` stands for NaN and +-inf, which JSON cannot hold."""
     value = float(value)

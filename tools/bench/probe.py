@@ -45,6 +45,7 @@ if sys.path and Path(sys.path[0] or ".").resolve() == Path(__file__).resolve().p
 import numpy as np
 
 import sim  # noqa: F401  (pins the numeric kernels before numpy's work starts)
+from learch.evaluation.metrics import wilson_interval
 from learch.experiment.config import ExperimentConfig
 from learch.experiment.data import make_worlds
 from learch.fileio import write_json
@@ -56,16 +57,6 @@ LEAD_M = 1.0
 """Length of the drive before and beyond the cell, metres."""
 TILTED_DEG = 10.0
 """A cell whose ground plane is tilted more than this is probed along its fall line."""
-
-
-def wilson(k: int, n: int, z: float = 1.96) -> list[float]:
-    """The Wilson score 95 % interval of ``k`` successes in ``n`` trials."""
-    if n == 0:
-        return [math.nan, math.nan]
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return [centre - half, centre + half]
 
 
 def worst_heading(truth, gradient, r: int, c: int, k: int, res: float, limits: dict) -> float:
@@ -202,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
                 "cells": len(group),
                 "agree": right,
                 "rate": right / len(group) if group else math.nan,
-                "wilson95": wilson(right, len(group)),
+                "wilson95": wilson_interval(right, len(group)),
             }
         return out
 
