@@ -11,6 +11,8 @@ the world's resolution: sample ``(r, c)`` is the height at the centre of its squ
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from learch.checks import check_length
@@ -21,6 +23,7 @@ __all__ = [
     "cells_to_xy",
     "check_cell_size",
     "check_cells",
+    "disc_window",
     "first_outside",
     "inside",
     "xy_to_cells",
@@ -204,3 +207,33 @@ def first_outside(cells: np.ndarray, shape: tuple[int, int]) -> int | None:
     """
     out = np.flatnonzero(~inside(cells, shape))
     return int(out[0]) if out.size else None
+
+
+def disc_window(
+    centre: tuple[float, float],
+    radius: float,
+    resolution: float,
+    origin: tuple[float, float],
+    shape: tuple[int, int],
+) -> tuple[slice, slice, np.ndarray, np.ndarray] | None:
+    """The samples of a grid whose centres fall in a disc's bounding box, or None if none do.
+
+    Sample ``(r, c)`` has its centre at ``origin + ((c + 1/2) h, (r + 1/2) h)``. Returns the
+    row and column slices and the centres' ``ys`` and ``xs`` (m) along them.
+
+    >>> rows, cols, ys, xs = disc_window((1.0, 1.0), 0.5, 0.5, (0.0, 0.0), (4, 4))
+    >>> rows, cols, xs.tolist()
+    (slice(1, 3, None), slice(1, 3, None), [0.75, 1.25])
+    """
+    px, py = centre
+    x0, y0 = origin
+    h = resolution
+    c0 = max(math.ceil((px - radius - x0) / h - 0.5), 0)
+    c1 = min(math.floor((px + radius - x0) / h - 0.5) + 1, shape[1])
+    r0 = max(math.ceil((py - radius - y0) / h - 0.5), 0)
+    r1 = min(math.floor((py + radius - y0) / h - 0.5) + 1, shape[0])
+    if c0 >= c1 or r0 >= r1:
+        return None
+    xs = x0 + (np.arange(c0, c1) + 0.5) * h
+    ys = y0 + (np.arange(r0, r1) + 0.5) * h
+    return slice(r0, r1), slice(c0, c1), ys, xs

@@ -40,7 +40,7 @@ import numpy as np
 from scipy import ndimage
 
 from learch.errors import InputError, NoPathError
-from learch.grid import xy_to_cells
+from learch.grid import disc_window, xy_to_cells
 from learch.planning.paths import cells_to_polyline, polyline_to_cells
 from learch.planning.planner import plan
 from learch.terrain.vegetation import vegetation_resistance
@@ -54,23 +54,15 @@ logger = logging.getLogger(__name__)
 
 def _rock_clearance(world: World, config: LocalConfig, reach: float) -> np.ndarray:
     """Distance (m) from each sample to the edge of the nearest tall rock, capped at ``reach``."""
-    h = world.resolution
-    rows, cols = world.shape
-    x0, y0 = world.origin
     clearance = np.full(world.shape, reach)
     tall = world.rock_height > config.step_height
     for (px, py), radius in zip(world.rock_xy[tall], world.rock_radius[tall], strict=True):
-        extent = radius + reach
-        c0 = max(math.ceil((px - extent - x0) / h - 0.5), 0)
-        c1 = min(math.floor((px + extent - x0) / h - 0.5) + 1, cols)
-        r0 = max(math.ceil((py - extent - y0) / h - 0.5), 0)
-        r1 = min(math.floor((py + extent - y0) / h - 0.5) + 1, rows)
-        if c0 >= c1 or r0 >= r1:
+        found = disc_window((px, py), radius + reach, world.resolution, world.origin, world.shape)
+        if found is None:
             continue
-        xs = x0 + (np.arange(c0, c1) + 0.5) * h
-        ys = y0 + (np.arange(r0, r1) + 0.5) * h
+        rows, cols, ys, xs = found
         d = np.hypot(xs[None, :] - px, ys[:, None] - py) - radius
-        window = clearance[r0:r1, c0:c1]
+        window = clearance[rows, cols]
         np.minimum(window, d, out=window)
     return clearance
 

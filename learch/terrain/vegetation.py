@@ -8,13 +8,13 @@ so plants are visual only for contact, and their effect is a resistance field
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
 
 from learch.errors import InputError
+from learch.grid import disc_window
 from learch.world.world import World
 
 __all__ = ["VegetationDrag", "vegetation_resistance"]
@@ -108,23 +108,16 @@ def vegetation_resistance(world: World, drag: VegetationDrag | None = None) -> n
     drag = VegetationDrag() if drag is None else drag
     h = world.resolution
     field = world.grass * drag.grass_force
-    rows, cols = world.shape
-    x0, y0 = world.origin
     strength = (
         world.plant_density * drag.force_per_m * np.minimum(world.plant_height, drag.height_cap)
     )
     for (px, py), radius, s in zip(world.plant_xy, world.plant_radius, strength, strict=True):
-        # Samples whose centres (x0 + (c + 1/2) h) fall within the disc's bounding box.
-        c0 = max(math.ceil((px - radius - x0) / h - 0.5), 0)
-        c1 = min(math.floor((px + radius - x0) / h - 0.5) + 1, cols)
-        r0 = max(math.ceil((py - radius - y0) / h - 0.5), 0)
-        r1 = min(math.floor((py + radius - y0) / h - 0.5) + 1, rows)
-        if c0 >= c1 or r0 >= r1:
+        window = disc_window((px, py), radius, h, world.origin, world.shape)
+        if window is None:
             continue
-        xs = x0 + (np.arange(c0, c1) + 0.5) * h
-        ys = y0 + (np.arange(r0, r1) + 0.5) * h
+        rows, cols, ys, xs = window
         inside = (xs[None, :] - px) ** 2 + (ys[:, None] - py) ** 2 <= radius**2
-        field[r0:r1, c0:c1] += s * inside
+        field[rows, cols] += s * inside
     size = round(drag.footprint / h)
     if size > 1:
         field = ndimage.uniform_filter(field, size=size, mode="nearest")

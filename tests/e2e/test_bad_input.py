@@ -265,3 +265,29 @@ def test_a_bad_calibration_is_refused_before_any_work(world_file, tmp_path, chan
     )
     assert_bad_input(result, "calibration.json", *words)
     assert not out.exists()
+
+
+# --- roughnav calibrate ---------------------------------------------------------------------
+@pytest.mark.parametrize("workers", ["0", "-3", "two"])
+def test_calibrate_bad_workers(tmp_path, workers):
+    result = roughnav("calibrate", "--out", "c.json", "--workers", workers, cwd=tmp_path)
+    assert_bad_input(result, "--workers")
+    assert not any(tmp_path.iterdir())
+
+
+def test_calibrate_out_in_a_missing_folder(tmp_path):
+    result = roughnav("calibrate", "--out", "nope/c.json", cwd=tmp_path)
+    assert_bad_input(result, "nope")
+    assert not any(tmp_path.iterdir())
+
+
+def test_calibrate_refuses_an_existing_file_without_force(tmp_path):
+    (tmp_path / "c.json").write_text("{}")
+    result = roughnav("calibrate", "--out", "c.json", cwd=tmp_path)
+    assert_bad_input(result, "c.json", "--force")
+    assert (tmp_path / "c.json").read_text() == "{}"
+
+
+def test_calibrate_figure_must_be_png(tmp_path):
+    result = roughnav("calibrate", "--out", "c.json", "--figure", "f.jpg", cwd=tmp_path)
+    assert_bad_input(result, "--figure", ".png")

@@ -5,9 +5,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -202,50 +199,3 @@ def test_figure(bundled, tmp_path):
 def test_config_refuses_a_bad_scan():
     with pytest.raises(ValueError, match="climb_deg"):
         dataclasses.replace(TINY, scans={**TINY.scans, "climb_deg": (40.0, 30.0)})
-
-
-# --- the command ------------------------------------------------------------------------------
-def roughnav(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    env = {**os.environ, "MUJOCO_GL": "egl", "PYTHONPATH": str(ROOT)}
-    return subprocess.run(
-        [sys.executable, "-m", "sim.cli", *args],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-
-
-def assert_bad_input(result: subprocess.CompletedProcess, *words: str) -> None:
-    assert result.returncode == 2, (result.returncode, result.stderr)
-    assert "Traceback" not in result.stderr
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1, result.stderr
-    for word in words:
-        assert word in lines[0], (word, lines[0])
-
-
-@pytest.mark.parametrize("workers", ["0", "-3", "two"])
-def test_cli_bad_workers(tmp_path, workers):
-    result = roughnav("calibrate", "--out", "c.json", "--workers", workers, cwd=tmp_path)
-    assert_bad_input(result, "--workers")
-    assert not any(tmp_path.iterdir())
-
-
-def test_cli_out_in_a_missing_folder(tmp_path):
-    result = roughnav("calibrate", "--out", "nope/c.json", cwd=tmp_path)
-    assert_bad_input(result, "nope")
-    assert not any(tmp_path.iterdir())
-
-
-def test_cli_refuses_an_existing_file_without_force(tmp_path):
-    (tmp_path / "c.json").write_text("{}")
-    result = roughnav("calibrate", "--out", "c.json", cwd=tmp_path)
-    assert_bad_input(result, "c.json", "--force")
-    assert (tmp_path / "c.json").read_text() == "{}"
-
-
-def test_cli_figure_must_be_png(tmp_path):
-    result = roughnav("calibrate", "--out", "c.json", "--figure", "f.jpg", cwd=tmp_path)
-    assert_bad_input(result, "--figure", ".png")
