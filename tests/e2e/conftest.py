@@ -42,7 +42,9 @@ def hostile_inputs(tmp_path_factory, cli) -> Inputs:
     folder = tmp_path_factory.mktemp("hostile-inputs")
     world = generate_world(3, size_m=48.0, kind="mixed")
     save_world(world, folder / "w.npz")
-    demos = generate_demos(world, 6, seed=0, cell_size=4.0, min_separation_m=20.0)
+    # The hand-set truth: its demonstrations leave LEARCH something to learn on a world this
+    # small (under the calibrated one they are near-shortest paths, and no term is kept).
+    demos = generate_demos(world, 6, seed=0, cell_size=4.0, min_separation_m=20.0, truth="handset")
     save_geojson(demos, folder / "d.geojson")
     save_geojson(demos[:1], folder / "one.geojson")
     (folder / "track.csv").write_text(

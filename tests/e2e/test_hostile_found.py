@@ -19,7 +19,9 @@ CSV_COMMANDS = [
         id="train",
     ),
     pytest.param(
-        "evaluate --model M --world w.npz --demos track.csv --out E --n-boot 10", "E", id="evaluate"
+        "evaluate --model M --world w.npz --demos track.csv --out E --n-boot 10 --truth handset",
+        "E",
+        id="evaluate",
     ),
     pytest.param("simulate --world w.npz --path track.csv --out S --workers 1", "S", id="simulate"),
 ]
