@@ -116,7 +116,11 @@ def explain_failure(
         kind = "start"
         detail = f"{rollout.verdict} {rollout.time_s:.1f} s after the start"
     else:
-        kind, detail = "control", "the ground within 1.5 m is within the robot's limits"
+        kind = "control"
+        detail = (
+            f"within 1.5 m, slope {near['slope_deg']:.3g} deg, rock {near['rock_m']:.3g} m, "
+            f"vegetation {near['vegetation_n']:.3g} N: all under {NEAR_LIMIT:.0%} of the limits"
+        )
         for name, key, unit in checks:
             if near[key] >= NEAR_LIMIT * limits[key]:
                 kind = name

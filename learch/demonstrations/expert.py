@@ -29,7 +29,14 @@ from learch.errors import InputError, NoPathError
 from learch.grid import check_cell_size, inside
 from learch.planning.paths import cells_to_polyline, polyline_to_cells
 from learch.planning.planner import plan, plan_many
-from learch.terrain.truecost import Truth, true_cost
+from learch.terrain.cells import cell_stats
+from learch.terrain.truecost import (
+    CalibratedTruth,
+    Truth,
+    calibrated_truth,
+    cost_from_stats,
+    truth_named,
+)
 from learch.world.world import World
 
 __all__ = ["ExpertNoise", "generate_demos"]
@@ -66,14 +73,21 @@ class ExpertNoise:
 
 
 def _sample_pairs(
-    passable: np.ndarray, n: int, h: float, min_sep: float, rng: np.random.Generator, wid: str
+    passable: np.ndarray,
+    n: int,
+    h: float,
+    min_sep: float,
+    rng: np.random.Generator,
+    wid: str,
+    ends: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``n`` start/goal cells on one connected traversable region, ``>= min_sep`` m apart."""
+    """``n`` start/goal cells on one connected traversable region, ``>= min_sep`` m apart,
+    among the cells of ``ends`` (every passable cell when None)."""
     # The planner takes a diagonal step only beside two passable cells, so its connected
     # regions are the 4-connected ones.
     labels, _ = ndimage.label(passable)
     flat = labels.ravel()
-    cells = np.flatnonzero(flat)
+    cells = np.flatnonzero(flat if ends is None else flat * np.asarray(ends).ravel())
     if cells.size < 2:
         raise InputError(f"world {wid!r}: fewer than two traversable cells")
     cols = passable.shape[1]
@@ -144,6 +158,23 @@ def _smooth(xy: np.ndarray, cost: np.ndarray, sigma_m: float, h: float, origin) 
     return smooth
 
 
+def _truth_and_ends(world: World, h: float, truth) -> tuple[np.ndarray, np.ndarray | None]:
+    """The true cost, and where a demonstration may start or end: under the calibrated truth,
+    passable cells whose centre the robot can stand on (the 2 x 2 samples about it free of
+    hazards), so that it is never set down on a rock or a ravine wall; None under the hand-set
+    truth (every passable cell, as before)."""
+    model = truth_named(truth)
+    if not isinstance(model, CalibratedTruth):
+        return cost_from_stats(cell_stats(world, h), model), None
+    found = calibrated_truth(world, h, model)
+    k = round(h / world.resolution)
+    lo = (k - 1) // 2
+    free = ~found.sample_blocked
+    rows, cols = found.cost.shape
+    centre = free.reshape(rows, k, cols, k)[:, lo : k - lo, :, lo : k - lo].all(axis=(1, 3))
+    return found.cost, centre
+
+
 def generate_demos(
     world: World,
     n: int,
@@ -171,7 +202,8 @@ def generate_demos(
         Least straight-line distance between start and goal cell centres, metres.
     truth : str, TrueCostConfig or CalibratedTruth, optional
         The true cost the expert plans on (:func:`learch.terrain.truecost.true_cost`); None
-        for the calibrated one.
+        for the calibrated one. Under it, starts and goals are cells whose centre the robot can
+        stand on.
 
     Returns
     -------
@@ -182,8 +214,10 @@ def generate_demos(
     h = check_cell_size(cell_size)
     min_separation_m = check_finite(min_separation_m, "min_separation_m", low=0.0)
     rng = np.random.default_rng(seed)
-    cost = true_cost(world, h, truth)
-    starts, goals = _sample_pairs(np.isfinite(cost), n, h, min_separation_m, rng, world.world_id)
+    cost, ends = _truth_and_ends(world, h, truth)
+    starts, goals = _sample_pairs(
+        np.isfinite(cost), n, h, min_separation_m, rng, world.world_id, ends
+    )
     if noise is None:
         routes = [cells for cells, _ in plan_many(cost, starts, goals, h)]
         xys = [cells_to_polyline(cells, h, world.origin) for cells in routes]

@@ -18,6 +18,7 @@ from learch.planning.paths import path_cost
 from learch.planning.planner import plan
 from learch.terrain.truecost import true_cost
 from learch.world.generate import generate_world
+from learch.world.world import World
 
 
 @pytest.fixture(scope="module")
@@ -190,3 +191,23 @@ def test_missing_files_and_mismatched_world(world, tmp_path):
         save_geojson([], tmp_path / "x.geojson")
     with pytest.raises(InputError, match=r"Demo\.xy"):
         Demo("w", np.zeros((1, 2)))
+
+
+def test_calibrated_demonstrations_never_start_or_end_on_a_rock():
+    # a tall rock on the centre of every other cell of a flat 48 m world: those cells stay
+    # passable (the robot goes round), but no demonstration may start or end on one
+    centres = [(4.0 * c + 2.0, 4.0 * r + 2.0) for r in range(12) for c in range(12) if (r + c) % 2]
+    n = len(centres)
+    world = World(
+        np.zeros((96, 96)),
+        resolution=0.5,
+        rock_xy=centres,
+        rock_radius=np.full(n, 0.3),
+        rock_height=np.full(n, 0.5),
+        rock_seed=np.arange(n),
+    )
+    demos = generate_demos(world, 20, seed=3, min_separation_m=20.0)
+    ends = [cell for d in demos for cell in (d.start, d.goal)]
+    assert ends and all((r + c) % 2 == 0 for r, c in ends)
+    handset = generate_demos(world, 20, seed=3, min_separation_m=20.0, truth="handset")
+    assert any((r + c) % 2 for d in handset for r, c in (d.start, d.goal))
