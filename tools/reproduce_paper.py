@@ -171,6 +171,7 @@ def rank_correlation(cost_maps: dict, truth: dict) -> float | None:
 
 def run(config: ExperimentConfig, out: Path, figures: Path) -> dict:
     """The experiment of ``config``, its statistics and figures; writes ``out/metrics.json``."""
+    code = _code_version()  # before this run's own figures make the checkout dirty
     out.mkdir(parents=True, exist_ok=True)
     figures.mkdir(parents=True, exist_ok=True)
     clock = StageClock()
@@ -215,7 +216,7 @@ def run(config: ExperimentConfig, out: Path, figures: Path) -> dict:
         "figures": written,
         "seconds": timings["total"]["wall_s"],
         "timings": timings,
-        "code": _code_version(),
+        "code": code,
     }
     write_json(out / "metrics.json", summary)
     return summary
