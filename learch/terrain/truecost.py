@@ -256,8 +256,8 @@ class TruthMap:
     vegetation_time: np.ndarray
     """The vegetation term: mean time factor of the vegetation on the cell's free samples."""
     sides: np.ndarray
-    """(R, C) int64, the sides (bit mask over :data:`SIDES`) that the free region touching the
-    most of them touches; a cell is passable where it touches all four (15)."""
+    """(R, C) int64, the sides of the cell's window (bit mask over :data:`SIDES`) touched by the
+    free region that touches the most of them; a cell is passable where that is all four (15)."""
     sample_blocked: np.ndarray
     """(H, W) bool, samples where the robot's centre cannot stand (hazards inflated)."""
     sample_slope_deg: np.ndarray
