@@ -116,7 +116,10 @@ def read_heightmap(
             )
         spacing = (_positive(pair[0], "pixel_size", path), _positive(pair[1], "pixel_size", path))
     if spacing is None:
-        raise InputError(f"{path}: field pixel_size: the file gives no spacing; pass pixel_size")
+        raise InputError(
+            f"{path}: field pixel_size: the file carries no scale roughnav reads (an image, a "
+            "GeoTIFF's georeference included): give its metres per pixel (--pixel-size)"
+        )
     with np.errstate(over="ignore", invalid="ignore"):
         elevation = raw.astype(np.float64) * scale
     if not np.all(np.isfinite(elevation)):
@@ -289,7 +292,8 @@ def import_heightmap(
     resolution : float
         Sample spacing of the world, metres.
     pixel_size : float or (float, float), optional
-        The source's metres per pixel. Default: what the file says, else ``resolution``.
+        The source's metres per pixel. Default: what an ``.npz`` DEM says; an image carries no
+        scale this reads (a GeoTIFF's georeference included), so an image needs it given.
     vertical_scale : float, optional
         Metres per stored unit, default 1.
     origin : (float, float)
@@ -315,9 +319,6 @@ def import_heightmap(
     resolution = check_cell_size(resolution, "resolution")
     if crop_to is not None:
         crop_to = check_cell_size(crop_to, "crop_to")
-    is_image = path.suffix.lower() in IMAGE_SUFFIXES
-    if pixel_size is None and is_image:
-        pixel_size = resolution
     elevation, spacing = read_heightmap(path, pixel_size, vertical_scale, lossy=lossy)
     try:
         grid = resample(elevation, spacing, resolution)

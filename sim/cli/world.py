@@ -48,7 +48,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--pixel-size",
         type=float,
         default=None,
-        help="source metres per pixel (default: from the file, else --resolution)",
+        help="source metres per pixel: from an .npz DEM by default; required for an image",
     )
     imp.add_argument("--origin", default=None, help="south-west corner X,Y in metres (0,0)")
     imp.add_argument("--id", default=None, help="world id (default: the file name)")

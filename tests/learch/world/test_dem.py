@@ -64,7 +64,11 @@ def test_16_bit_heightmap_round_trip(tmp_path, suffix):
     image = rng.integers(0, 65535, size=(12, 20), dtype=np.uint16)
     path = tmp_path / f"h{suffix}"
     assert cv2.imwrite(str(path), image)
-    w = import_heightmap(path, resolution=0.5, vertical_scale=0.01, origin=(10.0, -4.0))
+    with pytest.raises(InputError, match="carries no scale"):  # an image: never guessed
+        import_heightmap(path, resolution=0.5, vertical_scale=0.01)
+    w = import_heightmap(
+        path, resolution=0.5, pixel_size=0.5, vertical_scale=0.01, origin=(10.0, -4.0)
+    )
     assert w.origin == (10.0, -4.0) and w.shape == (12, 20) and w.world_id == "h"
     np.testing.assert_allclose(w.elevation, image[::-1] * 0.01)
     save_world(w, tmp_path / "w.npz")

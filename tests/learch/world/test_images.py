@@ -42,8 +42,8 @@ def test_a_jpeg_under_a_lossless_name_is_lossy(tmp_path, name):
     path = tmp_path / name
     path.write_bytes(blob.tobytes())
     with pytest.raises(InputError, match="a JPEG image, whose compression is lossy"):
-        import_heightmap(path, resolution=0.5)
-    world = import_heightmap(path, resolution=0.5, lossy=True)
+        import_heightmap(path, resolution=0.5, pixel_size=0.5)
+    world = import_heightmap(path, resolution=0.5, pixel_size=0.5, lossy=True)
     assert world.shape == (16, 16)
 
 

@@ -52,6 +52,10 @@ def test_import_dem_and_image(tmp_path):
     heights = (np.arange(16, dtype=np.uint16)[None, :] * 50).repeat(8, axis=0)
     cv2.imwrite(str(tmp_path / "h.png"), heights)
     args = ["--resolution", "0.5", "--vertical-scale", "0.01", "--origin", "10,20"]
+    # an image carries no scale: refused without --pixel-size, never guessed
+    assert _run("import", tmp_path / "h.png", *args, "--out", tmp_path / "h.npz") == 2
+    assert not (tmp_path / "h.npz").exists()
+    args += ["--pixel-size", "0.5"]
     assert _run("import", tmp_path / "h.png", *args, "--out", tmp_path / "h.npz") == 0
     world = load_world(tmp_path / "h.npz")
     assert world.origin == (10.0, 20.0) and world.shape == (8, 16)
