@@ -1,0 +1,52 @@
+"""The measurement tools run end to end on a few drives and write what their docs say."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from sim.outcomes import FAILURE_CLASSES, VERDICTS
+
+ROOT = Path(__file__).resolve().parents[2]
+ENV = {**os.environ, "MUJOCO_GL": "egl", "PYTHONPATH": str(ROOT)}
+
+
+def _tool(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, *args], cwd=cwd, env=ENV, capture_output=True, text=True, timeout=600
+    )
+
+
+def test_the_probe_benchmark_scores_both_truths_on_the_same_drives(tmp_path):
+    out = tmp_path / "probe.json"
+    done = _tool(
+        str(ROOT / "tools/bench/probe.py"), "--cells", "4", "--out", str(out), cwd=tmp_path
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads(out.read_text())
+    assert result["cells"] == len(result["probes"]) == 4
+    assert {p["truth"] for p in result["probes"]} == {"passable", "impassable"}
+    assert all(p["verdict"] in VERDICTS for p in result["probes"])
+    for truth in ("calibrated", "handset"):
+        scored = result[truth]
+        assert sum(s["cells"] for s in scored.values()) == 4
+        for s in scored.values():
+            assert 0 <= s["agree"] <= s["cells"]
+    assert "passable crossed" in done.stdout
+
+
+def test_expert_success_explains_every_failure(tmp_path):
+    out = tmp_path / "expert.json"
+    args = ["--seeds", "0", "--rollouts", "2", "--out", str(out)]
+    done = _tool(str(ROOT / "tools/expert_success.py"), *args, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads(out.read_text())
+    seed = result["seeds"]["0"]
+    assert seed["rollouts"] == 2 and sum(seed["verdicts"].values()) == 2
+    assert len(seed["failures"]) == 2 - seed["reached"]
+    assert all(f["class"] in FAILURE_CLASSES for f in seed["failures"])
+    low, high = result["all"]["wilson95"]
+    assert 0.0 <= low <= result["all"]["success_rate"] <= high <= 1.0
