@@ -173,11 +173,6 @@ class RobotCalibration:
         """The steepest slope passable at every heading: the least of climb, descent, cross."""
         return min(self.limit("climb_deg"), self.limit("descend_deg"), self.limit("cross_deg"))
 
-    @property
-    def flat_time(self) -> float:
-        """Seconds per metre on flat open ground."""
-        return 1.0 / self.flat_speed
-
     def to_json(self) -> dict:
         return {
             "format": CALIBRATION_FORMAT,
