@@ -7,7 +7,15 @@ Library modules, the CLI's option choices and the experiment driver all read the
 True
 """
 
-__all__ = ["ACTIVATIONS", "FEATURE_SPACES", "REGRESSORS", "RULES", "TRUTHS", "WORLD_KINDS"]
+__all__ = [
+    "ACTIVATIONS",
+    "FEATURE_SPACES",
+    "FEEDBACK",
+    "REGRESSORS",
+    "RULES",
+    "TRUTHS",
+    "WORLD_KINDS",
+]
 
 FEATURE_SPACES = ("hybrid", "geometric5", "geometric")
 """Feature spaces of :func:`learch.terrain.features.compute_features`."""
@@ -27,3 +35,7 @@ ACTIVATIONS = ("tanh", "logistic")
 TRUTHS = ("calibrated", "handset")
 """The hidden true costs of :mod:`learch.terrain.truecost`: measured in physics (the default), or
 the hand-set formula that earlier results were made with."""
+
+FEEDBACK = ("off", "on")
+"""Physics feedback in training (docs/formulation.md §6): without it, LEARCH learns from the
+demonstrations alone."""

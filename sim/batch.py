@@ -28,7 +28,7 @@ from sim.rollout import DriveConfig, Rollout, check_inside, error_rollout
 from sim.scene import build_scene
 from sim.workers import process_pool, stop_pool, worker_pool
 
-__all__ = ["drive_batch", "world_key"]
+__all__ = ["drive_batch", "drive_jobs", "world_key"]
 
 logger = logging.getLogger(__name__)
 
@@ -102,19 +102,35 @@ def drive_batch(
         If a path is malformed or leaves the map (checked before anything runs).
     """
     config = DriveConfig() if config is None else config
+    return drive_jobs([(world, p) for p in paths], config, executor, seed)
+
+
+def drive_jobs(
+    jobs: Sequence[tuple[World, np.ndarray]],
+    config: DriveConfig | None = None,
+    executor: Executor | None = None,
+    seed: int = 0,
+) -> list[Rollout]:
+    """Drive each ``(world, path)`` of ``jobs``, in parallel: :func:`drive_batch` over paths that
+    need not share a world (for example short drives, each on its own crop of a map).
+
+    Everything else (checks, executors, ``error`` verdicts, dead workers) is as in
+    :func:`drive_batch`; a worker keeps the scene of the last world it drove, so jobs on one
+    world are best kept together.
+    """
+    config = DriveConfig() if config is None else config
     if not isinstance(config, DriveConfig):
         raise InputError(f"config must be a DriveConfig, got {type(config).__name__}")
     checked = []
-    for i, p in enumerate(paths):
+    for i, (world, p) in enumerate(jobs):
         xy = check_path(p, f"paths[{i}]")
         try:
             check_inside(world, xy, config.map_margin)
         except InputError as exc:
             raise InputError(f"paths[{i}]: {exc}") from None
-        checked.append(xy)
+        checked.append((world, world_key(world), xy))
     if not checked:
         return []
-    key = world_key(world)
     own = executor is None
     if own:
         executor = process_pool(max_workers=min(len(checked), os.cpu_count() or 1))
@@ -124,7 +140,7 @@ def drive_batch(
     finished = False
     try:
         futures = []
-        for xy in checked:
+        for world, key, xy in checked:
             try:
                 futures.append(executor.submit(_drive_task, world, key, xy, config, seed))
             except BrokenExecutor:
@@ -148,9 +164,7 @@ def drive_batch(
         logger.warning("rollout %d: its worker process died; running it again alone", i)
         with worker_pool(max_workers=1, mp_context=context) as alone:
             try:
-                results[i] = alone.submit(
-                    _drive_task, world, key, checked[i], config, seed
-                ).result()
+                results[i] = alone.submit(_drive_task, *checked[i], config, seed).result()
             except Exception as exc:
                 results[i] = _failure(exc)
     return results

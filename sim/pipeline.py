@@ -148,23 +148,40 @@ def run_demo(
     progress : callable, optional
         ``progress(items, description)`` wraps each stage's loop, e.g. a progress bar.
     executor : concurrent.futures.Executor, optional
-        Where the rollouts run; default a process pool over ``config.workers`` processes (whose
-        CPU the ``drive`` timing then includes; a pool passed in is not counted).
+        Where the rollouts (and the drives of physics feedback) run; default a process pool
+        over ``config.workers`` processes, shut down at the end of ``drive`` (whose timing then
+        includes its CPU; a pool passed in is not counted).
 
     Returns
     -------
     dict
         The content written to ``metrics.json``.
     """
+    progress = progress or no_progress
+    if executor is None:
+        from sim.workers import worker_pool
+
+        with worker_pool(max_workers=config.workers) as pool:
+            return _run_demo(config, out, progress, pool, owned=True)
+    return _run_demo(config, out, progress, executor, owned=False)
+
+
+def _run_demo(
+    config: DemoConfig, out: Path, progress: Progress, executor: Executor, owned: bool
+) -> dict:
     from learch.fileio import write_json
     from learch.planning.planner import cells_to_polyline
     from sim.failures import explain_failures, write_failure_maps
+    from sim.feedback import physics_drive
     from sim.report import summarize_rollouts, write_report
     from sim.scene import export_scene
 
-    progress = progress or no_progress
     clock = StageClock()
-    result = run_experiment(config, out / "models", progress, clock)
+
+    def drive_factory(worlds: Sequence) -> Any:
+        return physics_drive(worlds, config.cell_size, executor)
+
+    result = run_experiment(config, out / "models", progress, clock, drive_factory)
     test_worlds, test_demos = result.test_worlds, result.test_demos
 
     worlds_by_id = {w.world_id: w for w in test_worlds}
@@ -181,13 +198,9 @@ def run_demo(
     paths = {EXPERT: [d.xy if i < n_drive else None for i, d in enumerate(test_demos)]}
     for name in (*result.models, *config.driven_baselines):
         paths[name] = polylines(result.evaluations[name].planned)
-    if executor is None:
-        from sim.workers import worker_pool
-
-        with worker_pool(max_workers=config.workers) as pool:
-            driven = drive_all(test_worlds, paths, test_demos, pool, progress)
-    else:
-        driven = drive_all(test_worlds, paths, test_demos, executor, progress)
+    driven = drive_all(test_worlds, paths, test_demos, executor, progress)
+    if owned:  # the workers' CPU is counted once they are joined
+        executor.shutdown(wait=True)
     clock.lap("drive")
 
     rollouts = {name: [r for _, r in pairs] for name, pairs in driven.items()}

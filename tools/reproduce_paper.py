@@ -178,7 +178,7 @@ def run(config: ExperimentConfig, out: Path, figures: Path) -> dict:
     result = run_experiment(config, out / "models", clock=clock)
     evaluations, truth = result.evaluations, result.true_costs
     rows: dict[str, dict] = {}
-    for name, space, rule in config.models():
+    for name, space, rule, _ in config.models():
         m = result.models[name]
         rows[name] = {
             "feature_space": space, "rule": rule, "train_seconds": result.train_seconds[name],

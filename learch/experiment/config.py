@@ -15,7 +15,7 @@ from typing import Any
 from learch.checks import MAX_DEMOS, MAX_SAMPLES_PER_SIDE, check_length
 from learch.errors import InputError
 from learch.learning.config import check_hidden
-from learch.names import FEATURE_SPACES, REGRESSORS, RULES, TRUTHS, WORLD_KINDS
+from learch.names import FEATURE_SPACES, FEEDBACK, REGRESSORS, RULES, TRUTHS, WORLD_KINDS
 
 MAX_WORLDS = 500
 """Most worlds per split: the held-out world seeds start 500 above the training ones."""
@@ -89,6 +89,12 @@ class ExperimentConfig:
     """Feature spaces to train a cost model on (see :data:`learch.names.FEATURE_SPACES`)."""
     rules: tuple[str, ...] = ("exponentiated",)
     """LEARCH update rules to train with, among ``paper`` and ``exponentiated``."""
+    feedback: tuple[str, ...] = ("off",)
+    """Train each model without physics feedback (``off``), with it (``on``), or both."""
+    feedback_every: int = 5
+    """LEARCH iterations between physics-feedback rounds, where ``feedback`` has ``on``."""
+    feedback_drives: int = 12
+    """Stretches driven per physics-feedback round."""
     iterations: int = 30
     """Most LEARCH iterations per model (early stopping may end sooner)."""
     regressor: str = "mlp-lm"
@@ -108,6 +114,8 @@ class ExperimentConfig:
             ("train_demos", 1, None),
             ("test_demos", 1, None),
             ("iterations", 1, None),
+            ("feedback_every", 1, None),
+            ("feedback_drives", 1, None),
         ):
             value = getattr(self, name)
             if not _integer(value) or value < low or (high is not None and value > high):
@@ -156,8 +164,9 @@ class ExperimentConfig:
 
         _names(self, "features", FEATURE_SPACES)
         _names(self, "rules", RULES)
+        _names(self, "feedback", FEEDBACK)
         _names(self, "baselines", tuple(BASELINES))
-        taken = sorted({name for name, _, _ in self.models()} & set(self.baselines))
+        taken = sorted({m[0] for m in self.models()} & set(self.baselines))
         if taken:
             raise InputError(f"baselines {taken} have the names of models; rename the baseline")
 
@@ -175,13 +184,25 @@ class ExperimentConfig:
 
         return truth_named(self.truth, self.calibration)
 
-    def model_name(self, space: str, rule: str) -> str:
-        """The name of the model of ``space`` and ``rule``: the space alone when one rule runs."""
-        return space if len(self.rules) == 1 else f"{space}-{rule}"
+    def model_name(self, space: str, rule: str, feedback: bool = False) -> str:
+        """The name of the model of ``space`` and ``rule``: the space alone when one rule runs;
+        ``+physics`` appended when it trains with physics feedback.
 
-    def models(self) -> list[tuple[str, str, str]]:
-        """``(name, feature space, rule)`` of every model to train, rule by rule."""
-        return [(self.model_name(s, r), s, r) for r in self.rules for s in self.features]
+        >>> ExperimentConfig(rules=("paper", "exponentiated")).model_name("hybrid", "paper", True)
+        'hybrid-paper+physics'
+        """
+        name = space if len(self.rules) == 1 else f"{space}-{rule}"
+        return f"{name}+physics" if feedback else name
+
+    def models(self) -> list[tuple[str, str, str, bool]]:
+        """``(name, feature space, rule, physics feedback)`` of every model to train: rule by
+        rule, without feedback first."""
+        return [
+            (self.model_name(s, r, f == "on"), s, r, f == "on")
+            for r in self.rules
+            for f in self.feedback
+            for s in self.features
+        ]
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe settings (tuples as lists)."""

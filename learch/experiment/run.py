@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from learch.errors import InputError
 from learch.experiment.baselines import make_baselines
 from learch.experiment.config import ExperimentConfig
 from learch.experiment.data import make_demos, make_worlds
@@ -42,13 +43,16 @@ def train_model(
     maps: Sequence,
     demos: Sequence,
     folder: Path | None = None,
+    drive=None,
 ):
     """One LEARCH cost model of ``space`` and ``rule`` on the training ``maps`` and ``demos``.
 
     The regressor, its hidden layers, the iteration cap, the seed and the planner threads come
     from ``config``; every other setting is :class:`learch.learning.train.TrainConfig`'s
     default. With ``folder``, training checkpoints to ``folder/checkpoint.safetensors`` and the
-    model is saved in ``folder`` (created if needed).
+    model is saved in ``folder`` (created if needed). With ``drive``
+    (:data:`learch.learning.feedback.Drive`), it trains with physics feedback every
+    ``config.feedback_every`` iterations, ``config.feedback_drives`` drives each.
 
     Returns
     -------
@@ -65,11 +69,14 @@ def train_model(
         iterations=config.iterations,
         seed=config.seed,
         workers=config.workers,
+        feedback_every=config.feedback_every if drive is not None else 0,
+        feedback_drives=config.feedback_drives,
     )
     if folder is None:
-        return train(maps, demos, settings)
+        return train(maps, demos, settings, drive=drive)
     folder.mkdir(parents=True, exist_ok=True)
-    model = train(maps, demos, settings, checkpoint=folder / "checkpoint.safetensors")
+    ckpt = folder / "checkpoint.safetensors"
+    model = train(maps, demos, settings, checkpoint=ckpt, drive=drive)
     model.save(folder)
     return model
 
@@ -153,6 +160,7 @@ def run_experiment(
     models_folder: Path | None = None,
     progress: Progress | None = None,
     clock: StageClock | None = None,
+    drive_factory: Callable[[Sequence], Any] | None = None,
 ) -> ExperimentResult:
     """Make the worlds and demonstrations, train every model, make the baselines, evaluate all.
 
@@ -166,6 +174,9 @@ def run_experiment(
         ``progress(items, description)`` wraps the training and the evaluation loops.
     clock : StageClock, optional
         Lapped at the end of each of :data:`STAGES`; the baselines are made in ``train``.
+    drive_factory : callable, optional
+        ``drive_factory(train_worlds)`` gives the drive function of physics feedback
+        (``sim.feedback.physics_drive``); needed when ``config.feedback`` has ``on``.
 
     Returns
     -------
@@ -173,6 +184,8 @@ def run_experiment(
     """
     progress = progress or no_progress
     clock = clock or StageClock()
+    if "on" in config.feedback and drive_factory is None:
+        raise InputError("physics feedback needs a drive function (it drives in MuJoCo)")
     config.truth_model()  # a bad calibration file is refused before any work
     train_worlds, test_worlds = make_worlds(config, "train"), make_worlds(config, "test")
     clock.lap("worlds")
@@ -182,12 +195,15 @@ def run_experiment(
 
     maps: dict[str, list] = {}
     models, seconds = {}, {}
-    for name, space, rule in progress(config.models(), "train"):
+    drive = drive_factory(train_worlds) if "on" in config.feedback else None
+    for name, space, rule, feedback in progress(config.models(), "train"):
         if space not in maps:
             maps[space] = feature_maps(config, train_worlds, space)
         folder = None if models_folder is None else Path(models_folder) / name
         started = time.perf_counter()
-        models[name] = train_model(config, space, rule, maps[space], train_demos, folder)
+        models[name] = train_model(
+            config, space, rule, maps[space], train_demos, folder, drive if feedback else None
+        )
         seconds[name] = time.perf_counter() - started
         log.info("%s: %d iterations in %.1f s", name, len(models[name].history), seconds[name])
     baselines = make_baselines(config, train_worlds, train_demos)

@@ -25,6 +25,7 @@ from learch.checks import check_finite, check_history, check_integer
 from learch.errors import FormatError, InputError
 from learch.fileio import atomic_write
 from learch.learning.costmodel import pack_weights, unpack_weights
+from learch.learning.feedback import check_negatives
 from learch.terrain.features import Normalizer
 
 CHECKPOINT_FORMAT = "roughnav.checkpoint"
@@ -53,6 +54,11 @@ class TrainState:
     """Iterations since the best score."""
     stop_reason: str | None = None
     """Why the run ended, or None while it goes on."""
+    negatives: list[dict[str, Any]] = field(default_factory=list)
+    """Physics feedback's negative examples so far
+    (:func:`learch.learning.feedback.negatives_of`)."""
+    driven: list[str] = field(default_factory=list)
+    """Keys of the stretches driven so far (:meth:`learch.learning.feedback.Stretch.key`)."""
 
 
 def _read(path: Path) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
@@ -89,6 +95,8 @@ def write_checkpoint(
         "best_score": state.best_score if math.isfinite(state.best_score) else None,
         "stale": state.stale,
         "stop_reason": state.stop_reason,
+        "negatives": state.negatives,
+        "driven": state.driven,
     }
     blob = save_tensors(pack_weights(state.regressors), metadata={"state": json.dumps(body)})
     with atomic_write(path) as handle:
@@ -130,6 +138,8 @@ def read_checkpoint(
             else check_finite(body["best_score"], "best_score"),
             stale=check_integer(body["stale"], "stale"),
             stop_reason=body["stop_reason"],
+            negatives=check_negatives(body.get("negatives", []), str(path)),
+            driven=[str(k) for k in body.get("driven", [])],
         )
         normalizer = Normalizer.from_dict(body["normalizer"])
     except (KeyError, TypeError, ValueError, OverflowError) as exc:

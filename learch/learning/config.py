@@ -186,6 +186,19 @@ class TrainConfig:
     """Planner threads; None uses every core."""
     torch_threads: int = 1
     """Torch threads during training (the fits are small; one thread is fastest here)."""
+    feedback_every: int = 0
+    """Physics feedback (docs/formulation.md §6): every this many iterations the plans' stretches
+    off their examples are driven, and failed drives become negative examples; 0 turns it off.
+    It needs a drive function (``roughnav train`` and ``roughnav demo`` supply MuJoCo's)."""
+    feedback_drives: int = 12
+    """Most stretches driven per feedback round, >= 1."""
+    feedback_cells: int = 6
+    """Most cells of one feedback drive, >= 2: longer stretches are driven in pieces."""
+    feedback_radius: float = 6.0
+    """Radius r around a failed drive's end within which its stretch's cells become negatives,
+    metres, > 0."""
+    feedback_weight: float = 2.0
+    """Factor w on the negatives' visitation in the functional gradient, > 0."""
 
     def __post_init__(self) -> None:
         if self.features not in FEATURE_SPACES:
@@ -212,6 +225,11 @@ class TrainConfig:
             ("seed", int(self.seed) == self.seed and self.seed >= 0),
             ("workers", self.workers is None or (int(self.workers) == self.workers > 0)),
             ("torch_threads", int(self.torch_threads) == self.torch_threads >= 1),
+            ("feedback_every", int(self.feedback_every) == self.feedback_every >= 0),
+            ("feedback_drives", int(self.feedback_drives) == self.feedback_drives >= 1),
+            ("feedback_cells", int(self.feedback_cells) == self.feedback_cells >= 2),
+            ("feedback_radius", math.isfinite(self.feedback_radius) and self.feedback_radius > 0),
+            ("feedback_weight", math.isfinite(self.feedback_weight) and self.feedback_weight > 0),
         ]
         for name, ok in checks:
             if not ok:

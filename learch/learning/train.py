@@ -70,6 +70,14 @@ from learch.grid import check_cell_size
 from learch.learning.checkpoint import TrainState, read_checkpoint, write_checkpoint
 from learch.learning.config import TrainConfig
 from learch.learning.costmodel import RULES, CostModel
+from learch.learning.feedback import (
+    Drive,
+    Stretch,
+    choose_stretches,
+    negatives_of,
+    off_corridor_runs,
+    pieces,
+)
 from learch.learning.regressors import make_regressor
 from learch.planning.planner import path_cost, plan_many, visitation
 from learch.terrain.features import Normalizer, n_features
@@ -151,6 +159,14 @@ class IterationLog:
     """Why the regressor's fit stopped."""
     seconds: float
     """Wall time of the iteration, s."""
+    drives: int = 0
+    """Stretches driven for physics feedback in this iteration."""
+    drive_failures: int = 0
+    """Of those, the drives that failed (and gave negatives)."""
+    negative_cells: int = 0
+    """Negative-example cells in the functional gradient, all feedback rounds so far."""
+    drive_seconds: float = 0.0
+    """Wall time of this iteration's drives, s."""
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-able dict."""
@@ -286,8 +302,11 @@ def _precisions(pairs: list[tuple[np.ndarray, np.ndarray]]) -> tuple[float, floa
 class _Trainer:
     """The LEARCH state over many worlds; :func:`train` drives it."""
 
-    def __init__(self, maps, examples, val_mask, normalizer, config: TrainConfig) -> None:
+    def __init__(
+        self, maps, examples, val_mask, normalizer, config: TrainConfig, state, drive=None
+    ) -> None:
         self.maps, self.config, self.normalizer = maps, config, normalizer
+        self.state, self.drive = state, drive
         self.h = next(iter(maps.values())).cell_size
         self.x = {
             w: normalizer.apply(m.features).reshape(-1, m.features.shape[2])
@@ -324,6 +343,7 @@ class _Trainer:
         """One iteration; None when the gradient vanishes (every plan equals its example)."""
         tic, cfg = time.perf_counter(), self.config
         objective, example_cost, pairs, xs, ys = 0.0, 0.0, [], [], []
+        grads, plains = {}, {}
         for w, group in self.train.items():
             cost, shape = self.cost(w), self.maps[w].shape
             plans = _plan(cost, group, self.h, cfg.workers, True, cfg.margin)
@@ -337,6 +357,14 @@ class _Trainer:
                 example_cost += demo_cost
             plain = _plan(cost, group, self.h, cfg.workers, False, 0.0)
             pairs += [(cells, ex.cells) for (cells, _), ex in zip(plain, group, strict=True)]
+            grads[w], plains[w] = grad, plain
+        drives, failures, drive_seconds = self._feedback(t, plains)
+        for rec in self.state.negatives:
+            cells = np.asarray(rec["cells"], dtype=np.int64)
+            grads[rec["world"]][cells[:, 0], cells[:, 1]] += cfg.feedback_weight * np.asarray(
+                rec["u"]
+            )
+        for w, grad in grads.items():
             idx = np.flatnonzero(np.abs(grad.ravel()) > 1e-9 * self.h)
             xs.append(self.x[w][idx])
             ys.append(grad.ravel()[idx])
@@ -370,8 +398,47 @@ class _Trainer:
             report.loss,
             report.reason,
             time.perf_counter() - tic,
+            drives,
+            failures,
+            sum(len(rec["cells"]) for rec in self.state.negatives),
+            drive_seconds,
         )
         return entry, reg, eta
+
+    def _feedback(self, t: int, plains: dict) -> tuple[int, int, float]:
+        """Drive the stretches of this iteration's plans, if a feedback round is due, and add
+        the failures to the negatives; returns (drives, failures, seconds)."""
+        cfg = self.config
+        if self.drive is None or cfg.feedback_every == 0 or t % cfg.feedback_every:
+            return 0, 0, 0.0
+        tic = time.perf_counter()
+        candidates, demo = [], 0
+        for w, group in self.train.items():
+            for (cells, _), ex in zip(plains[w], group, strict=True):
+                runs = off_corridor_runs(cells, ex.cells)
+                cut = [p for run in runs for p in pieces(run, cfg.feedback_cells)]
+                candidates.append([Stretch(w, demo, p) for p in cut])
+                demo += 1
+        chosen = choose_stretches(
+            candidates, cfg.feedback_drives, (cfg.seed, t, 2), set(self.state.driven)
+        )
+        if not chosen:
+            return 0, 0, time.perf_counter() - tic
+        outcomes = list(self.drive(chosen))
+        if len(outcomes) != len(chosen):
+            raise InputError(f"the drive function gave {len(outcomes)} outcomes for {len(chosen)}")
+        failures = 0
+        for stretch, outcome in zip(chosen, outcomes, strict=True):
+            self.state.driven.append(stretch.key())
+            m = self.maps[stretch.world_id]
+            rec = negatives_of(
+                stretch, outcome, m.shape, m.cell_size, m.origin, cfg.feedback_radius
+            )
+            if rec is not None:
+                self.state.negatives.append(rec)
+                failures += 1
+        log.info("iteration %d: %d of %d drives failed", t, failures, len(chosen))
+        return len(chosen), failures, time.perf_counter() - tic
 
 
 def _resume(path: Path, config: TrainConfig, digest: str) -> tuple[TrainState, Normalizer]:
@@ -389,6 +456,7 @@ def train(
     checkpoint: str | Path | None = None,
     resume: bool = False,
     progress: Callable[[IterationLog, int], None] | None = None,
+    drive: Drive | None = None,
 ) -> CostModel:
     """Learn a cost model by LEARCH (see the module docstring for the algorithm).
 
@@ -407,6 +475,9 @@ def train(
         ``workers``, and its data must match); a missing checkpoint starts afresh.
     progress : callable, optional
         Called as ``progress(log, config.iterations)`` after every iteration.
+    drive : callable, optional
+        Drives stretches for physics feedback (:data:`learch.learning.feedback.Drive`), called
+        every ``config.feedback_every`` iterations; needed when that is not 0.
 
     Returns
     -------
@@ -423,6 +494,8 @@ def train(
         A corrupt checkpoint.
     """
     config = config or TrainConfig()
+    if config.feedback_every and drive is None:
+        raise InputError("feedback_every needs a drive function (physics feedback)")
     by_id = _check_maps(list(maps), config.features)
     examples = _examples(by_id, demos, config)
     digest = _digest(by_id, demos)
@@ -434,7 +507,8 @@ def train(
     if normalizer is None:
         normalizer = Normalizer.fit([m.features for m in by_id.values()], config.features)
     with _torch_threads(config.torch_threads):
-        trainer = _Trainer(by_id, examples, _split(len(examples), config), normalizer, config)
+        val_mask = _split(len(examples), config)
+        trainer = _Trainer(by_id, examples, val_mask, normalizer, config, state, drive)
         for eta, reg in zip(state.etas, state.regressors, strict=True):
             trainer.add(eta, reg)
         if state.iteration == 0:
@@ -477,6 +551,8 @@ def train(
         "best_iteration": n,
         "iterations_run": state.iteration,
     }
+    if config.feedback_every:
+        training["feedback"] = {"negatives": state.negatives, "driven": len(state.driven)}
     return CostModel(
         config.features,
         normalizer,

@@ -12,6 +12,7 @@ and ``units``.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from dataclasses import dataclass, field
 
@@ -178,6 +179,59 @@ class World:
     def replace(self, **changes) -> World:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
+
+    def crop(self, xmin: float, ymin: float, xmax: float, ymax: float) -> World:
+        """The part of the world over the box ``[xmin, xmax] × [ymin, ymax]`` (m).
+
+        The box is widened to whole samples and clipped to the map. Rocks and plants whose
+        footprint (disc of their radius) reaches into the kept samples come along whole, so a
+        drive inside the box meets the same ground and the same obstacles. The crop's
+        ``world_id`` is the world's, with the kept sample window appended.
+
+        >>> w = World(elevation=np.arange(16.0).reshape(4, 4), resolution=1.0, world_id="w")
+        >>> c = w.crop(1.2, 0.0, 2.5, 1.5)
+        >>> c.shape, c.origin, c.world_id
+        ((2, 2), (1.0, 0.0), 'w@r0:2,c1:3')
+        """
+        box = [float(v) for v in (xmin, ymin, xmax, ymax)]
+        if not all(math.isfinite(v) for v in box) or box[0] >= box[2] or box[1] >= box[3]:
+            raise InputError(f"crop box must be finite with xmin < xmax and ymin < ymax, got {box}")
+        rows, cols = self.shape
+        x0, y0 = self.origin
+        res = self.resolution
+        c0 = max(0, math.floor((box[0] - x0) / res))
+        r0 = max(0, math.floor((box[1] - y0) / res))
+        c1 = min(cols, math.ceil((box[2] - x0) / res))
+        r1 = min(rows, math.ceil((box[3] - y0) / res))
+        if c1 - c0 < 2 or r1 - r0 < 2:
+            raise InputError(
+                f"crop box {box} keeps fewer than 2 x 2 samples of the map {self.bounds}"
+            )
+        lo = np.array([x0 + c0 * res, y0 + r0 * res])
+        hi = np.array([x0 + c1 * res, y0 + r1 * res])
+
+        def reaching(xy: np.ndarray, radius: np.ndarray) -> np.ndarray:
+            nearest = np.clip(xy, lo, hi)
+            return np.hypot(*(xy - nearest).T) <= radius
+
+        rocks = reaching(self.rock_xy, self.rock_radius)
+        plants = reaching(self.plant_xy, self.plant_radius)
+        window = (slice(r0, r1), slice(c0, c1))
+        return World(
+            elevation=self.elevation[window],
+            resolution=res,
+            origin=(float(lo[0]), float(lo[1])),
+            rock_xy=self.rock_xy[rocks],
+            rock_radius=self.rock_radius[rocks],
+            rock_height=self.rock_height[rocks],
+            rock_seed=self.rock_seed[rocks],
+            plant_xy=self.plant_xy[plants],
+            plant_radius=self.plant_radius[plants],
+            plant_height=self.plant_height[plants],
+            plant_density=self.plant_density[plants],
+            grass=self.grass[window],
+            world_id=f"{self.world_id}@r{r0}:{r1},c{c0}:{c1}",
+        )
 
 
 def save_world(world: World, path: str | os.PathLike) -> None:

@@ -17,6 +17,7 @@ belong here, each added by its own ``_register_<name>(subparsers)`` call in :fun
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 from pathlib import Path
 
@@ -44,8 +45,11 @@ TRAIN_HELP = """\
 Learn a cost function from demonstrations by LEARCH (docs/formulation.md section 2): each iteration
 plans every demonstration loss-augmented, fits a regressor to the functional gradient and adds
 it to the cost, until --iterations, early stopping on held-out validation demonstrations, or a
-zero gradient. The folder --out gets a checkpoint after every iteration and the final model
-(model.safetensors + config.json). --resume continues an interrupted run exactly.
+zero gradient. With --feedback-every K, every K iterations the stretches where the plans leave
+their demonstrations are driven in MuJoCo on the training worlds, and failed drives raise the
+cost around where they failed (physics feedback, section 6). The folder --out gets a checkpoint
+after every iteration and the final model (model.safetensors + config.json). --resume continues
+an interrupted run exactly.
 """
 
 
@@ -149,15 +153,36 @@ def _train(args: argparse.Namespace, config: TrainConfig, out: Path):
             )
 
         try:
-            model = train(
-                maps, demos, config, checkpoint=ckpt, resume=args.resume, progress=progress
-            )
+            with _feedback_drive(config, worlds, args.cell_size) as drive:
+                model = train(
+                    maps,
+                    demos,
+                    config,
+                    checkpoint=ckpt,
+                    resume=args.resume,
+                    progress=progress,
+                    drive=drive,
+                )
         except InputError as exc:
             if str(exc).startswith("demonstration"):  # name the file the demonstration is in
                 raise InputError(f"--demos {args.demos}: {exc}") from None
             raise
     model.save(out)
     return model
+
+
+@contextlib.contextmanager
+def _feedback_drive(config: TrainConfig, worlds, cell_size: float):
+    """The MuJoCo drive function of physics feedback (None when it is off), over a process pool
+    of ``config.workers`` processes that lives as long as the training."""
+    if not config.feedback_every:
+        yield None
+        return
+    from sim.feedback import physics_drive
+    from sim.workers import worker_pool
+
+    with worker_pool(max_workers=config.workers) as pool:
+        yield physics_drive(worlds, cell_size, pool)
 
 
 def _report(out: Path, model) -> None:

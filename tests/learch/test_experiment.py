@@ -167,11 +167,22 @@ def test_the_supervised_baseline_fits_the_true_cost(tiny, result):
 def test_model_names_carry_the_rule_only_when_several_run():
     one = ExperimentConfig(features=("hybrid", "geometric"))
     assert one.models() == [
-        ("hybrid", "hybrid", "exponentiated"),
-        ("geometric", "geometric", "exponentiated"),
+        ("hybrid", "hybrid", "exponentiated", False),
+        ("geometric", "geometric", "exponentiated", False),
     ]
     two = ExperimentConfig(features=("hybrid",), rules=("paper", "exponentiated"))
-    assert [name for name, _, _ in two.models()] == ["hybrid-paper", "hybrid-exponentiated"]
+    assert [m[0] for m in two.models()] == ["hybrid-paper", "hybrid-exponentiated"]
+    both = ExperimentConfig(features=("hybrid",), feedback=("off", "on"))
+    assert both.models() == [
+        ("hybrid", "hybrid", "exponentiated", False),
+        ("hybrid+physics", "hybrid", "exponentiated", True),
+    ]
+
+
+def test_physics_feedback_needs_a_drive_function():
+    config = ExperimentConfig(features=("hybrid",), feedback=("on",), train_demos=4, test_demos=2)
+    with pytest.raises(InputError, match="drive function"):
+        run_experiment(config)
 
 
 def test_config_normalises_and_serialises():

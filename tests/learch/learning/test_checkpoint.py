@@ -108,6 +108,8 @@ def test_file_holds_the_documented_state_and_tensors(written):
         "best_score": 0.7000000000000001,
         "stale": 0,
         "stop_reason": None,
+        "negatives": [],
+        "driven": [],
     }
 
 
