@@ -213,6 +213,7 @@ def _run_demo(
         },
         "learning": result.learning(),
         "no_path": result.no_path(),
+        "impassable_paths": result.impassable_paths(),
         "traversal": summarize_rollouts(rollouts, seed=config.seed),
         "rollouts": {
             name: [{"demo": i, **r.to_json()} for i, r in pairs] for name, pairs in driven.items()

@@ -4,7 +4,8 @@
 
     {"config": {...},
      "learning": {model: {metric: {"median", "ci95": [lo, hi], "mean", "n"}}},
-     "traversal": {planner: {"n", "success_rate", "verdicts": {verdict: count},
+     "impassable_paths": {model: {"count", "n", "share", "ci95": [lo, hi]}},
+     "traversal": {planner: {"n", "success_rate", "success_ci95", "verdicts": {verdict: count},
                              "time_s": summary, "energy_j": summary}},
      "figures": {name: path relative to the run folder},
      "recording": "run.rrd",
@@ -33,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from learch.errors import InputError
-from learch.evaluation.metrics import METRICS, summarize
+from learch.evaluation.metrics import METRICS, summarize, wilson_interval
 from learch.fileio import write_text
 from sim.outcomes import FAILURE_CLASSES, VERDICTS
 
@@ -52,6 +53,7 @@ REPORT_NAME = "report.md"
 
 RESULT_FIELDS = (
     "learning",
+    "impassable_paths",
     "traversal",
     "figures",
     "recording",
@@ -78,7 +80,8 @@ def summarize_rollouts(
     Returns
     -------
     dict, JSON-safe
-        Per planner ``{"n", "success_rate", "verdicts", "time_s", "energy_j"}``. ``verdicts``
+        Per planner ``{"n", "success_rate", "success_ci95", "verdicts", "time_s", "energy_j"}``
+        (``success_ci95`` the Wilson 95 % interval of the success rate). ``verdicts``
         counts every verdict of :data:`sim.outcomes.VERDICTS` (zeros included) and any other one
         met. The time and energy summaries are over the rollouts that reached their goal only (their
         ``n``); ``success_rate`` is ``None`` for a planner without rollouts.
@@ -110,6 +113,9 @@ def summarize_rollouts(
         out[str(planner)] = {
             "n": len(runs),
             "success_rate": verdicts["reached"] / len(runs) if runs else None,
+            "success_ci95": wilson_interval(verdicts["reached"], len(runs))
+            if runs
+            else [None, None],
             "verdicts": verdicts,
             "time_s": summarize(times, seed=seed, n_boot=n_boot),
             "energy_j": summarize(energies, seed=seed, n_boot=n_boot),
@@ -142,6 +148,18 @@ def format_number(value: Any) -> str:
 def format_rate(value: float | None) -> str:
     """A fraction in [0, 1] as a percentage with one decimal (``0.8`` -> ``'80.0 %'``)."""
     return "n/a" if value is None else f"{100 * float(value):.1f} %"
+
+
+def format_share(share: Mapping[str, Any] | None) -> str:
+    """``count/n [lo, hi]`` of a count among ``n``, its Wilson interval as percentages.
+
+    >>> format_share({"count": 5, "n": 100, "ci95": [0.0215, 0.1118]})
+    '5/100 [2.1 %, 11.2 %]'
+    """
+    if not share or share.get("n") is None:
+        return "n/a"
+    lo, hi = (share.get("ci95") or [None, None])[:2]
+    return f"{share['count']}/{share['n']} [{format_rate(lo)}, {format_rate(hi)}]"
 
 
 def format_summary(summary: Mapping[str, Any] | None) -> str:
@@ -210,10 +228,16 @@ def learning_lines(metrics: Mapping[str, Any]) -> list[str]:
         rows.append(
             [METRIC_TITLES.get(m, m)] + [format_summary(learning[k].get(m)) for k in models]
         )
+    crossing = metrics.get("impassable_paths") or {}
+    if crossing:
+        rows.append(
+            ["paths through impassable cells"] + [format_share(crossing.get(k)) for k in models]
+        )
     lines = [
         "Median over trajectories [bootstrap 95 % confidence interval]. `n/a` marks a value that "
         "is not finite: for the cost ratio, planned paths that cross a cell impassable under the "
-        "true cost.",
+        "true cost. Paths through impassable cells: their count of all planned paths [Wilson 95 % "
+        "interval of the share].",
         "",
     ]
     return lines + _table(["metric", *models], rows)
@@ -235,14 +259,18 @@ def traversal_lines(metrics: Mapping[str, Any]) -> list[str]:
     rows = []
     for planner, s in traversal.items():
         counts = s.get("verdicts") or {}
+        lo, hi = (s.get("success_ci95") or [None, None])[:2]
+        rate = format_rate(s.get("success_rate"))
+        if lo is not None:
+            rate += f" [{format_rate(lo)}, {format_rate(hi)}]"
         rows.append(
-            [planner, format_number(s.get("n")), format_rate(s.get("success_rate"))]
+            [planner, format_number(s.get("n")), rate]
             + [format_number(int(counts.get(v, 0))) for v in verdicts]
             + [format_summary(s.get("time_s")), format_summary(s.get("energy_j"))]
         )
     lines = [
-        "Time and energy: median over the rollouts that reached their goal "
-        "[bootstrap 95 % confidence interval].",
+        "Success rate [Wilson 95 % interval]. Time and energy: median over the rollouts that "
+        "reached their goal [bootstrap 95 % confidence interval].",
         "",
     ]
     return lines + _table(header, rows)

@@ -17,7 +17,7 @@ import numpy as np
 
 from learch.checks import MAX_BOOTSTRAP, check_count, check_seed, check_unique_ids
 from learch.errors import InputError
-from learch.evaluation.metrics import evaluate_paths
+from learch.evaluation.metrics import evaluate_paths, wilson_interval
 from learch.grid import check_cell_size
 
 log = logging.getLogger(__name__)
@@ -43,6 +43,20 @@ class ModelEvaluation:
     def no_path(self) -> int:
         """Number of demonstrations the model found no path for (left out of ``metrics``)."""
         return sum(p is None for p in self.planned)
+
+    def impassable_paths(self) -> dict:
+        """How many planned paths cross (or slip diagonally past) a cell that is impassable
+        under the true cost: ``count`` of ``n``, their ``share`` and its Wilson 95 % interval
+        ``ci95`` (:func:`learch.evaluation.metrics.wilson_interval`)."""
+        ratios = self.metrics["per_trajectory"]["cost_ratio"]
+        n = len(ratios)
+        count = sum(1 for r in ratios if r is None or not np.isfinite(r))
+        return {
+            "count": count,
+            "n": n,
+            "share": count / n if n else None,
+            "ci95": wilson_interval(count, n) if n else [None, None],
+        }
 
 
 def evaluate_model(

@@ -246,7 +246,7 @@ def wilson_interval(successes: int, trials: int, z: float = 1.96) -> list[float]
     centre = (p + z * z / (2 * trials)) / (1 + z * z / trials)
     half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials))
     half /= 1 + z * z / trials
-    return [centre - half, centre + half]
+    return [max(0.0, centre - half), min(1.0, centre + half)]
 
 
 def _json_float(value: float) -> float | None:

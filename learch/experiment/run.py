@@ -139,17 +139,32 @@ class ExperimentResult:
         """Name to the summary of each metric (``metrics["summary"]`` of its evaluation)."""
         return {name: ev.metrics["summary"] for name, ev in self.evaluations.items()}
 
+    def impassable_paths(self) -> dict:
+        """Name to its planned paths through truly impassable cells
+        (:meth:`learch.evaluation.evaluate.ModelEvaluation.impassable_paths`)."""
+        return {name: ev.impassable_paths() for name, ev in self.evaluations.items()}
+
     def no_path(self) -> dict:
         """Name to the number of held-out demonstrations it found no path for."""
         return {name: ev.no_path for name, ev in self.evaluations.items()}
 
     def training(self) -> dict:
-        """Per model: iterations, stop reason and the history without its wall times."""
+        """Per model: iterations, terms kept, stop reason, the history without its wall times
+        and, with physics feedback, its negative examples."""
         return {
             name: {
                 "iterations": len(m.history),
+                "terms": m.n_terms,
                 "stop_reason": m.training.get("stop_reason"),
-                "history": [{k: v for k, v in r.items() if k != "seconds"} for r in m.history],
+                "history": [
+                    {k: v for k, v in r.items() if k not in ("seconds", "drive_seconds")}
+                    for r in m.history
+                ],
+                **(
+                    {"negatives": m.training["feedback"]["negatives"]}
+                    if "feedback" in m.training
+                    else {}
+                ),
             }
             for name, m in self.models.items()
         }

@@ -130,6 +130,19 @@ def test_learning_numbers_equal_metrics_json(run_dir):
             summary(row[j], metrics["learning"][model][metric])
 
 
+def test_learning_table_counts_paths_through_impassable_cells(run_dir):
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    metrics["impassable_paths"] = {
+        "hybrid": {"count": 3, "n": 12, "share": 0.25, "ci95": [0.089, 0.532]},
+        "geometric": {"count": 0, "n": 12, "share": 0.0, "ci95": [0.0, 0.2425]},
+    }
+    by_name, _ = sections(write_report(run_dir, metrics).read_text())
+    header, rows = table(by_name["Learning metrics"])
+    row = dict(zip(header, rows[-1], strict=True))
+    assert row["metric"] == "paths through impassable cells"
+    assert row["hybrid"] == "3/12 [8.9 %, 53.2 %]" and row["geometric"] == "0/12 [0.0 %, 24.2 %]"
+
+
 def test_traversal_numbers_equal_metrics_json(run_dir):
     metrics = json.loads((run_dir / "metrics.json").read_text())
     by_name, _ = sections(write_report(run_dir, metrics).read_text())
@@ -140,12 +153,15 @@ def test_traversal_numbers_equal_metrics_json(run_dir):
     for row in rows:
         s = metrics["traversal"][row[0]]
         assert int(row[1]) == s["n"]
-        assert row[2].endswith(" %")
-        assert abs(float(row[2][:-2]) - 100 * s["success_rate"]) <= 0.05
+        rate, interval = row[2].split(" % [")
+        assert abs(float(rate) - 100 * s["success_rate"]) <= 0.05
+        lo, hi = (float(v.strip(" %]")) for v in interval.split(","))
+        assert [lo, hi] == [round(100 * v, 1) for v in s["success_ci95"]]
+        assert lo <= float(rate) <= hi
         assert [int(c) for c in row[3:-2]] == [s["verdicts"][v] for v in VERDICTS]
         summary(row[-2], s["time_s"])
         summary(row[-1], s["energy_j"])
-    assert rows[0][2] == "70.0 %" and rows[0][3:6] == ["7", "1", "1"]
+    assert rows[0][2] == "70.0 % [39.7 %, 89.2 %]" and rows[0][3:6] == ["7", "1", "1"]
 
 
 def test_configuration_figures_and_recording(run_dir):

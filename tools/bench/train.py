@@ -9,6 +9,11 @@ Workloads:
   so all 50 iterations run. Target: under 60 s on 2 cores.
 - **512²**: 100 demonstrations on one 512 m world with 1 m cells (a 512 × 512 grid), a few
   iterations; seconds per iteration. Target: under 5 s.
+- **physics feedback**: the full demo's training (``ExperimentConfig(seed=0)``: its two
+  training worlds and 100 demonstrations, hybrid and geometric, the demo's LEARCH settings
+  with early stopping), without and with physics feedback (``feedback_every`` 5,
+  ``feedback_drives`` 12, MuJoCo drives on a pool of 2 processes), side by side; the ratio
+  of their wall times. Target: at most 2 (feedback at most doubles training).
 - **LM against scipy**: one weighted fit of the size LEARCH makes at the paper's scale
   (3000 cells, 3 features, 5 hidden units, sign targets) by :func:`learch.learning.lm.fit_module`
   (with the training default of 50 iterations, and with 500) and by
@@ -18,8 +23,8 @@ Workloads:
 Peak memory is the process's maximum resident set size (``ru_maxrss``) at the end; the
 machine's load average at the end is recorded too, since other work on the machine slows
 every timing. Data generation (worlds, features, demonstrations) is not timed. Run:
-``python tools/bench/train.py [--quick] [--out PATH]``; it prints a summary and writes JSON
-(default ``tools/bench/results/train.json``).
+``python tools/bench/train.py [--quick] [--workloads ...] [--out PATH]``; it prints a summary
+and writes JSON (default ``tools/bench/results/train.json``).
 """
 
 from __future__ import annotations
@@ -49,6 +54,7 @@ from learch.learning.train import FeatureMap, TrainConfig, train  # noqa: E402
 from learch.world.generate import generate_world  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
+WORKLOADS = ("lm_vs_scipy", "paper_scale", "grid_512", "physics_feedback")
 
 
 def _data(size_m: float, cell: float, n_demos: int, seeds: tuple[int, ...], min_sep: float):
@@ -108,6 +114,44 @@ def grid_512(iterations: int) -> dict:
     }
 
 
+def physics_feedback() -> dict:
+    from learch.experiment import ExperimentConfig
+    from learch.experiment.data import make_demos, make_worlds
+    from learch.experiment.run import feature_maps, train_model
+    from sim.feedback import physics_drive
+    from sim.workers import worker_pool
+
+    config = ExperimentConfig(seed=0)
+    worlds = make_worlds(config, "train")
+    demos = make_demos(config, "train", worlds)
+    out: dict = {"demos": len(demos), "feedback_every": config.feedback_every,
+                 "feedback_drives": config.feedback_drives}  # fmt: skip
+    with worker_pool(max_workers=2) as pool:
+        drive = physics_drive(worlds, config.cell_size, pool)
+        for space in config.features:
+            maps = feature_maps(config, worlds, space)
+            row = {}
+            for label, fn in (("off", None), ("on", drive)):
+                t0 = time.perf_counter()
+                model = train_model(config, space, "exponentiated", maps, demos, drive=fn)
+                hist = model.history
+                row[label] = {
+                    "seconds": time.perf_counter() - t0,
+                    "iterations_run": len(hist),
+                    "terms": model.n_terms,
+                    "drives": sum(h["drives"] for h in hist),
+                    "drive_failures": sum(h["drive_failures"] for h in hist),
+                    "drive_seconds": sum(h["drive_seconds"] for h in hist),
+                }
+            row["ratio"] = row["on"]["seconds"] / row["off"]["seconds"]
+            out[space] = row
+            print(f"physics feedback, {space}: {row['off']['seconds']:.1f} s without, "
+                  f"{row['on']['seconds']:.1f} s with ({row['on']['drives']} drives, "
+                  f"{row['on']['drive_failures']} failed): ratio {row['ratio']:.2f} "
+                  "(target <= 2)")  # fmt: skip
+    return out
+
+
 def lm_vs_scipy() -> dict:
     rng = np.random.default_rng(0)
     x = rng.standard_normal((3000, 3))
@@ -149,7 +193,17 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer iterations")
     parser.add_argument("--out", type=Path, default=HERE / "results" / "train.json")
+    parser.add_argument(
+        "--workloads", nargs="+", choices=WORKLOADS, default=list(WORKLOADS),
+        help="which workloads to run (default: all)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
+    runs = {
+        "lm_vs_scipy": lm_vs_scipy,
+        "paper_scale": lambda: paper_scale(10 if args.quick else 50),
+        "grid_512": lambda: grid_512(2 if args.quick else 6),
+        "physics_feedback": physics_feedback,
+    }
     results = {
         "machine": {
             "python": platform.python_version(),
@@ -158,9 +212,7 @@ def main(argv: list[str] | None = None) -> int:
             "numpy": version("numpy"),
             "scipy": version("scipy"),
         },
-        "lm_vs_scipy": lm_vs_scipy(),
-        "paper_scale": paper_scale(10 if args.quick else 50),
-        "grid_512": grid_512(2 if args.quick else 6),
+        **{name: runs[name]() for name in args.workloads},
     }
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     results["peak_rss_mb"] = peak_mb

@@ -256,3 +256,18 @@ def test_one_untrained_model_gets_no_difference_map_nor_training_curves(held_out
     written = write_evaluation_figures(tmp_path, ["hand"], [model], worlds, demos, {"hand": ev})
     assert written == ["fig1_cost_maps.png", "fig3_precision.png"]
     assert _pngs(tmp_path) == written
+
+
+def test_impassable_paths_count_every_non_finite_cost_ratio():
+    from learch.evaluation.evaluate import ModelEvaluation
+    from learch.evaluation.metrics import wilson_interval
+
+    ev = ModelEvaluation(
+        {"per_trajectory": {"cost_ratio": [1.0, float("inf"), None, 1.2]}}, [], [], {}, {}
+    )
+    assert ev.impassable_paths() == {
+        "count": 2,
+        "n": 4,
+        "share": 0.5,
+        "ci95": wilson_interval(2, 4),
+    }
