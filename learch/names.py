@@ -13,6 +13,8 @@ __all__ = [
     "FEEDBACK",
     "REGRESSORS",
     "RULES",
+    "SLOPE_SCALE",
+    "SLOPE_SCALES",
     "TRUTHS",
     "WORLD_KINDS",
 ]
@@ -39,3 +41,12 @@ the hand-set formula that earlier results were made with."""
 FEEDBACK = ("off", "on")
 """Physics feedback in training (docs/formulation.md §6): without it, LEARCH learns from the
 demonstrations alone."""
+
+SLOPE_SCALES = ("robot", "cell")
+"""How the annotator codes a cell's slope steepness (:func:`learch.terrain.annotate.annotate`):
+``robot``, the steepest 0.5 m-sample slope in the cell, what the robot meets (a ravine wall is
+steep even where the cell's mean ground is level); ``cell``, the best-fit plane of the whole
+cell, the coding of earlier results."""
+
+SLOPE_SCALE = "robot"
+"""The default of :data:`SLOPE_SCALES` everywhere: the annotator, training and experiments."""

@@ -13,7 +13,19 @@ Coding rules (noise-free):
 - ``rubble`` is 1 where rocks cover at least :data:`RUBBLE_MIN_COVER` of the cell or stand at
   least :data:`RUBBLE_MIN_HEIGHT` tall in it, else 0. Where ``rubble`` is 0 the rubble sphere is
   the point at the local origin (radius 0), so the two codings agree;
-- ``slope`` is the angle of the cell's best-fit ground plane, rad.
+- ``slope`` is the cell's slope steepness, rad, coded at one of two scales
+  (:data:`learch.names.SLOPE_SCALES`, argument ``slope_scale``):
+
+  - ``"robot"`` (the default): ``slope_max``, the steepest sample-scale slope in the cell, what
+    the robot meets. The ground plane is the best-fit plane tilted to that angle about a
+    horizontal axis, keeping the fitted plane's downhill azimuth (+x, east, where the fitted
+    plane is level: its horizontal gradient below :data:`LEVEL_GRADIENT`), still through the
+    centroid (``plane_d`` unchanged). A cell holding a ravine wall codes as steep, however level
+    the cell's mean ground;
+  - ``"cell"``: the angle of the cell's best-fit ground plane, and that plane itself (the coding
+    of earlier results). Across a V-shaped ravine that plane is nearly level.
+
+  On a planar cell the two agree. :class:`AnnotatorNoise` acts on either coding the same way.
 """
 
 from __future__ import annotations
@@ -27,6 +39,7 @@ from learch.checks import check_array, check_point
 from learch.errors import FormatError, InputError
 from learch.fileio import check_format, load_npz, save_npz
 from learch.grid import check_cell_size
+from learch.names import SLOPE_SCALE, SLOPE_SCALES
 from learch.terrain.cells import CellStats, cell_stats
 from learch.world.world import World
 
@@ -34,8 +47,14 @@ RUBBLE_MIN_COVER = 0.03
 """Rock cover (fraction of the cell) from which a cell is coded as rubble."""
 RUBBLE_MIN_HEIGHT = 0.3
 """Rock height (m) from which a cell is coded as rubble, whatever its cover."""
+LEVEL_GRADIENT = 1e-12
+"""Horizontal gradient (m/m) below which a fitted plane counts as level: under the ``robot``
+coding its tilted plane then leans towards +x."""
 ANNOTATIONS_FORMAT = "roughnav.annotations"
 ANNOTATIONS_VERSION = 1
+LEGACY_SLOPE_SCALE = "cell"
+"""The slope coding of an annotation file that does not record one (files written before the
+coding was recorded)."""
 
 _ARRAYS = (
     "vegetation",
@@ -100,9 +119,9 @@ class Annotations:
     rubble: np.ndarray
     """Rubble present: 0.0 or 1.0."""
     slope: np.ndarray
-    """Slope steepness, rad."""
+    """Slope steepness, rad, coded at :attr:`slope_scale`."""
     plane_normal: np.ndarray
-    """(R, C, 3) unit normal of the ground plane, n_z > 0."""
+    """(R, C, 3) unit normal of the ground plane, n_z > 0, at ``slope`` from +z."""
     plane_d: np.ndarray
     """Distance of the ground plane from the local origin, m."""
     veg_center: np.ndarray
@@ -119,6 +138,8 @@ class Annotations:
     """South-west corner of the grid, metres."""
     world_id: str = "world"
     """Id of the annotated world."""
+    slope_scale: str = SLOPE_SCALE
+    """How ``slope`` and the ground plane were coded, one of :data:`learch.names.SLOPE_SCALES`."""
 
     def __post_init__(self) -> None:
         slope = check_array(self.slope, "Annotations.slope", shape=(None, None))
@@ -138,6 +159,7 @@ class Annotations:
         object.__setattr__(self, "origin", check_point(self.origin, "origin"))
         if not isinstance(self.world_id, str):
             raise InputError(f"Annotations.world_id must be a string, got {self.world_id!r}")
+        check_slope_scale(self.slope_scale, "Annotations.slope_scale")
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -145,11 +167,25 @@ class Annotations:
         return self.slope.shape
 
 
+def check_slope_scale(value: object, name: str = "slope_scale") -> str:
+    """Return ``value`` if it is one of :data:`learch.names.SLOPE_SCALES`, else raise.
+
+    Raises
+    ------
+    InputError
+        Naming ``name`` and the allowed values.
+    """
+    if not isinstance(value, str) or value not in SLOPE_SCALES:
+        raise InputError(f"{name} must be one of {', '.join(SLOPE_SCALES)}, got {value!r}")
+    return value
+
+
 def annotate(
     world: World,
     cell_size: float = 4.0,
     noise: AnnotatorNoise | None = None,
     seed: int | None = None,
+    slope_scale: str = SLOPE_SCALE,
 ) -> Annotations:
     """Code ``world`` into per-cell annotations.
 
@@ -162,6 +198,8 @@ def annotate(
         Imitate a person; None codes the ground truth exactly.
     seed : int, optional
         Seed of the noise (0 when ``noise`` is given without one); unused without noise.
+    slope_scale : {"robot", "cell"}
+        How the slope and the ground plane are coded (see the module docstring).
 
     Returns
     -------
@@ -174,9 +212,43 @@ def annotate(
     >>> a = annotate(w, cell_size=2.0)
     >>> a.shape, round(float(np.degrees(a.slope[0, 0])), 4), float(a.rubble.max())
     ((2, 2), 26.5651, 0.0)
+
+    Across a V-shaped ravine (walls of 45 degrees meeting in the cell's middle) the cell's
+    best-fit plane is level, its steepest samples are not:
+
+    >>> x = (np.arange(8) + 0.5) * 0.5
+    >>> v = World(elevation=np.repeat(np.abs(x - 2.0)[None, :], 8, axis=0), resolution=0.5)
+    >>> [round(float(np.degrees(annotate(v, 4.0, slope_scale=s).slope[0, 0])), 4)
+    ...  for s in ("cell", "robot")]
+    [0.0, 45.0]
     """
     stats = cell_stats(world, cell_size)
-    return annotate_stats(stats, world.world_id, noise=noise, seed=seed)
+    return annotate_stats(stats, world.world_id, noise=noise, seed=seed, slope_scale=slope_scale)
+
+
+def robot_plane(stats: CellStats) -> tuple[np.ndarray, np.ndarray]:
+    """The ``robot`` coding's slope and ground-plane normals of every cell.
+
+    Returns
+    -------
+    slope : (R, C) float64
+        ``stats.slope_max``, rad.
+    normal : (R, C, 3) float64
+        Unit normals at ``slope`` from +z (n_z > 0), leaning the way the fitted plane's normal
+        leans (its downhill azimuth), towards +x where the fitted plane is level.
+    """
+    slope = np.asarray(stats.slope_max, dtype=np.float64).copy()
+    n = stats.plane_normal
+    horizontal = np.hypot(n[..., 0], n[..., 1])
+    level = horizontal <= LEVEL_GRADIENT * n[..., 2]
+    safe = np.where(level, 1.0, horizontal)
+    # The unit downhill direction, scaled (not rebuilt from an angle), so an azimuth on an
+    # axis stays exactly on it.
+    east = np.where(level, 1.0, n[..., 0] / safe)
+    north = np.where(level, 0.0, n[..., 1] / safe)
+    lean = np.sin(slope)
+    normal = np.stack([lean * east, lean * north, np.cos(slope)], axis=-1)
+    return slope, normal
 
 
 def annotate_stats(
@@ -184,14 +256,20 @@ def annotate_stats(
     world_id: str = "world",
     noise: AnnotatorNoise | None = None,
     seed: int | None = None,
+    slope_scale: str = SLOPE_SCALE,
 ) -> Annotations:
     """:func:`annotate` from already computed :class:`learch.terrain.cells.CellStats`."""
+    check_slope_scale(slope_scale)
     rubble = (stats.rock_cover >= RUBBLE_MIN_COVER) | (stats.rock_height_max >= RUBBLE_MIN_HEIGHT)
+    if slope_scale == "robot":
+        slope, normal = robot_plane(stats)
+    else:
+        slope, normal = stats.slope.copy(), stats.plane_normal.copy()
     coded = {
         "vegetation": stats.veg_density.copy(),
         "rubble": rubble.astype(np.float64),
-        "slope": stats.slope.copy(),
-        "plane_normal": stats.plane_normal.copy(),
+        "slope": slope,
+        "plane_normal": normal,
         "plane_d": stats.plane_d.copy(),
         "veg_center": stats.veg_center.copy(),
         "veg_radius": stats.veg_radius.copy(),
@@ -201,7 +279,11 @@ def annotate_stats(
     if noise is not None:
         _add_noise(coded, stats, noise, np.random.default_rng(0 if seed is None else seed))
     return Annotations(
-        **coded, cell_size=stats.cell_size, origin=stats.origin, world_id=str(world_id)
+        **coded,
+        cell_size=stats.cell_size,
+        origin=stats.origin,
+        world_id=str(world_id),
+        slope_scale=slope_scale,
     )
 
 
@@ -248,31 +330,43 @@ def _add_noise(
 
 
 def save_annotations(annotations: Annotations, path: str | os.PathLike) -> None:
-    """Atomically write ``annotations`` to an ``.npz`` (format ``roughnav.annotations`` v1)."""
+    """Atomically write ``annotations`` to an ``.npz`` (format ``roughnav.annotations`` v1),
+    their slope coding in the metadata."""
     meta = {
         "format": ANNOTATIONS_FORMAT,
         "version": ANNOTATIONS_VERSION,
         "cell_size": annotations.cell_size,
         "origin": list(annotations.origin),
         "world_id": annotations.world_id,
+        "slope_scale": annotations.slope_scale,
         "units": {"length": "m", "angle": "rad", "density": "1"},
     }
     save_npz(path, {name: getattr(annotations, name) for name in _ARRAYS}, meta)
 
 
 def load_annotations(path: str | os.PathLike) -> Annotations:
-    """Read annotations written by :func:`save_annotations`; errors name the file and field."""
+    """Read annotations written by :func:`save_annotations`; errors name the file and field.
+
+    A file that records no ``slope_scale`` was written before the coding was recorded and loads
+    as :data:`LEGACY_SLOPE_SCALE` (``cell``).
+    """
     arrays, meta = load_npz(path)
     check_format(meta, ANNOTATIONS_FORMAT, ANNOTATIONS_VERSION, path, "annotations format")
     missing = [name for name in _ARRAYS if name not in arrays]
     if missing:
         raise FormatError(f"{path}: field {missing[0]}: missing")
+    scale = meta.get("slope_scale", LEGACY_SLOPE_SCALE)
+    if not isinstance(scale, str) or scale not in SLOPE_SCALES:
+        raise FormatError(
+            f"{path}: field slope_scale: must be one of {', '.join(SLOPE_SCALES)}, got {scale!r}"
+        )
     try:
         return Annotations(
             **{name: arrays[name] for name in _ARRAYS},
             cell_size=meta.get("cell_size", 4.0),
             origin=meta.get("origin", (0.0, 0.0)),
             world_id=meta.get("world_id", "world"),
+            slope_scale=scale,
         )
     except InputError as exc:
         raise FormatError(f"{path}: {exc}") from None
