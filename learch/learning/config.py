@@ -23,7 +23,7 @@ from learch.checks import (
     shown,
 )
 from learch.errors import FormatError, InputError
-from learch.names import ACTIVATIONS, FEATURE_SPACES, REGRESSORS, RULES
+from learch.names import ACTIVATIONS, FEATURE_SPACES, REGRESSORS, RULES, SLOPE_SCALE, SLOPE_SCALES
 
 __all__ = ["LMConfig", "MLPConfig", "TrainConfig", "check_hidden"]
 
@@ -199,6 +199,9 @@ class TrainConfig:
     metres, > 0."""
     feedback_weight: float = 2.0
     """Factor w on the negatives' visitation in the functional gradient, > 0."""
+    slope_scale: str = SLOPE_SCALE
+    """Slope coding of the annotations the features come from, one of
+    :data:`learch.names.SLOPE_SCALES`; every map trained on must be of it."""
 
     def __post_init__(self) -> None:
         if self.features not in FEATURE_SPACES:
@@ -234,6 +237,10 @@ class TrainConfig:
         for name, ok in checks:
             if not ok:
                 raise InputError(f"TrainConfig.{name} is out of range: {getattr(self, name)!r}")
+        if self.slope_scale not in SLOPE_SCALES:
+            raise InputError(
+                f"TrainConfig.slope_scale must be one of {SLOPE_SCALES}, got {self.slope_scale!r}"
+            )
 
     def eta(self, t: int) -> float:
         """The step size η_t of iteration ``t >= 1``."""

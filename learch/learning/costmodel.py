@@ -15,9 +15,11 @@ A model folder holds two files:
     The weights of every ``R_t``, as float64 tensors named ``"t{t:03d}.{name}"`` (t from 0).
 ``config.json``
     Format and version, the feature space and its feature count, the normaliser
-    (``Normalizer.to_dict()``), the rule, ``C₀``, the ``η_t``, the cell size (m), each
-    regressor's spec, the training history and configuration, and the SHA-256 of the weights
-    file, so a weights file that does not belong to its config is caught on loading.
+    (``Normalizer.to_dict()``), the rule, ``C₀``, the ``η_t``, the cell size (m), the slope
+    coding of its features (``slope_scale``; a config without it, written before the coding
+    was recorded, loads as ``cell``), each regressor's spec, the training history and
+    configuration, and the SHA-256 of the weights file, so a weights file that does not belong
+    to its config is caught on loading.
 
 Loading needs neither the training data nor pickle.
 """
@@ -49,7 +51,8 @@ from learch.learning.modelfile import (
     unpack_weights,
 )
 from learch.learning.regressors import LinearRegressor, MLPRegressor
-from learch.names import RULES
+from learch.names import RULES, SLOPE_SCALE
+from learch.terrain.annotate import check_slope_scale as _slope_scale
 from learch.terrain.features import FEATURE_SPACES, Normalizer, n_features
 
 MODEL_FORMAT = "roughnav.costmodel"
@@ -92,6 +95,9 @@ class CostModel:
         :class:`learch.learning.train.TrainConfig`
         as a dict), ``history`` (one :class:`learch.learning.train.IterationLog` dict per
         iteration), ``stop_reason`` and ``best_iteration``.
+    slope_scale : {"robot", "cell"}
+        The slope coding of the annotations its features were computed from
+        (:data:`learch.names.SLOPE_SCALES`); :meth:`world_cost` annotates with it.
 
     Examples
     --------
@@ -114,6 +120,7 @@ class CostModel:
         regressors: Sequence[Regressor],
         cell_size: float,
         training: dict[str, Any] | None = None,
+        slope_scale: str = SLOPE_SCALE,
     ) -> None:
         if feature_space not in FEATURE_SPACES:
             raise InputError(
@@ -146,6 +153,7 @@ class CostModel:
                 )
         self.cell_size = check_cell_size(cell_size)
         self.training = check_training(training)
+        self.slope_scale = _slope_scale(slope_scale)
         self.source = "the cost model"
         """What the model is called in errors: its folder once :meth:`load` read it."""
 
@@ -166,6 +174,14 @@ class CostModel:
             raise InputError(
                 f"the cost model was trained on feature space {self.feature_space!r}, "
                 f"not {feature_space!r}"
+            )
+
+    def check_slope_scale(self, slope_scale: str) -> None:
+        """Raise :class:`InputError` unless the model was trained on ``slope_scale`` coding."""
+        if slope_scale != self.slope_scale:
+            raise InputError(
+                f"{self.source}: trained on annotations of slope coding {self.slope_scale!r}, "
+                f"not {slope_scale!r}"
             )
 
     def _check_features(self, features: np.ndarray) -> np.ndarray:
@@ -227,13 +243,33 @@ class CostModel:
             )
         return cost
 
-    def world_cost(self, world: Any, noise: Any = None, seed: int | None = None) -> np.ndarray:
-        """Annotate ``world`` on the model's cell size and return its ``(R, C)`` cost map."""
-        from learch.terrain.annotate import annotate
+    def annotations_cost(self, annotations: Any) -> np.ndarray:
+        """The ``(R, C)`` cost map of :class:`learch.terrain.annotate.Annotations`.
+
+        Raises
+        ------
+        InputError
+            Annotations of another slope coding or cell size than the model's.
+        """
         from learch.terrain.features import compute_features
 
-        annotations = annotate(world, self.cell_size, noise=noise, seed=seed)
+        self.check_slope_scale(annotations.slope_scale)
+        if annotations.cell_size != self.cell_size:
+            raise InputError(
+                f"{self.source}: trained on {self.cell_size:g} m cells, the annotations have "
+                f"{annotations.cell_size:g} m cells"
+            )
         return self.cost(compute_features(annotations, self.feature_space))
+
+    def world_cost(self, world: Any, noise: Any = None, seed: int | None = None) -> np.ndarray:
+        """Annotate ``world`` on the model's cell size and slope coding and return its ``(R, C)``
+        cost map."""
+        from learch.terrain.annotate import annotate
+
+        annotations = annotate(
+            world, self.cell_size, noise=noise, seed=seed, slope_scale=self.slope_scale
+        )
+        return self.annotations_cost(annotations)
 
     def truncated(self, n_terms: int) -> CostModel:
         """The model made of the first ``n_terms`` regressors (training record kept whole)."""
@@ -248,6 +284,7 @@ class CostModel:
             self.regressors[:n_terms],
             self.cell_size,
             self.training,
+            self.slope_scale,
         )
         model.source = self.source
         return model
@@ -264,6 +301,7 @@ class CostModel:
             "c0": self.c0,
             "etas": self.etas,
             "cell_size": self.cell_size,
+            "slope_scale": self.slope_scale,
             "log_cost_clip": LOG_COST_CLIP,
             "regressors": [reg.spec() for reg in self.regressors],
             "training": self.training,

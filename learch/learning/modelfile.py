@@ -18,7 +18,7 @@ from learch.checks import check_finite, check_history, shown
 from learch.errors import FormatError, InputError
 from learch.grid import check_cell_size
 from learch.learning.regressors import LinearRegressor, MLPRegressor, regressor_from_spec
-from learch.names import RULES
+from learch.names import RULES, SLOPE_SCALES
 from learch.terrain.features import FEATURE_SPACES, Normalizer, n_features
 
 __all__ = [
@@ -86,6 +86,10 @@ def read_config_fields(config: dict[str, Any], where: str) -> dict[str, Any]:
     etas = _field(config, "etas", where)
     if not isinstance(etas, list):
         raise bad("etas", "a list of step sizes", etas)
+    # A config written before the slope coding was recorded holds features of the cell coding.
+    scale = config.get("slope_scale", "cell")
+    if not isinstance(scale, str) or scale not in SLOPE_SCALES:
+        raise bad("slope_scale", f"one of {SLOPE_SCALES}", scale)
     specs = _field(config, "regressors", where)
     if not isinstance(specs, list) or not all(isinstance(spec, dict) for spec in specs):
         raise bad("regressors", "a list of regressor specs (objects)", specs)
@@ -106,6 +110,7 @@ def read_config_fields(config: dict[str, Any], where: str) -> dict[str, Any]:
         "etas": [named("etas", check_finite, e, f"etas[{t}]") for t, e in enumerate(etas)],
         "cell_size": named("cell_size", check_cell_size, _field(config, "cell_size", where)),
         "training": named("training", check_training, config.get("training")),
+        "slope_scale": scale,
         "regressors": specs,
     }
 

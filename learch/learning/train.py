@@ -79,7 +79,9 @@ from learch.learning.feedback import (
     pieces,
 )
 from learch.learning.regressors import make_regressor
+from learch.names import SLOPE_SCALE
 from learch.planning.planner import path_cost, plan_many, visitation
+from learch.terrain.annotate import check_slope_scale
 from learch.terrain.features import Normalizer, n_features
 
 log = logging.getLogger(__name__)
@@ -101,6 +103,9 @@ class FeatureMap:
     """Cell edge, metres."""
     origin: tuple[float, float] = (0.0, 0.0)
     """South-west corner of the grid, metres."""
+    slope_scale: str = SLOPE_SCALE
+    """Slope coding of the annotations the features come from, one of
+    :data:`learch.names.SLOPE_SCALES`."""
 
     def __post_init__(self) -> None:
         f = np.asarray(self.features, dtype=np.float64)
@@ -113,6 +118,7 @@ class FeatureMap:
         object.__setattr__(self, "features", f)
         object.__setattr__(self, "cell_size", check_cell_size(self.cell_size))
         object.__setattr__(self, "origin", (float(self.origin[0]), float(self.origin[1])))
+        check_slope_scale(self.slope_scale, f"FeatureMap {self.world_id!r}: slope_scale")
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -121,14 +127,22 @@ class FeatureMap:
 
     @classmethod
     def from_world(
-        cls, world: Any, space: str, cell_size: float = 4.0, noise: Any = None, seed: Any = None
+        cls,
+        world: Any,
+        space: str,
+        cell_size: float = 4.0,
+        noise: Any = None,
+        seed: Any = None,
+        slope_scale: str = SLOPE_SCALE,
     ) -> FeatureMap:
-        """Annotate ``world`` (optionally with annotator ``noise``) and compute ``space``."""
+        """Annotate ``world`` (optionally with annotator ``noise``) with the slope coding
+        ``slope_scale`` and compute ``space``."""
         from learch.terrain.annotate import annotate
         from learch.terrain.features import compute_features
 
-        annotations = annotate(world, cell_size, noise=noise, seed=seed)
-        return cls(world.world_id, compute_features(annotations, space), cell_size, world.origin)
+        annotations = annotate(world, cell_size, noise=noise, seed=seed, slope_scale=slope_scale)
+        features = compute_features(annotations, space)
+        return cls(world.world_id, features, cell_size, world.origin, slope_scale)
 
 
 @dataclass(frozen=True)
@@ -214,6 +228,15 @@ def _check_maps(maps: Sequence[FeatureMap], space: str) -> dict[str, FeatureMap]
             )
         out[m.world_id] = m
     return out
+
+
+def _check_slope_scale(maps: Sequence[FeatureMap], config: TrainConfig) -> None:
+    for m in maps:
+        if m.slope_scale != config.slope_scale:
+            raise InputError(
+                f"world {m.world_id!r}: features of slope coding {m.slope_scale!r}, but "
+                f"TrainConfig.slope_scale is {config.slope_scale!r}"
+            )
 
 
 def _loss_field(cells: np.ndarray, shape: tuple[int, int], config: TrainConfig) -> np.ndarray:
@@ -465,6 +488,7 @@ def train(
     maps : sequence of FeatureMap
         Raw features of every world the demonstrations walk on (all in ``config.features``,
         all with one cell size). The normaliser is fitted on all of them.
+        Their slope coding must be ``config.slope_scale``; the model carries it.
     demos : sequence of Demo
         Demonstrations; each ``world_id`` must name one of ``maps``.
     config : TrainConfig, optional
@@ -497,6 +521,7 @@ def train(
     if config.feedback_every and drive is None:
         raise InputError("feedback_every needs a drive function (physics feedback)")
     by_id = _check_maps(list(maps), config.features)
+    _check_slope_scale(list(by_id.values()), config)
     examples = _examples(by_id, demos, config)
     digest = _digest(by_id, demos)
     ckpt = Path(checkpoint) if checkpoint is not None else None
@@ -562,6 +587,7 @@ def train(
         state.regressors[:n],
         trainer.h,
         training,
+        slope_scale=config.slope_scale,
     )
 
 

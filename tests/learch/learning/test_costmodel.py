@@ -310,8 +310,9 @@ def test_model_folder_layout_matches_the_documented_format(tmp_path):
     config = json.loads((folder / CONFIG_FILE).read_text())
     assert set(config) == {
         "format", "version", "feature_space", "n_features", "normalizer", "rule", "c0", "etas",
-        "cell_size", "log_cost_clip", "regressors", "training", "weights_sha256",
+        "cell_size", "slope_scale", "log_cost_clip", "regressors", "training", "weights_sha256",
     }  # fmt: skip
+    assert config["slope_scale"] == "robot"
     assert (config["format"], config["version"]) == (MODEL_FORMAT, MODEL_VERSION)
     assert config["weights_sha256"] == hashlib.sha256(blob).hexdigest()
     assert config["feature_space"] == "hybrid" and config["n_features"] == 3
@@ -357,6 +358,60 @@ def test_a_model_with_no_terms_round_trips(tmp_path):
     again = CostModel.load(empty.save(tmp_path / "m"), feature_space="geometric5")
     assert again.n_terms == 0 and again.cell_size == 2.0
     np.testing.assert_array_equal(again.cost(np.ones((3, 2, 5))), np.full((3, 2), 1.5))
+
+
+# ------------------------------------------------------------------------------- slope coding
+
+
+def _ravine_world():
+    """Two 4 m cells: a V-shaped ravine (45 degree walls) in the western, one wall the eastern."""
+    from learch.world.world import World
+
+    x = (np.arange(16) + 0.5) * 0.5
+    return World(elevation=np.repeat(np.abs(x - 2.0)[None, :], 8, axis=0), resolution=0.5)
+
+
+def _slope_model(scale: str) -> CostModel:
+    """cost = 1 + slope (rad), exactly, under the paper rule."""
+    return CostModel("hybrid", IDENTITY, "paper", 1.0, [1.0], [_linear([0, 0, 1], 0)], H,
+                     slope_scale=scale)  # fmt: skip
+
+
+@pytest.mark.parametrize("scale", ["robot", "cell"])
+def test_the_slope_coding_round_trips_and_drives_world_cost(tmp_path, scale):
+    model = _slope_model(scale)
+    again = CostModel.load(model.save(tmp_path / "m"))
+    assert again.slope_scale == scale and again.truncated(0).slope_scale == scale
+    cost = again.world_cost(_ravine_world())
+    ravine = np.pi / 4 if scale == "robot" else 0.0  # the cell's plane is level
+    np.testing.assert_allclose(cost, [[1.0 + ravine, 1.0 + np.pi / 4]], atol=1e-9)
+
+
+def test_a_model_file_without_a_slope_coding_loads_as_cell(saved):
+    folder, config = saved
+    _write_config(folder, {k: v for k, v in config.items() if k != "slope_scale"})
+    assert CostModel.load(folder).slope_scale == "cell"
+    for bad in ("Robot", 0, None):
+        _write_config(folder, {**config, "slope_scale": bad})
+        with pytest.raises(FormatError, match="field slope_scale: must be one of") as exc:
+            CostModel.load(folder)
+        assert str(folder) in str(exc.value)
+
+
+def test_annotations_of_another_coding_are_refused():
+    from learch.terrain.annotate import annotate
+
+    world = _ravine_world()
+    model = _slope_model("robot")
+    np.testing.assert_array_equal(
+        model.annotations_cost(annotate(world, H, slope_scale="robot")), model.world_cost(world)
+    )
+    with pytest.raises(InputError, match="slope coding 'robot', not 'cell'"):
+        model.annotations_cost(annotate(world, H, slope_scale="cell"))
+    with pytest.raises(InputError, match="4 m cells, the annotations have 2 m cells"):
+        model.annotations_cost(annotate(world, 2.0, slope_scale="robot"))
+    with pytest.raises(InputError, match="slope_scale must be one of robot, cell"):
+        _slope_model("plane")
 
 
 # --------------------------------------------------------------------------------- bad folders

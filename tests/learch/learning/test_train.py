@@ -314,6 +314,36 @@ def test_feature_map_checks():
         train([FeatureMap("w", np.zeros((4, 4, 3)))] * 2, [Demo("w", [[2.0, 2.0], [6.0, 2.0]])])
 
 
+def test_the_slope_coding_of_maps_must_be_the_configs():
+    maps, demos = _problem()
+    cell = TrainConfig(regressor="linear", iterations=1, slope_scale="cell")
+    want = r"world 'w0': features of slope coding 'robot', but TrainConfig\.slope_scale is 'cell'"
+    with pytest.raises(InputError, match=want):
+        train(maps, demos, cell)
+    mixed = [maps[0], dataclasses.replace(maps[1], slope_scale="cell")]
+    with pytest.raises(InputError, match="world 'w1': features of slope coding 'cell'"):
+        train(mixed, demos, TrainConfig(regressor="linear", iterations=1))
+    coded = [dataclasses.replace(m, slope_scale="cell") for m in maps]
+    assert train(coded, demos, cell).slope_scale == "cell"
+    assert train(maps, demos, TrainConfig(regressor="linear", iterations=1)).slope_scale == "robot"
+    with pytest.raises(InputError, match=r"TrainConfig\.slope_scale must be one of"):
+        TrainConfig(slope_scale="plane")
+    with pytest.raises(InputError, match="FeatureMap 'w': slope_scale must be one of"):
+        FeatureMap("w", np.zeros((4, 4, 3)), slope_scale="plane")
+
+
+@pytest.mark.parametrize("scale", ["robot", "cell"])
+def test_feature_maps_from_worlds_record_their_coding(scale):
+    from learch.terrain.annotate import annotate
+    from learch.world.generate import generate_world
+
+    world = generate_world(0, size_m=24.0, kind="slopes")
+    fmap = FeatureMap.from_world(world, "hybrid", H, slope_scale=scale)
+    assert fmap.slope_scale == scale
+    want = compute_features(annotate(world, H, slope_scale=scale), "hybrid")
+    np.testing.assert_array_equal(fmap.features, want)
+
+
 def test_cost_model_rules_by_hand():
     from learch.learning.costmodel import LOG_COST_CLIP
     from learch.learning.regressors import LinearRegressor
