@@ -11,7 +11,8 @@ Registered here:
   on the precision metrics only through ties between equally cheap paths, or a noisy expert;
 - ``"<space>-supervised"`` for every feature space: ``exp`` of an MLP (5 tanh units, fitted by
   Levenberg-Marquardt as inside LEARCH) fitted straight to log true cost on the training
-  worlds' passable cells. It sees the hidden cost LEARCH never sees, so it shows what a feature
+  worlds' passable cells, its features slope coded as the models' (the experiment's
+  ``slope_scale``). It sees the hidden cost LEARCH never sees, so it shows what a feature
   space can express when the learning problem is taken out of the way.
 
 A new method is one :func:`register_baseline` call; naming it in
@@ -25,7 +26,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from learch.errors import InputError
-from learch.names import FEATURE_SPACES
+from learch.names import FEATURE_SPACES, SLOPE_SCALE
 
 SHORTEST = "shortest"
 """Name of the naive baseline: uniform cost, i.e. the shortest 8-connected path."""
@@ -119,9 +120,14 @@ class TrueCost:
 
 
 def cell_samples(
-    worlds: Sequence[Any], space: str, cell_size: float, truth: Any = None
+    worlds: Sequence[Any],
+    space: str,
+    cell_size: float,
+    truth: Any = None,
+    slope_scale: str = SLOPE_SCALE,
 ) -> tuple[Any, Any]:
-    """Features ``(N, F)`` and log true cost ``(N,)`` of every passable cell of ``worlds``."""
+    """Features ``(N, F)`` (slope coded at ``slope_scale``) and log true cost ``(N,)`` of every
+    passable cell of ``worlds``."""
     import numpy as np
 
     from learch.terrain.annotate import annotate
@@ -130,7 +136,8 @@ def cell_samples(
 
     xs, ys = [], []
     for w in worlds:
-        f = compute_features(annotate(w, cell_size), space).reshape(-1, n_features(space))
+        a = annotate(w, cell_size, slope_scale=slope_scale)
+        f = compute_features(a, space).reshape(-1, n_features(space))
         c = true_cost(w, cell_size, truth).ravel()
         keep = np.isfinite(c)
         xs.append(f[keep])
@@ -139,15 +146,22 @@ def cell_samples(
 
 
 class SupervisedCost:
-    """Baseline: ``exp`` of a regressor fitted straight to log true cost from one feature space
-    (made by :func:`fit_supervised`)."""
+    """Baseline: ``exp`` of a regressor fitted straight to log true cost from one feature space,
+    slope coded at ``slope_scale`` (made by :func:`fit_supervised`)."""
 
     def __init__(
-        self, space: str, cell_size: float, normalizer: Any, regressor: Any, truth: Any = None
+        self,
+        space: str,
+        cell_size: float,
+        normalizer: Any,
+        regressor: Any,
+        truth: Any = None,
+        slope_scale: str = SLOPE_SCALE,
     ) -> None:
         self.name = f"{space}-supervised"
         self.space, self.cell_size, self.truth = space, cell_size, truth
         self.normalizer, self.regressor = normalizer, regressor
+        self.slope_scale = slope_scale
 
     def world_cost(self, world: Any) -> Any:
         """The ``(R, C)`` predicted cost of ``world``."""
@@ -156,14 +170,15 @@ class SupervisedCost:
         from learch.terrain.annotate import annotate
         from learch.terrain.features import compute_features
 
-        f = compute_features(annotate(world, self.cell_size), self.space)
+        annotations = annotate(world, self.cell_size, slope_scale=self.slope_scale)
+        f = compute_features(annotations, self.space)
         return np.exp(self.regressor.predict(self.normalizer.apply(f)))
 
     def r2(self, worlds: Sequence[Any]) -> float:
         """R² of the fit of log true cost over the passable cells of ``worlds``."""
         import numpy as np
 
-        x, y = cell_samples(worlds, self.space, self.cell_size, self.truth)
+        x, y = cell_samples(worlds, self.space, self.cell_size, self.truth, self.slope_scale)
         pred = self.regressor.predict(self.normalizer.apply(x))
         return float(1.0 - np.sum((y - pred) ** 2) / np.sum((y - y.mean()) ** 2))
 
@@ -171,7 +186,8 @@ class SupervisedCost:
 def fit_supervised(
     config: Any, worlds: Sequence[Any], space: str, regressor: str = "mlp-lm"
 ) -> SupervisedCost:
-    """Fit log true cost on the passable cells of ``worlds`` from ``space``'s features.
+    """Fit log true cost on the passable cells of ``worlds`` from ``space``'s features (slope
+    coded at ``config.slope_scale``).
 
     The features are standardised on those cells (:class:`learch.terrain.features.Normalizer`);
     ``regressor`` is ``"mlp-lm"`` (an MLP of ``config.hidden`` tanh units) or ``"linear"``,
@@ -184,12 +200,14 @@ def fit_supervised(
 
     if space not in FEATURE_SPACES:
         raise InputError(f"space must be one of {FEATURE_SPACES}, got {space!r}")
-    x, y = cell_samples(worlds, space, config.cell_size, config.truth_model())
+    x, y = cell_samples(worlds, space, config.cell_size, config.truth_model(), config.slope_scale)
     norm = Normalizer.fit([x[None]], space)
     mlp = MLPConfig(hidden=config.hidden) if regressor.startswith("mlp") else None
     reg = make_regressor(regressor, n_features(space), config=mlp, seed=config.seed)
     reg.fit(norm.apply(x), y, np.ones_like(y))
-    return SupervisedCost(space, config.cell_size, norm, reg, config.truth_model())
+    return SupervisedCost(
+        space, config.cell_size, norm, reg, config.truth_model(), config.slope_scale
+    )
 
 
 register_baseline(

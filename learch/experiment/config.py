@@ -15,7 +15,16 @@ from typing import Any
 from learch.checks import MAX_DEMOS, MAX_SAMPLES_PER_SIDE, check_length
 from learch.errors import InputError
 from learch.learning.config import check_hidden
-from learch.names import FEATURE_SPACES, FEEDBACK, REGRESSORS, RULES, TRUTHS, WORLD_KINDS
+from learch.names import (
+    FEATURE_SPACES,
+    FEEDBACK,
+    REGRESSORS,
+    RULES,
+    SLOPE_SCALE,
+    SLOPE_SCALES,
+    TRUTHS,
+    WORLD_KINDS,
+)
 
 MAX_WORLDS = 500
 """Most worlds per split: the held-out world seeds start 500 above the training ones."""
@@ -87,6 +96,10 @@ class ExperimentConfig:
     """Least start-goal distance of a demonstration, metres; None: min(100 m, size_m / 2)."""
     features: tuple[str, ...] = ("hybrid", "geometric")
     """Feature spaces to train a cost model on (see :data:`learch.names.FEATURE_SPACES`)."""
+    slope_scale: str = SLOPE_SCALE
+    """How the annotator codes slope for every feature space, models and supervised baselines
+    alike (see :data:`learch.names.SLOPE_SCALES`): ``robot``, the steepest sample slope in a
+    cell, or ``cell``, its best-fit plane (the coding of earlier results)."""
     rules: tuple[str, ...] = ("exponentiated",)
     """LEARCH update rules to train with, among ``paper`` and ``exponentiated``."""
     feedback: tuple[str, ...] = ("off",)
@@ -152,6 +165,8 @@ class ExperimentConfig:
             isinstance(self.calibration, str) and self.calibration
         ):
             raise InputError(f"calibration must be a file name or None, got {self.calibration!r}")
+        if self.slope_scale not in SLOPE_SCALES:
+            raise InputError(f"slope_scale must be one of {SLOPE_SCALES}, got {self.slope_scale!r}")
         if self.kind not in WORLD_KINDS:
             raise InputError(f"kind must be one of {WORLD_KINDS}, got {self.kind!r}")
         if self.regressor not in REGRESSORS:

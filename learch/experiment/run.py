@@ -30,10 +30,14 @@ def no_progress(items: Sequence[Any], desc: str) -> Sequence[Any]:
 
 
 def feature_maps(config: ExperimentConfig, worlds: Sequence, space: str) -> list:
-    """The :class:`learch.learning.train.FeatureMap` of each of ``worlds`` on ``space``."""
+    """The :class:`learch.learning.train.FeatureMap` of each of ``worlds`` on ``space``, slope
+    coded at ``config.slope_scale``."""
     from learch.learning.train import FeatureMap
 
-    return [FeatureMap.from_world(w, space, config.cell_size) for w in worlds]
+    return [
+        FeatureMap.from_world(w, space, config.cell_size, slope_scale=config.slope_scale)
+        for w in worlds
+    ]
 
 
 def train_model(
@@ -47,12 +51,12 @@ def train_model(
 ):
     """One LEARCH cost model of ``space`` and ``rule`` on the training ``maps`` and ``demos``.
 
-    The regressor, its hidden layers, the iteration cap, the seed and the planner threads come
-    from ``config``; every other setting is :class:`learch.learning.train.TrainConfig`'s
-    default. With ``folder``, training checkpoints to ``folder/checkpoint.safetensors`` and the
-    model is saved in ``folder`` (created if needed). With ``drive``
-    (:data:`learch.learning.feedback.Drive`), it trains with physics feedback every
-    ``config.feedback_every`` iterations, ``config.feedback_drives`` drives each.
+    The regressor, its hidden layers, the iteration cap, the seed, the planner threads and the
+    slope coding come from ``config``; every other setting is
+    :class:`learch.learning.train.TrainConfig`'s default. With ``folder``, training checkpoints
+    to ``folder/checkpoint.safetensors`` and the model is saved in ``folder`` (created if
+    needed). With ``drive`` (:data:`learch.learning.feedback.Drive`), it trains with physics
+    feedback every ``config.feedback_every`` iterations, ``config.feedback_drives`` drives each.
 
     Returns
     -------
@@ -71,6 +75,7 @@ def train_model(
         workers=config.workers,
         feedback_every=config.feedback_every if drive is not None else 0,
         feedback_drives=config.feedback_drives,
+        slope_scale=config.slope_scale,
     )
     if folder is None:
         return train(maps, demos, settings, drive=drive)

@@ -164,6 +164,31 @@ def test_the_supervised_baseline_fits_the_true_cost(tiny, result):
     assert np.all(np.isfinite(cost)) and np.all(cost > 0)
 
 
+def test_models_and_supervised_baselines_use_the_configs_slope_coding(tiny, result):
+    from learch.experiment import feature_maps, train_model
+    from learch.terrain.annotate import annotate
+    from learch.terrain.features import compute_features
+
+    assert tiny.slope_scale == "robot" and result.models["hybrid"].slope_scale == "robot"
+    worlds, demos = result.train_worlds, result.train_demos
+    cell = ExperimentConfig(**{**TINY, "slope_scale": "cell", "iterations": 1})
+    maps = feature_maps(cell, worlds, "hybrid")
+    assert [m.slope_scale for m in maps] == ["cell"] * len(worlds)
+    want = compute_features(annotate(worlds[0], cell.cell_size, slope_scale="cell"), "hybrid")
+    np.testing.assert_array_equal(maps[0].features, want)
+    assert train_model(cell, "hybrid", "exponentiated", maps, demos).slope_scale == "cell"
+    fits = {
+        c.slope_scale: make_baselines(c, worlds, demos)["hybrid-supervised"]
+        for c in (
+            ExperimentConfig(**{**TINY, "baselines": ("hybrid-supervised",), "slope_scale": s})
+            for s in ("robot", "cell")
+        )
+    }
+    assert {s: f.slope_scale for s, f in fits.items()} == {"robot": "robot", "cell": "cell"}
+    test = result.test_worlds[0]
+    assert not np.array_equal(fits["robot"].world_cost(test), fits["cell"].world_cost(test))
+
+
 def test_model_names_carry_the_rule_only_when_several_run():
     one = ExperimentConfig(features=("hybrid", "geometric"))
     assert one.models() == [
@@ -220,6 +245,7 @@ def test_config_normalises_and_serialises():
         ({"features": ("hybrid", "hybrid")}, r"features must name one or more distinct"),
         ({"rules": ("fast",)}, r"rules must name .* among \('paper', 'exponentiated'\)"),
         ({"baselines": ("oracle",)}, r"baselines must name .* among \('shortest', 'true-cost'"),
+        ({"slope_scale": "plane"}, r"slope_scale must be one of \('robot', 'cell'\), got 'plane'"),
     ],
 )
 def test_config_validation_names_the_field_the_value_and_the_range(changes, message):
