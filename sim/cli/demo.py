@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from learch.names import REGRESSORS, TRUTHS, WORLD_KINDS
+from learch.names import REGRESSORS, SLOPE_SCALES, TRUTHS, WORLD_KINDS
 from sim.cli._checks import progress
 from sim.cli._options import add_config_options, config_from_args
 from sim.cli._outputs import add_output_options, staged_run_folder
@@ -44,7 +44,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         p,
         DemoConfig,
         title="settings (DemoConfig fields; defaults: the full demo)",
-        choices={"kind": WORLD_KINDS, "regressor": REGRESSORS, "truth": TRUTHS},
+        choices={
+            "kind": WORLD_KINDS,
+            "regressor": REGRESSORS,
+            "truth": TRUTHS,
+            "slope_scale": SLOPE_SCALES,
+        },
     )
     p.set_defaults(func=run)
 

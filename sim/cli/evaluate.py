@@ -154,6 +154,7 @@ def _model_info(model, folder: str) -> dict:
         "feature_space": model.feature_space,
         "rule": model.rule,
         "cell_size": model.cell_size,
+        "slope_scale": model.slope_scale,
         "n_terms": model.n_terms,
         "iterations": len(model.history),
     }

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from learch.errors import InputError
 from learch.learning.config import TrainConfig
-from learch.names import ACTIVATIONS, FEATURE_SPACES, REGRESSORS, RULES
+from learch.names import ACTIVATIONS, FEATURE_SPACES, REGRESSORS, RULES, SLOPE_SCALES
 from sim.cli._options import add_config_options, config_from_args
 from sim.cli._outputs import check_run_folder, hold_output
 
@@ -38,6 +38,7 @@ TRAIN_CHOICES = {
     "mlp.activation": ACTIVATIONS,
     "loss": ("gaussian", "binary"),
     "step_schedule": ("inv_sqrt", "constant"),
+    "slope_scale": SLOPE_SCALES,
 }
 """The allowed values of TrainConfig's string fields, for the CLI's choices."""
 
@@ -136,7 +137,10 @@ def _train(args: argparse.Namespace, config: TrainConfig, out: Path):
 
     worlds = [load_world(path) for path in args.world]
     demos = read_tracks(args.demos, worlds, cell_size=args.cell_size)
-    maps = [FeatureMap.from_world(w, config.features, args.cell_size) for w in worlds]
+    maps = [
+        FeatureMap.from_world(w, config.features, args.cell_size, slope_scale=config.slope_scale)
+        for w in worlds
+    ]
     out.mkdir(exist_ok=True)
     ckpt = out / CHECKPOINT_FILE
     if args.force and not args.resume and ckpt.exists():

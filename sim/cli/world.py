@@ -3,8 +3,9 @@
 - ``generate --seed S [--size 200] [--kind mixed] [--resolution 0.5] --out W.npz``
 - ``import FILE --resolution 0.5 [--vertical-scale M] [--pixel-size M] [--origin X,Y]
   [--crop-to H] --out W.npz``
-- ``show W.npz --out W.png [--cell-size 4]``: the aerial image and the annotation layers
-  (vegetation density, rubble, slope) side by side.
+- ``show W.npz --out W.png [--cell-size 4] [--slope-scale robot]``: the aerial image and the
+  annotation layers (vegetation density, rubble, slope coded at ``--slope-scale``) side by
+  side.
 
 Every output is written atomically: a failed command leaves no file behind. An output that is
 the input, or a file that exists, is refused (the latter unless ``--force`` is given).
@@ -27,7 +28,7 @@ FORCE_HELP = "replace an existing output file"
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``world`` command group to the top-level CLI."""
-    from learch.names import WORLD_KINDS
+    from learch.names import SLOPE_SCALE, SLOPE_SCALES, WORLD_KINDS
 
     world = subparsers.add_parser("world", help="generate, import and show worlds")
     commands = world.add_subparsers(dest="world_command", metavar="ACTION", required=True)
@@ -65,6 +66,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     show = commands.add_parser("show", help="draw a world's aerial image and annotations")
     show.add_argument("world", help="world file (.npz)")
     show.add_argument("--cell-size", type=float, default=4.0, help="annotation cell, m (4)")
+    show.add_argument(
+        "--slope-scale",
+        choices=SLOPE_SCALES,
+        default=SLOPE_SCALE,
+        help="slope coding: the steepest sample slope in a cell (robot) or the cell's "
+        f"best-fit plane (cell) ({SLOPE_SCALE})",
+    )
     add_output_options(show, required=True, help="PNG file to write", force_help=FORCE_HELP)
     show.set_defaults(func=run_show)
 
@@ -129,7 +137,7 @@ def run_show(args: argparse.Namespace) -> int:
     check_output_file(args.out, (args.world,), args.force)
     world = load_world(args.world)
     try:
-        ann = annotate(world, cell_size=args.cell_size)
+        ann = annotate(world, cell_size=args.cell_size, slope_scale=args.slope_scale)
     except InputError as exc:
         raise InputError(f"{args.world}: {exc}") from None
     x0, y0, x1, y1 = world.bounds
@@ -137,7 +145,7 @@ def run_show(args: argparse.Namespace) -> int:
     layers = (
         ("vegetation density", ann.vegetation, "Greens", (0.0, 1.0)),
         ("rubble", ann.rubble, "Greys", (0.0, 1.0)),
-        ("slope (deg)", np.degrees(ann.slope), "magma", (0.0, 60.0)),
+        (f"slope (deg, {ann.slope_scale} scale)", np.degrees(ann.slope), "magma", (0.0, 60.0)),
     )
     fig, axes = plt.subplots(1, 4, figsize=(17, 4.6), constrained_layout=True)
     axes[0].imshow(render_aerial(world), extent=extent, origin="upper", interpolation="nearest")

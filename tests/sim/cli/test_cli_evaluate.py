@@ -91,6 +91,7 @@ def test_evaluate_writes_metrics_and_figures(setup, capsys):
     per = metrics["per_trajectory"]["geometric"]
     assert len(per["precision"]) == len(per["mismatch"]) == len(demos)
     assert metrics["models"]["geometric"]["feature_space"] == "geometric"
+    assert {m["slope_scale"] for m in metrics["models"].values()} == {"robot"}
     expected = {
         "fig1_cost_maps.png",
         "fig2_cost_difference.png",

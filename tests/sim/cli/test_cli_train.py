@@ -79,6 +79,32 @@ def test_resume_continues_and_equals_an_uninterrupted_run(setup, capsys):
     assert full["etas"] == part["etas"]
 
 
+def test_the_slope_coding_is_an_option_the_model_keeps(setup, capsys):
+    from learch.demonstrations.tracks import load_geojson
+    from learch.learning.train import FeatureMap, TrainConfig, train
+
+    root, worlds = setup
+    out = root / "cell"
+    assert main(_args(root, out, "--iterations", "2", "--slope-scale", "cell")) == 0
+    model = CostModel.load(out)
+    assert model.slope_scale == "cell" and model.training["config"]["slope_scale"] == "cell"
+    # The same model as training on features of the cell coding.
+    demos = load_geojson(root / "d.geojson", worlds)
+    maps = [FeatureMap.from_world(w, "hybrid", H, slope_scale="cell") for w in worlds]
+    again = train(maps, demos, TrainConfig.from_dict(model.training["config"]))
+    again.save(root / "again")
+    config = json.loads((out / "config.json").read_text())
+    assert (
+        config["weights_sha256"]
+        == json.loads((root / "again" / "config.json").read_text())["weights_sha256"]
+    )
+    # A run cannot be resumed under the other coding, and an unknown coding is refused.
+    resumed = _args(root, out, "--iterations", "3", "--resume", "--slope-scale", "robot")
+    _bad(capsys, resumed, ["checkpoint", "other settings", "slope_scale"])
+    _bad(capsys, _args(root, root / "plane", "--slope-scale", "plane"), ["--slope-scale", "cell"])
+    assert not (root / "plane").exists()
+
+
 def test_bad_inputs_are_one_line_errors(setup, capsys):
     root, _ = setup
     out = root / "busy"

@@ -39,6 +39,10 @@ def test_generate_then_show(tmp_path):
     assert done.returncode == 0, done.stderr
     image = cv2.imread(str(png))
     assert image is not None and image.shape[1] > 2.5 * image.shape[0]  # four panels side by side
+    cell = tmp_path / "cell.png"
+    assert _run("show", out, "--slope-scale", "cell", "--out", cell) == 0
+    assert cv2.imread(str(cell)).shape == image.shape
+    assert cell.read_bytes() != png.read_bytes()  # the slope panel differs
 
 
 def test_import_dem_and_image(tmp_path):
@@ -128,6 +132,10 @@ def test_bad_files_and_cell_sizes(tmp_path, capsys):
         (["show", tmp_path / "text.npz", "--out", png], ["text.npz", "not a readable .npz"]),
         (["show", good, "--cell-size", "3", "--out", png], ["w.npz", "cell_size", "divide"]),
         (["show", good, "--cell-size", "0.25", "--out", png], ["w.npz", "cell_size", "smaller"]),
+        (
+            ["show", good, "--slope-scale", "plane", "--out", png],
+            ["--slope-scale", "'robot', 'cell'"],
+        ),
         (["import", tmp_path / "text.npz", "--out", tmp_path / "i.npz"], ["text.npz"]),
         (["import", tmp_path / "nope.png", "--out", tmp_path / "i.npz"], ["does not exist"]),
         (["generate", "--seed", "1", "--size", "-5", "--out", tmp_path / "g.npz"], ["size_m"]),
