@@ -19,6 +19,7 @@ Usage::
 
     python tools/reproduce_paper.py            # the paper's scale; writes docs/results.md
     python tools/reproduce_paper.py --quick    # a small smoke run into runs/reproduce-quick/
+    python tools/reproduce_paper.py --slope-scale cell   # slope coded as in earlier tables
 
 The full run writes its models and ``metrics.json`` to ``runs/reproduce/`` and its figures to
 ``docs/figures/``; it replaces only the generated block of ``docs/results.md`` (between the
@@ -61,7 +62,7 @@ from learch.experiment import (
     run_experiment,
 )
 from learch.fileio import write_json, write_text
-from learch.names import FEATURE_SPACES, RULES, TRUTHS
+from learch.names import FEATURE_SPACES, RULES, SLOPE_SCALES, TRUTHS
 from learch.planning.planner import cells_to_polyline
 from learch.world.aerial import render_aerial
 
@@ -350,7 +351,8 @@ def generated_block(result: dict, command: str, figures_rel: str) -> str:
         f"{s['size_m']:g} m on {s['cell_size']:g} m cells, {s['train_demos']} training and "
         f"{s['test_demos']} held-out demonstrations ({expert}), at most "
         f"{s['iterations']} LEARCH iterations, seed {s['seed']} (worlds and demonstrations "
-        f"seeded as in `learch.experiment`). Medians over the held-out "
+        f"seeded as in `learch.experiment`), slope coded at the `{s.get('slope_scale', 'cell')}` "
+        f"scale. Medians over the held-out "
         f"demonstrations with bootstrap 95 % intervals; a cost ratio of `inf` means a planned "
         f"path crossed (or slipped diagonally past) a cell that is impassable under the true "
         f"cost; *exact paths* counts planned paths with no state off the example; ρ(C, C*) is "
@@ -390,6 +392,13 @@ def main(argv: list[str] | None = None) -> int:
         default="calibrated",
         help="hidden true cost (handset: the formula of the results before the calibration)",
     )
+    parser.add_argument(
+        "--slope-scale",
+        choices=SLOPE_SCALES,
+        default=ExperimentConfig().slope_scale,
+        help="slope coding of the features: the steepest sample slope in a cell (robot) or the "
+        "cell's best-fit plane (cell: the coding of the tables before the robot scale)",
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     overrides = {"train_demos": args.train_demos, "iterations": args.iterations}
@@ -397,7 +406,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = paper_config(
             args.quick, seed=args.seed, workers=args.workers, features=tuple(args.spaces),
-            rules=tuple(args.rules), truth=args.truth, **changes,
+            rules=tuple(args.rules), truth=args.truth, slope_scale=args.slope_scale, **changes,
         )  # fmt: skip
     except InputError as exc:
         parser.error(str(exc))
