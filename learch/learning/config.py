@@ -200,8 +200,9 @@ class TrainConfig:
     feedback_weight: float = 2.0
     """Factor w on the negatives' visitation in the functional gradient, > 0."""
     slope_scale: str = SLOPE_SCALE
-    """Slope coding of the annotations the features come from, one of
-    :data:`learch.names.SLOPE_SCALES`; every map trained on must be of it."""
+    """Slope coding of the annotations the features come from: ``robot`` (the steepest sample
+    slope in a cell) or ``cell`` (its best-fit plane, the coding of earlier results); every map
+    trained on must be of it (:data:`learch.names.SLOPE_SCALES`)."""
 
     def __post_init__(self) -> None:
         if self.features not in FEATURE_SPACES:

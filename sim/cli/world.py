@@ -70,8 +70,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--slope-scale",
         choices=SLOPE_SCALES,
         default=SLOPE_SCALE,
-        help="slope coding: the steepest sample slope in a cell (robot) or the cell's "
-        f"best-fit plane (cell) ({SLOPE_SCALE})",
+        help="slope coding: robot, the steepest sample slope in a cell, or cell, its best-fit "
+        f"plane ({SLOPE_SCALE})",
     )
     add_output_options(show, required=True, help="PNG file to write", force_help=FORCE_HELP)
     show.set_defaults(func=run_show)
