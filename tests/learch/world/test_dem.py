@@ -31,15 +31,19 @@ def test_jacksboro_import_gives_finite_features_and_numpy_gradient_slopes():
     w = import_heightmap(JACKSBORO, resolution=100.0, crop_to=300.0)
     assert w.shape == (318, 297) and w.world_id == "jacksboro_fault_dem"
     assert w.elevation.min() > 230 and w.elevation.max() < 1080
-    a = annotate(w, cell_size=300.0)  # 3 x 3 samples per cell
+    a = annotate(w, cell_size=300.0, slope_scale="cell")  # 3 x 3 samples per cell
+    robot = annotate(w, cell_size=300.0, slope_scale="robot")
     for space in FEATURE_SPACES:
         assert np.all(np.isfinite(compute_features(a, space)))
+        assert np.all(np.isfinite(compute_features(robot, space)))
     # On a 3 x 3 block, the least-squares plane's gradient is the mean over the block of
     # numpy's central differences through the middle column (x) and middle row (y).
     gy, gx = np.gradient(w.elevation, w.resolution)
     gx_mid = blocks(gx, 3)[..., [1, 4, 7]].mean(axis=-1)
     gy_mid = blocks(gy, 3)[..., [3, 4, 5]].mean(axis=-1)
     np.testing.assert_allclose(a.slope, np.arctan(np.hypot(gx_mid, gy_mid)), rtol=1e-9, atol=1e-12)
+    # At the robot's scale: the steepest of the block's central-difference slopes.
+    np.testing.assert_array_equal(robot.slope, blocks(np.arctan(np.hypot(gx, gy)), 3).max(-1))
     assert 3.0 < np.degrees(a.slope).mean() < 25.0
 
 
