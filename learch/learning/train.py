@@ -16,8 +16,9 @@ Each iteration ``t = 1, 2, ...`` with the current cost ``C_{t-1}``:
 5. logs the objective (eq. 7) ``Σ_d [Σ_example C − min_P Σ max(C − λ L_d, ε)]`` (and the same
    over ``Σ_d Σ_example C``, free of the cost's overall scale) and the training precision
    (plain plans of the training demonstrations), both under ``C_{t-1}``, and the validation
-   precision of ``C_t`` (plain plans of the held-out validation demonstrations). Precisions
-   are means over demonstrations of :func:`learch.evaluation.metrics.precision` and
+   precision and cost excess of ``C_t`` (plain plans of the held-out validation
+   demonstrations). Precisions are means over demonstrations of
+   :func:`learch.evaluation.metrics.precision` and
    :func:`learch.evaluation.metrics.precision_within_one`.
 
 Choices the formulation leaves open, fixed here:
@@ -151,6 +152,10 @@ class IterationLog:
     """Why the regressor's fit stopped."""
     seconds: float
     """Wall time of the iteration, s."""
+    val_cost_excess: float | None
+    """How far the validation examples are from optimal under C_t: ``Σ_val [C(example) −
+    C(plain plan)] / Σ_val C(example)``, eq. 7 with λ = 0 over the examples' cost, in [0, 1)
+    (0 when every example is an optimal path). A diagnostic; early stopping does not use it."""
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-able dict."""
@@ -311,14 +316,19 @@ class _Trainer:
     def cost(self, w: str) -> np.ndarray:
         return self.model.cost_from_score(self.score[w])
 
-    def validate(self) -> tuple[float | None, float | None]:
+    def validate(self) -> tuple[float | None, float | None, float | None]:
+        """Mean precision, precision within one cell and the cost excess of the validation
+        demonstrations under the current cost (Nones without validation demonstrations)."""
         if not self.val:
-            return None, None
-        pairs = []
+            return None, None, None
+        pairs, example_cost, plan_cost = [], 0.0, 0.0
         for w, group in self.val.items():
-            plans = _plan(self.cost(w), group, self.h, self.config.workers, False, 0.0)
+            cost = self.cost(w)
+            plans = _plan(cost, group, self.h, self.config.workers, False, 0.0)
             pairs += [(cells, ex.cells) for (cells, _), ex in zip(plans, group, strict=True)]
-        return _precisions(pairs)
+            example_cost += sum(path_cost(cost, ex.cells, self.h) for ex in group)
+            plan_cost += sum(total for _, total in plans)
+        return (*_precisions(pairs), (example_cost - plan_cost) / example_cost)
 
     def step(self, t: int) -> tuple[IterationLog, Any, float] | None:
         """One iteration; None when the gradient vanishes (every plan equals its example)."""
@@ -356,7 +366,7 @@ class _Trainer:
         report = reg.fit(x, target, np.abs(y))
         eta = cfg.eta(t)
         self.add(eta, reg)
-        val_p, val_p1 = self.validate()
+        val_p, val_p1, val_excess = self.validate()
         entry = IterationLog(
             t,
             eta,
@@ -370,6 +380,7 @@ class _Trainer:
             report.loss,
             report.reason,
             time.perf_counter() - tic,
+            val_excess,
         )
         return entry, reg, eta
 

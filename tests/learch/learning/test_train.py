@@ -90,6 +90,7 @@ def test_objective_falls_on_a_small_problem():
         model.history[-1]["train_precision_within_one"]
         > model.history[0]["train_precision_within_one"]
     )
+    assert all(0.0 <= h["val_cost_excess"] < 1.0 for h in model.history)
 
 
 def test_interrupted_then_resumed_run_equals_an_uninterrupted_one(tmp_path):
