@@ -48,7 +48,7 @@ class TrainState:
     best_iteration: int = 0
     """Iteration of the best validation score so far (0: the constant cost)."""
     best_score: float = -math.inf
-    """That score (mean validation precision within one cell)."""
+    """That score (:func:`learch.learning.train.validation_score`)."""
     stale: int = 0
     """Iterations since the best score."""
     stop_reason: str | None = None

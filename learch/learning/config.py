@@ -177,7 +177,15 @@ class TrainConfig:
     patience: int = 10
     """Iterations without validation progress before stopping, >= 1."""
     min_improvement: float = 1e-3
-    """Least rise of the mean validation precision within one cell that counts, >= 0."""
+    """Least rise of the early-stopping score (the smoothed mean validation precision within
+    one cell) that counts, >= 0."""
+    smoothing: int = 3
+    """Early stopping scores each iteration by the mean validation precision within one cell of
+    the last ``smoothing`` iterations (a trailing mean), >= 1; 1 scores each on its own."""
+    min_terms: int = 3
+    """Fewest terms the model keeps (all, if fewer iterations run), >= 0: the best iteration is
+    sought from this one on, so training runs at least ``min_terms + patience`` iterations
+    (within the cap); 0 lets the constant cost C₀ compete."""
     max_samples: int | None = 8000
     """Cap on the cells one regressor is fitted on (a seeded uniform subsample); None: all."""
     seed: int = 0
@@ -216,6 +224,15 @@ class TrainConfig:
         for name, ok in checks:
             if not ok:
                 raise InputError(f"TrainConfig.{name} is out of range: {getattr(self, name)!r}")
+        for name, low in (("smoothing", 1), ("min_terms", 0)):
+            value = getattr(self, name)
+            try:
+                ok = check_integer(value, name) >= low
+            except InputError:
+                ok = False
+            if not ok:
+                raise InputError(f"TrainConfig.{name} must be an integer >= {low}, got {value!r}")
+            object.__setattr__(self, name, int(value))
 
     def eta(self, t: int) -> float:
         """The step size η_t of iteration ``t >= 1``."""
@@ -229,7 +246,8 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
-        """Rebuild from :meth:`to_dict`."""
-        data = dict(data)
+        """Rebuild from :meth:`to_dict`; a dict without ``smoothing`` and ``min_terms`` (written
+        before they existed) gets 1 and 0, the early stopping it was trained with."""
+        data = {"smoothing": 1, "min_terms": 0, **data}
         data["mlp"] = MLPConfig.from_dict(data["mlp"])
         return cls(**data)

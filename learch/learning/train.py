@@ -35,9 +35,17 @@ Choices the formulation leaves open, fixed here:
   fit uses a seeded uniform subsample of them, weights unchanged: an unbiased estimate of the
   weighted least-squares objective at a bounded cost per iteration.
 - **Early stopping**: ``validation_fraction`` of the demonstrations (a seeded split) are held
-  out; after each step the mean validation precision within one cell is measured, and after
-  ``patience`` iterations without an improvement of ``min_improvement`` training stops. The
-  returned model keeps the terms up to the best iteration (0 terms: the constant cost ``C₀``).
+  out, and after each step the mean validation precision within one cell of ``C_t`` is
+  measured. With tens of demonstrations that is a handful of paths, and one iteration's
+  precision is noisy, so iteration ``t`` is scored by the mean of it over iterations
+  ``max(1, t − smoothing + 1) … t`` (:func:`validation_score`). Iterations ``1 … min_terms``
+  each become the best in turn, whatever their score; from then on an iteration becomes the
+  best when its score exceeds the best one's by more than ``min_improvement``, and after
+  ``patience`` iterations without a new best training stops. The returned model keeps the
+  terms up to the best iteration: at least ``min_terms`` (all of them if fewer ran). With
+  ``min_terms=0`` the constant cost ``C₀``, scored by its own precision, competes as
+  iteration 0; ``smoothing=1, min_terms=0`` is the rule of earlier versions (each iteration
+  scored on its own; possibly 0 terms).
 - **Checkpoints**: after every iteration the whole state (all ``R_t``, the ``η_t``, the history,
   the early-stopping counters) is written atomically to one safetensors file; ``resume=True``
   continues from it and gives the same final model, weight for weight, as an uninterrupted run.
@@ -143,7 +151,7 @@ class IterationLog:
     val_precision: float | None
     """Mean precision of plain plans on the validation demonstrations, under C_t."""
     val_precision_within_one: float | None
-    """The same within one cell (the early-stopping criterion)."""
+    """The same within one cell (the early-stopping score, see :func:`validation_score`)."""
     n_samples: int
     """Cells the regressor was fitted on (after any subsampling)."""
     fit_loss: float
@@ -385,6 +393,49 @@ class _Trainer:
         return entry, reg, eta
 
 
+def validation_score(history: Sequence[dict[str, Any]], smoothing: int) -> float | None:
+    """The early-stopping score after the last iteration of ``history``: the mean validation
+    precision within one cell of its last ``smoothing`` iterations (fewer at the start).
+
+    Parameters
+    ----------
+    history : sequence of dict
+        :class:`IterationLog` dicts, iteration 1 first; not empty.
+    smoothing : int
+        Width of the trailing mean, >= 1 (1: the last iteration's own precision).
+
+    Returns
+    -------
+    float or None
+        None without validation demonstrations.
+
+    Examples
+    --------
+    >>> history = [{"val_precision_within_one": p} for p in (0.2, 0.8, 0.5)]
+    >>> round(validation_score(history, 2), 3), validation_score(history, 1)
+    (0.65, 0.5)
+    """
+    scores = [h["val_precision_within_one"] for h in history[-smoothing:]]
+    if any(s is None for s in scores):
+        return None
+    return math.fsum(scores) / len(scores)
+
+
+def _track_best(state: TrainState, config: TrainConfig) -> None:
+    """Early stopping's bookkeeping after iteration ``state.iteration`` (its log the last of
+    ``state.history``): a new best iteration, or one more stale one and, after ``patience`` of
+    them, ``stop_reason = "early_stopping"``."""
+    t = state.iteration
+    score = validation_score(state.history, config.smoothing)
+    if t <= config.min_terms or score is None or score > state.best_score + config.min_improvement:
+        state.best_iteration, state.stale = t, 0
+        state.best_score = -math.inf if score is None else score
+    else:
+        state.stale += 1
+        if state.stale >= config.patience:
+            state.stop_reason = "early_stopping"
+
+
 def _resume(path: Path, config: TrainConfig, digest: str) -> tuple[TrainState, Normalizer]:
     state, normalizer = read_checkpoint(path, config.to_dict(), digest)
     if state.stop_reason == "iterations" and state.iteration < config.iterations:
@@ -448,8 +499,8 @@ def train(
         trainer = _Trainer(by_id, examples, _split(len(examples), config), normalizer, config)
         for eta, reg in zip(state.etas, state.regressors, strict=True):
             trainer.add(eta, reg)
-        if state.iteration == 0:
-            base = trainer.validate()[1]
+        if state.iteration == 0 and config.min_terms == 0:
+            base = trainer.validate()[1]  # the constant cost C0 competes only without min_terms
             state.best_score = -math.inf if base is None else base
         while state.stop_reason is None and state.iteration < config.iterations:
             t = state.iteration + 1
@@ -464,14 +515,7 @@ def train(
             state.etas.append(eta)
             state.regressors.append(reg)
             state.history.append(entry.to_dict())
-            score = entry.val_precision_within_one
-            if score is None or score > state.best_score + config.min_improvement:
-                state.best_iteration, state.stale = t, 0
-                state.best_score = -math.inf if score is None else score
-            else:
-                state.stale += 1
-                if state.stale >= config.patience:
-                    state.stop_reason = "early_stopping"
+            _track_best(state, config)
             if state.stop_reason is None and t >= config.iterations:
                 state.stop_reason = "iterations"
             if ckpt is not None:
@@ -500,4 +544,12 @@ def train(
     )
 
 
-__all__ = ["RULES", "STOP_REASONS", "FeatureMap", "IterationLog", "TrainConfig", "train"]
+__all__ = [
+    "RULES",
+    "STOP_REASONS",
+    "FeatureMap",
+    "IterationLog",
+    "TrainConfig",
+    "train",
+    "validation_score",
+]

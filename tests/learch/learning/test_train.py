@@ -13,9 +13,10 @@ from scipy.ndimage import gaussian_filter
 from learch.demonstrations.tracks import Demo
 from learch.errors import FormatError, InputError
 from learch.evaluation.metrics import precision, precision_within_one
+from learch.learning.checkpoint import TrainState
 from learch.learning.costmodel import CONFIG_FILE, WEIGHTS_FILE, CostModel, pack_weights
 from learch.learning.regressors import MLPConfig
-from learch.learning.train import FeatureMap, TrainConfig, train
+from learch.learning.train import FeatureMap, TrainConfig, _track_best, train, validation_score
 from learch.planning.paths import cells_to_polyline, path_cost
 from learch.planning.planner import plan_many
 from learch.terrain.features import compute_features
@@ -148,6 +149,27 @@ def test_saved_model_reloads_to_identical_costs(tmp_path):
     assert len(config["etas"]) == len(config["regressors"]) == model.n_terms
 
 
+def test_model_files_of_earlier_versions_still_load(tmp_path):
+    # a config.json written before smoothing, min_terms and val_cost_excess existed
+    maps, demos = _problem()
+    model = train(maps, demos, TrainConfig(regressor="linear", iterations=2))
+    folder = model.save(tmp_path / "m")
+    config = json.loads((folder / CONFIG_FILE).read_text())
+    for record in config["training"]["history"]:
+        del record["val_cost_excess"]
+    for key in ("smoothing", "min_terms"):
+        del config["training"]["config"][key]
+    (folder / CONFIG_FILE).write_text(json.dumps(config))
+    again = CostModel.load(folder, feature_space="hybrid")
+    np.testing.assert_array_equal(again.cost(maps[0].features), model.cost(maps[0].features))
+    assert "val_cost_excess" not in again.history[0]
+    old = TrainConfig.from_dict(again.training["config"])
+    assert (old.smoothing, old.min_terms) == (1, 0)  # the rule those models were trained with
+    assert dataclasses.replace(old, smoothing=3, min_terms=3) == TrainConfig.from_dict(
+        model.training["config"]
+    )
+
+
 def test_paper_rule_costs_only_rise():
     maps, demos = _problem()
     cfg = TrainConfig(rule="paper", regressor="linear", iterations=5, patience=50, c0=1.0)
@@ -161,6 +183,23 @@ def test_paper_rule_costs_only_rise():
     assert previous.max() > 1.0
 
 
+def _replay_early_stopping(precisions, smoothing, min_terms, patience, delta, base=None):
+    """(best iteration, iterations run) of the rule of the train module docstring, replayed on
+    a sequence of validation precisions (iterations 1, 2, ...); ``base`` is C0's precision."""
+    best_t, best = 0, -np.inf if base is None else base
+    stale = 0
+    for t in range(1, len(precisions) + 1):
+        window = precisions[max(0, t - smoothing) : t]
+        score = sum(window) / len(window)
+        if t <= min_terms or score > best + delta:
+            best_t, best, stale = t, score, 0
+        else:
+            stale += 1
+            if stale >= patience:
+                return best_t, t
+    return best_t, len(precisions)
+
+
 def test_early_stopping_keeps_the_best_iteration():
     maps, demos = _problem()
     cfg = TrainConfig(regressor="linear", iterations=30, patience=2, validation_fraction=0.3)
@@ -169,10 +208,86 @@ def test_early_stopping_keeps_the_best_iteration():
     best = model.training["best_iteration"]
     assert model.training["stop_reason"] == "early_stopping"
     assert hist[-1]["iteration"] == best + cfg.patience
-    scores = [h["val_precision_within_one"] for h in hist]
-    if best:
-        assert scores[best - 1] == max(scores)
+    assert best >= cfg.min_terms == 3 and cfg.smoothing == 3
+    precisions = [h["val_precision_within_one"] for h in hist]
+    assert (best, len(hist)) == _replay_early_stopping(
+        precisions, cfg.smoothing, cfg.min_terms, cfg.patience, cfg.min_improvement
+    )
     assert model.n_terms == best
+
+
+def test_early_stopping_rule_on_a_noisy_validation_curve():
+    # a lone lucky iteration 1, then a plateau that is better on average: scored one by one
+    # (the earlier rule) the spike wins and the model keeps 1 term; the trailing mean over 3
+    # iterations and the minimum of 3 terms keep the plateau
+    precisions = [0.70, 0.62, 0.66, 0.68, 0.67, 0.69, 0.68, 0.66, 0.67, 0.68, 0.66, 0.67]
+    old = TrainConfig(smoothing=1, min_terms=0, patience=4)
+    new = TrainConfig(patience=4)
+    runs = {}
+    for name, cfg in (("old", old), ("new", new)):
+        state = TrainState(best_score=0.3)  # C0's precision, competing only with min_terms=0
+        for t, p in enumerate(precisions, start=1):
+            state.iteration = t
+            state.history.append({"iteration": t, "val_precision_within_one": p})
+            _track_best(state, cfg)
+            if state.stop_reason:
+                break
+        runs[name] = (state.best_iteration, state.iteration)
+        base = 0.3 if cfg.min_terms == 0 else None
+        replayed = _replay_early_stopping(
+            precisions, cfg.smoothing, cfg.min_terms, cfg.patience, cfg.min_improvement, base
+        )
+        assert runs[name] == replayed
+    assert runs["old"] == (1, 5)
+    assert runs["new"] == (6, 10)
+    assert validation_score(state.history[:6], 3) == pytest.approx((0.68 + 0.67 + 0.69) / 3)
+
+
+def test_minimum_terms_where_the_constant_cost_is_best():
+    # demonstrations planned on C0 = 1: the constant cost reproduces every validation example,
+    # no term can beat it, and the earlier rule returned no terms at all
+    rng = np.random.default_rng(5)
+    f = _hybrid_like(3)
+    starts, goals = rng.integers(0, 24, (16, 2)), rng.integers(0, 24, (16, 2))
+    routes = [c for c, _ in plan_many(np.ones((24, 24)), starts, goals, H) if len(c) > 2]
+    demos = [Demo("w", cells_to_polyline(c, H)) for c in routes]
+    maps = [FeatureMap("w", f, H)]
+    base = TrainConfig(regressor="linear", iterations=12, patience=2, validation_fraction=0.3)
+    old = train(maps, demos, dataclasses.replace(base, smoothing=1, min_terms=0))
+    assert old.training["stop_reason"] == "early_stopping"
+    assert old.n_terms == 0 and len(old.history) == 2
+    new = train(maps, demos, base)
+    assert new.training["stop_reason"] == "early_stopping"
+    assert new.n_terms == new.training["best_iteration"] >= base.min_terms
+    assert len(new.history) == new.n_terms + base.patience
+    for h in new.history:
+        assert 0.0 <= h["val_cost_excess"] < 1.0
+    # a cap below min_terms keeps every term run
+    short = train(maps, demos, dataclasses.replace(base, iterations=2, min_terms=5))
+    assert short.n_terms == 2 and short.training["stop_reason"] == "iterations"
+
+
+def test_resume_is_exact_when_smoothed_early_stopping_ends_the_run(tmp_path):
+    maps, demos = _problem()
+    cfg = TrainConfig(regressor="linear", iterations=30, patience=2, validation_fraction=0.3)
+    full = train(maps, demos, cfg)
+    assert full.training["stop_reason"] == "early_stopping"
+
+    class Killed(Exception):
+        pass
+
+    def kill(entry, total):
+        if entry.iteration == cfg.min_terms + 1:  # past min_terms: the stale count matters
+            raise Killed
+
+    ckpt = tmp_path / "ckpt.safetensors"
+    with pytest.raises(Killed):
+        train(maps, demos, cfg, checkpoint=ckpt, progress=kill)
+    resumed = train(maps, demos, cfg, checkpoint=ckpt, resume=True)
+    for key in ("stop_reason", "best_iteration", "iterations_run"):
+        assert resumed.training[key] == full.training[key]
+    assert _same_weights(full, resumed)
+    assert _strip_times(resumed.history) == _strip_times(full.history)
 
 
 def test_bad_inputs(tmp_path):
@@ -189,6 +304,13 @@ def test_bad_inputs(tmp_path):
         TrainConfig(margin=-1.0)
     with pytest.raises(InputError, match="rule"):
         TrainConfig(rule="greedy")
+    for name, value, low in [
+        ("smoothing", 0, 1), ("smoothing", 2.5, 1), ("smoothing", "3", 1),
+        ("min_terms", -1, 0), ("min_terms", True, 0), ("min_terms", None, 0),
+    ]:  # fmt: skip
+        with pytest.raises(InputError, match=rf"^TrainConfig\.{name} must be an integer >= {low}"):
+            TrainConfig(**{name: value})
+    assert TrainConfig(smoothing=2.0, min_terms=0).smoothing == 2
 
 
 def test_feature_space_mismatch_between_model_and_world(tmp_path):
