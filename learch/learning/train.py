@@ -16,8 +16,9 @@ Each iteration ``t = 1, 2, ...`` with the current cost ``C_{t-1}``:
 5. logs the objective (eq. 7) ``Σ_d [Σ_example C − min_P Σ max(C − λ L_d, ε)]`` (and the same
    over ``Σ_d Σ_example C``, free of the cost's overall scale) and the training precision
    (plain plans of the training demonstrations), both under ``C_{t-1}``, and the validation
-   precision of ``C_t`` (plain plans of the held-out validation demonstrations). Precisions
-   are means over demonstrations of :func:`learch.evaluation.metrics.precision` and
+   precision and cost excess of ``C_t`` (plain plans of the held-out validation
+   demonstrations). Precisions are means over demonstrations of
+   :func:`learch.evaluation.metrics.precision` and
    :func:`learch.evaluation.metrics.precision_within_one`.
 
 Choices the formulation leaves open, fixed here:
@@ -34,9 +35,18 @@ Choices the formulation leaves open, fixed here:
   fit uses a seeded uniform subsample of them, weights unchanged: an unbiased estimate of the
   weighted least-squares objective at a bounded cost per iteration.
 - **Early stopping**: ``validation_fraction`` of the demonstrations (a seeded split) are held
-  out; after each step the mean validation precision within one cell is measured, and after
-  ``patience`` iterations without an improvement of ``min_improvement`` training stops. The
-  returned model keeps the terms up to the best iteration (0 terms: the constant cost ``C₀``).
+  out, and after each step the mean validation precision within one cell of ``C_t`` is
+  measured. With tens of demonstrations that is a handful of paths, and one iteration's
+  precision is noisy, so iteration ``t`` is scored by the mean of it over iterations
+  ``max(1, t − smoothing + 1) … t`` (:func:`validation_score`). Iterations ``1 … min_terms``
+  each become the best in turn, whatever their score; from then on an iteration becomes the
+  best when its score exceeds the best one's by more than ``min_improvement``, and after
+  ``patience`` iterations without a new best training stops; an iteration whose physics
+  feedback saw a drive fail is a new best whatever its score. The returned model keeps the
+  terms up to the best iteration: at least ``min_terms`` (all of them if fewer ran). With
+  ``min_terms=0`` the constant cost ``C₀``, scored by its own precision, competes as
+  iteration 0; ``smoothing=1, min_terms=0`` is the rule of earlier versions (each iteration
+  scored on its own; possibly 0 terms).
 - **Checkpoints**: after every iteration the whole state (all ``R_t``, the ``η_t``, the history,
   the early-stopping counters) is written atomically to one safetensors file; ``resume=True``
   continues from it and gives the same final model, weight for weight, as an uninterrupted run.
@@ -164,7 +174,7 @@ class IterationLog:
     val_precision: float | None
     """Mean precision of plain plans on the validation demonstrations, under C_t."""
     val_precision_within_one: float | None
-    """The same within one cell (the early-stopping criterion)."""
+    """The same within one cell (the early-stopping score, see :func:`validation_score`)."""
     n_samples: int
     """Cells the regressor was fitted on (after any subsampling)."""
     fit_loss: float
@@ -173,6 +183,10 @@ class IterationLog:
     """Why the regressor's fit stopped."""
     seconds: float
     """Wall time of the iteration, s."""
+    val_cost_excess: float | None = None
+    """How far the validation examples are from optimal under C_t: ``Σ_val [C(example) −
+    C(plain plan)] / Σ_val C(example)``, eq. 7 with λ = 0 over the examples' cost, in [0, 1)
+    (0 when every example is an optimal path). A diagnostic; early stopping does not use it."""
     drives: int = 0
     """Stretches driven for physics feedback in this iteration."""
     drive_failures: int = 0
@@ -353,14 +367,19 @@ class _Trainer:
     def cost(self, w: str) -> np.ndarray:
         return self.model.cost_from_score(self.score[w])
 
-    def validate(self) -> tuple[float | None, float | None]:
+    def validate(self) -> tuple[float | None, float | None, float | None]:
+        """Mean precision, precision within one cell and the cost excess of the validation
+        demonstrations under the current cost (Nones without validation demonstrations)."""
         if not self.val:
-            return None, None
-        pairs = []
+            return None, None, None
+        pairs, example_cost, plan_cost = [], 0.0, 0.0
         for w, group in self.val.items():
-            plans = _plan(self.cost(w), group, self.h, self.config.workers, False, 0.0)
+            cost = self.cost(w)
+            plans = _plan(cost, group, self.h, self.config.workers, False, 0.0)
             pairs += [(cells, ex.cells) for (cells, _), ex in zip(plans, group, strict=True)]
-        return _precisions(pairs)
+            example_cost += sum(path_cost(cost, ex.cells, self.h) for ex in group)
+            plan_cost += sum(total for _, total in plans)
+        return (*_precisions(pairs), (example_cost - plan_cost) / example_cost)
 
     def step(self, t: int) -> tuple[IterationLog, Any, float] | None:
         """One iteration; None when the gradient vanishes (every plan equals its example)."""
@@ -407,7 +426,7 @@ class _Trainer:
         report = reg.fit(x, target, np.abs(y))
         eta = cfg.eta(t)
         self.add(eta, reg)
-        val_p, val_p1 = self.validate()
+        val_p, val_p1, val_excess = self.validate()
         entry = IterationLog(
             t,
             eta,
@@ -421,10 +440,11 @@ class _Trainer:
             report.loss,
             report.reason,
             time.perf_counter() - tic,
-            drives,
-            failures,
-            sum(len(rec["cells"]) for rec in self.state.negatives),
-            drive_seconds,
+            val_cost_excess=val_excess,
+            drives=drives,
+            drive_failures=failures,
+            negative_cells=sum(len(rec["cells"]) for rec in self.state.negatives),
+            drive_seconds=drive_seconds,
         )
         return entry, reg, eta
 
@@ -462,6 +482,59 @@ class _Trainer:
                 failures += 1
         log.info("iteration %d: %d of %d drives failed", t, failures, len(chosen))
         return len(chosen), failures, time.perf_counter() - tic
+
+
+def validation_score(history: Sequence[dict[str, Any]], smoothing: int) -> float | None:
+    """The early-stopping score after the last iteration of ``history``: the mean validation
+    precision within one cell of its last ``smoothing`` iterations (fewer at the start).
+
+    Parameters
+    ----------
+    history : sequence of dict
+        :class:`IterationLog` dicts, iteration 1 first; not empty.
+    smoothing : int
+        Width of the trailing mean, >= 1 (1: the last iteration's own precision).
+
+    Returns
+    -------
+    float or None
+        None without validation demonstrations.
+
+    Examples
+    --------
+    >>> history = [{"val_precision_within_one": p} for p in (0.2, 0.8, 0.5)]
+    >>> round(validation_score(history, 2), 3), validation_score(history, 1)
+    (0.65, 0.5)
+    """
+    scores = [h["val_precision_within_one"] for h in history[-smoothing:]]
+    if any(s is None for s in scores):
+        return None
+    return math.fsum(scores) / len(scores)
+
+
+def _track_best(state: TrainState, config: TrainConfig) -> None:
+    """Early stopping's bookkeeping after iteration ``state.iteration`` (its log the last of
+    ``state.history``): a new best iteration, or one more stale one and, after ``patience`` of
+    them, ``stop_reason = "early_stopping"``.
+
+    An iteration whose physics-feedback round saw a drive fail becomes the best whatever its
+    score: its term is the first to carry those negatives, and keeping an earlier best would
+    drop what the physics taught (the demonstrations' precision cannot see it)."""
+    t = state.iteration
+    score = validation_score(state.history, config.smoothing)
+    taught = state.history[-1].get("drive_failures", 0) > 0
+    if (
+        t <= config.min_terms
+        or taught
+        or score is None
+        or score > state.best_score + config.min_improvement
+    ):
+        state.best_iteration, state.stale = t, 0
+        state.best_score = -math.inf if score is None else score
+    else:
+        state.stale += 1
+        if state.stale >= config.patience:
+            state.stop_reason = "early_stopping"
 
 
 def _resume(path: Path, config: TrainConfig, digest: str) -> tuple[TrainState, Normalizer]:
@@ -536,8 +609,8 @@ def train(
         trainer = _Trainer(by_id, examples, val_mask, normalizer, config, state, drive)
         for eta, reg in zip(state.etas, state.regressors, strict=True):
             trainer.add(eta, reg)
-        if state.iteration == 0:
-            base = trainer.validate()[1]
+        if state.iteration == 0 and config.min_terms == 0:
+            base = trainer.validate()[1]  # the constant cost C0 competes only without min_terms
             state.best_score = -math.inf if base is None else base
         while state.stop_reason is None and state.iteration < config.iterations:
             t = state.iteration + 1
@@ -552,14 +625,7 @@ def train(
             state.etas.append(eta)
             state.regressors.append(reg)
             state.history.append(entry.to_dict())
-            score = entry.val_precision_within_one
-            if score is None or score > state.best_score + config.min_improvement:
-                state.best_iteration, state.stale = t, 0
-                state.best_score = -math.inf if score is None else score
-            else:
-                state.stale += 1
-                if state.stale >= config.patience:
-                    state.stop_reason = "early_stopping"
+            _track_best(state, config)
             if state.stop_reason is None and t >= config.iterations:
                 state.stop_reason = "iterations"
             if ckpt is not None:
@@ -591,4 +657,12 @@ def train(
     )
 
 
-__all__ = ["RULES", "STOP_REASONS", "FeatureMap", "IterationLog", "TrainConfig", "train"]
+__all__ = [
+    "RULES",
+    "STOP_REASONS",
+    "FeatureMap",
+    "IterationLog",
+    "TrainConfig",
+    "train",
+    "validation_score",
+]
