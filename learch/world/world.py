@@ -96,6 +96,10 @@ class World:
     """(H, W) float64 in [0, 1], or None for no ground cover."""
     world_id: str = "world"
     """A name that demonstrations and models refer to."""
+    crs: str | None = None
+    """The coordinate reference system of ``origin`` and every x, y of the world (a metric,
+    projected CRS as an authority code such as ``"EPSG:32614"`` or as WKT), or None for plain
+    map metres (a generated world)."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -105,6 +109,8 @@ class World:
         set_(self, "origin", check_point(self.origin, "origin"))
         if not isinstance(self.world_id, str):
             raise InputError(f"world_id must be a string, got {shown(self.world_id)}")
+        if self.crs is not None and (not isinstance(self.crs, str) or not self.crs.strip()):
+            raise InputError(f"crs must be None or a non-empty string, got {shown(self.crs)}")
         grass = (
             np.zeros_like(elevation)
             if self.grass is None
@@ -231,6 +237,7 @@ class World:
             plant_density=self.plant_density[plants],
             grass=self.grass[window],
             world_id=f"{self.world_id}@r{r0}:{r1},c{c0}:{c1}",
+            crs=self.crs,
         )
 
 
@@ -247,6 +254,7 @@ def save_world(world: World, path: str | os.PathLike) -> None:
         "resolution": world.resolution,
         "origin": list(world.origin),
         "world_id": world.world_id,
+        "crs": world.crs,
         "units": {"length": "m", "density": "1"},
     }
     save_npz(path, arrays, meta)
@@ -258,13 +266,19 @@ def load_world(path: str | os.PathLike) -> World:
     check_format(meta, WORLD_FORMAT, WORLD_VERSION, path, "world format")
     if "elevation" not in arrays:
         raise FormatError(f"{path}: field elevation: missing")
-    names = {f.name for f in dataclasses.fields(World)} - {"resolution", "origin", "world_id"}
+    names = {f.name for f in dataclasses.fields(World)} - {
+        "resolution",
+        "origin",
+        "world_id",
+        "crs",
+    }
     kwargs = {k: v for k, v in arrays.items() if k in names}
     try:
         return World(
             resolution=meta.get("resolution", 0.5),
             origin=meta.get("origin", (0.0, 0.0)),
             world_id=meta.get("world_id", "world"),
+            crs=meta.get("crs"),
             **kwargs,
         )
     except InputError as exc:
