@@ -92,7 +92,7 @@ def test_headless_prints_how_to_open_and_the_summary(run_dir, fake_viewer):
     assert done.returncode == 0, done.stderr
     assert f"rerun {run_dir / 'run.rrd'}" in done.stdout
     assert "| precision | 0.812 [0.750, 0.875] |" in done.stdout
-    assert "| hybrid | 3 | 66.7 % | 2 | 1 |" in done.stdout
+    assert "| hybrid | 3 | 66.7 % [20.8 %, 93.9 %] | 2 | 1 |" in done.stdout  # Wilson 95 %
     assert "43.125 [" in done.stdout  # median time of the two rollouts that reached
     assert not log.exists()
 
