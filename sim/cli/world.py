@@ -1,4 +1,5 @@
-"""``roughnav world generate|import|show``: make, import and look at worlds.
+"""``roughnav world generate|import|show|annotate|realize``: make, import, look at and annotate
+worlds, and realise annotated maps.
 
 - ``generate --seed S [--size 200] [--kind mixed] [--resolution 0.5] --out W.npz``
 - ``import FILE --resolution 0.5 [--vertical-scale M] [--pixel-size M] [--origin X,Y]
@@ -6,6 +7,11 @@
 - ``show W.npz --out W.png [--cell-size 4] [--slope-scale robot]``: the aerial image and the
   annotation layers (vegetation density, rubble, slope coded at ``--slope-scale``) side by
   side.
+- ``annotate W.npz --out A.npz [--cell-size 4] [--slope-scale robot]``: the annotations of a
+  world (``learch.terrain.annotate``), as an annotations file.
+- ``realize --world BARE.npz (--annotations A.npz|A.geojson | --layer CODE=FILE ...) --seed S
+  [--cell-size H] --out W.npz``: rocks, plants and grass placed on a world so that it codes as
+  the annotated map (``learch.world.realize``); its own rocks, plants and grass are replaced.
 
 Every output is written atomically: a failed command leaves no file behind. An output that is
 the input, or a file that exists, is refused (the latter unless ``--force`` is given).
@@ -75,6 +81,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_output_options(show, required=True, help="PNG file to write", force_help=FORCE_HELP)
     show.set_defaults(func=run_show)
+    _register_annotate(commands)
+    _register_realize(commands)
 
 
 def _summary(world, out: str) -> str:
@@ -171,4 +179,140 @@ def run_show(args: argparse.Namespace) -> int:
     with atomic_write(Path(args.out), "wb") as handle:
         handle.write(buffer.getvalue())
     print(f"wrote {args.out}", file=sys.stdout)
+    return 0
+
+
+def _register_annotate(commands: argparse._SubParsersAction) -> None:
+    from learch.names import SLOPE_SCALE, SLOPE_SCALES
+
+    ann = commands.add_parser("annotate", help="code a world into per-cell annotations (.npz)")
+    ann.add_argument("world", help="world file (.npz)")
+    ann.add_argument("--cell-size", type=float, default=4.0, help="annotation cell, m (4)")
+    ann.add_argument(
+        "--slope-scale",
+        choices=SLOPE_SCALES,
+        default=SLOPE_SCALE,
+        help=f"slope coding: robot or cell ({SLOPE_SCALE})",
+    )
+    add_output_options(
+        ann, required=True, help="annotations file to write (.npz)", force_help=FORCE_HELP
+    )
+    ann.set_defaults(func=run_annotate)
+
+
+def _register_realize(commands: argparse._SubParsersAction) -> None:
+    from learch.terrain.annotation_io import LAYER_CODES
+    from learch.world.realize import RealizeConfig
+
+    defaults = RealizeConfig()
+    rea = commands.add_parser(
+        "realize", help="place rocks, plants and grass on a world to match an annotated map"
+    )
+    rea.add_argument("--world", required=True, help="the (bare) world file (.npz)")
+    source = rea.add_mutually_exclusive_group(required=True)
+    source.add_argument(
+        "--annotations",
+        default=None,
+        help="an .npz grid (annotations file, or vegetation/rubble arrays) or .geojson polygons",
+    )
+    source.add_argument(
+        "--layer",
+        action="append",
+        default=None,
+        metavar="CODE=FILE",
+        help=f"a painted 8-bit grey PNG/TIFF layer, north-up, CODE one of {', '.join(LAYER_CODES)}"
+        " (repeat for each code)",
+    )
+    rea.add_argument("--seed", type=int, required=True, help="random seed (integer >= 0)")
+    rea.add_argument(
+        "--cell-size",
+        type=float,
+        default=None,
+        help="annotation cell, m (an annotations file's own, else 4)",
+    )
+    rea.add_argument(
+        "--rock-size",
+        type=float,
+        default=defaults.rock_size,
+        help=f"rock base diameter where the map gives none, m ({defaults.rock_size:g})",
+    )
+    rea.add_argument(
+        "--rock-cover",
+        type=float,
+        default=defaults.rock_cover,
+        help=f"fraction of a rubble cell its rocks aim to cover ({defaults.rock_cover:g})",
+    )
+    add_output_options(rea, required=True, help="world file to write (.npz)", force_help=FORCE_HELP)
+    rea.set_defaults(func=run_realize)
+
+
+def run_annotate(args: argparse.Namespace) -> int:
+    """``roughnav world annotate``."""
+    from learch.terrain.annotate import annotate, save_annotations
+    from learch.world.world import load_world
+
+    check_output_file(args.out, (args.world,), args.force)
+    world = load_world(args.world)
+    try:
+        ann = annotate(world, cell_size=args.cell_size, slope_scale=args.slope_scale)
+    except InputError as exc:
+        raise InputError(f"{args.world}: {exc}") from None
+    save_annotations(ann, args.out)
+    rows, cols = ann.shape
+    print(
+        f"wrote {args.out}: {ann.world_id}, {cols} x {rows} cells of {ann.cell_size:g} m, "
+        f"{int(ann.rubble.sum())} with rubble",
+        file=sys.stdout,
+    )
+    return 0
+
+
+def _layers(given: list[str]) -> dict[str, str]:
+    layers: dict[str, str] = {}
+    for item in given:
+        code, sep, path = item.partition("=")
+        if not sep or not code or not path:
+            raise InputError(f"--layer {item!r}: expected CODE=FILE, e.g. vegetation=veg.png")
+        if code in layers:
+            raise InputError(f"--layer {code} is given twice")
+        layers[code] = path
+    return layers
+
+
+def _file_cell_size(path: str) -> float | None:
+    """The cell size an annotations ``.npz`` records, or None for any other file."""
+    from learch.fileio import load_npz
+    from learch.terrain.annotate import ANNOTATIONS_FORMAT
+
+    if not path.lower().endswith(".npz") or not Path(path).is_file():
+        return None
+    _, meta = load_npz(path)
+    size = meta.get("cell_size") if meta.get("format") == ANNOTATIONS_FORMAT else None
+    return size if isinstance(size, int | float) and not isinstance(size, bool) else None
+
+
+def run_realize(args: argparse.Namespace) -> int:
+    """``roughnav world realize``."""
+    from learch.terrain.annotation_io import load_codes
+    from learch.world.realize import RealizeConfig, realize
+    from learch.world.world import load_world, save_world
+
+    seed = check_seed(args.seed, "--seed")
+    layers = _layers(args.layer) if args.layer else None
+    inputs = [
+        args.world,
+        *([args.annotations] if args.annotations else []),
+        *(layers or {}).values(),
+    ]
+    check_output_file(args.out, inputs, args.force)
+    config = RealizeConfig(rock_size=args.rock_size, rock_cover=args.rock_cover)
+    world = load_world(args.world)
+    cell_size = args.cell_size
+    if cell_size is None:
+        cell_size = (_file_cell_size(args.annotations) if args.annotations else None) or 4.0
+    with native_stderr(verbose=getattr(args, "verbose", False)):
+        codes = load_codes(world, cell_size, annotations=args.annotations, layers=layers)
+    realised = realize(world, codes, cell_size=cell_size, seed=seed, config=config)
+    save_world(realised, args.out)
+    print(_summary(realised, args.out), file=sys.stdout)
     return 0

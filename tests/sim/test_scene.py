@@ -54,6 +54,19 @@ def _generated(kind: str):
     return lambda: generate_world(3, size_m=30.0, kind=kind)
 
 
+def _realized() -> World:
+    """A bare hillside realised from codes: a rubble band and vegetation with plants."""
+    from learch.terrain.annotation_io import CellCodes
+    from learch.world.realize import realize
+
+    bare = _hills()
+    rubble = np.zeros((6, 6))
+    rubble[:, 1] = rubble[4, 3:] = 1.0
+    vegetation = np.linspace(0.0, 0.9, 36).reshape(6, 6)
+    plants = np.where(vegetation > 0.5, 2.5, np.nan)
+    return realize(bare, CellCodes(vegetation, rubble, plant_height=plants), 5.0, seed=3)
+
+
 SCENES = {
     "flat": lambda: World(np.zeros((N, N))),
     "incline_10": lambda: _incline(10.0),
@@ -61,6 +74,7 @@ SCENES = {
     "rock_wall": _rocks,
     "vegetation": _vegetation,
     "hills": _hills,
+    "realized": _realized,
     **{
         f"generated_{k}": _generated(k) for k in ("flat", "slopes", "rubble", "vegetation", "mixed")
     },
