@@ -50,3 +50,15 @@ def test_expert_success_explains_every_failure(tmp_path):
     assert all(f["class"] in FAILURE_CLASSES for f in seed["failures"])
     low, high = result["all"]["wilson95"]
     assert 0.0 <= low <= result["all"]["success_rate"] <= high <= 1.0
+
+
+def test_the_realize_benchmark_checks_its_round_trip_and_writes_the_ratio(tmp_path):
+    out = tmp_path / "realize.json"
+    args = ["--samples", "256", "--peer-cells", "100", "--repeats", "1", "--out", str(out)]
+    done = _tool("-m", "tools.bench.realize", *args, cwd=ROOT)
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads(out.read_text())
+    assert result["cells"] == [32, 32] and result["rubble_exact"] is True
+    assert result["vegetation_max_error"] <= 0.05 and result["rocks"] > 0
+    assert result["loop_over_realize"] == result["peer_extrapolated_s"] / result["realize_s"]
+    assert "x the vectorised realize" in done.stdout
