@@ -3,9 +3,12 @@ import json
 import cv2
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from learch.errors import FormatError, InputError
 from learch.fileio import save_npz
+from learch.grid import cell_centers
 from learch.terrain.annotate import annotate, save_annotations
 from learch.terrain.annotation_io import (
     CellCodes,
@@ -209,3 +212,21 @@ def test_cell_codes_check_their_ranges():
         CellCodes(vegetation=np.zeros((1, 1)), rubble=np.full((1, 1), 0.5))
     with pytest.raises(InputError, match=r"shape \(1, 1\)"):
         CellCodes(vegetation=np.zeros((1, 1)), rubble=np.zeros((1, 2)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    radii=st.lists(st.floats(0.5, 9.0), min_size=3, max_size=12),
+    centre=st.tuples(st.floats(-2.0, 18.0), st.floats(-2.0, 14.0)),
+    turn=st.floats(0.0, 6.3),
+)
+def test_polygon_mask_agrees_with_matplotlib_on_star_polygons(radii, centre, turn):
+    from matplotlib.path import Path
+
+    angle = turn + np.linspace(0.0, 2 * np.pi, len(radii), endpoint=False)
+    ring = np.array(centre) + np.array(radii)[:, None] * np.column_stack(
+        [np.cos(angle), np.sin(angle)]
+    )
+    x, y = cell_centers((6, 8), 2.0, (0.3, -0.2))
+    oracle = Path(ring).contains_points(np.column_stack([x.ravel(), y.ravel()])).reshape(6, 8)
+    np.testing.assert_array_equal(polygon_mask([ring], (6, 8), 2.0, (0.3, -0.2)), oracle)
