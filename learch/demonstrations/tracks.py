@@ -2,16 +2,19 @@
 
 Demonstrations are GeoJSON ``FeatureCollection`` s of ``LineString`` s in map metres ``(x, y)``,
 one feature per demonstration, with ``world_id`` (and, when known, the ``start`` and ``goal``
-cells as ``[row, col]``) in its properties. CSV files hold one track each, one ``x,y`` row per
+cells as ``[row, col]``, and, for a recorded track, the UTC time of each point as ``times``, a
+list of ISO-8601 strings) in its properties. CSV files hold one track each, one ``x,y`` row per
 point (an ``x,y`` header is allowed). Every imported track is validated (:func:`check_track`):
 at least two finite points, inside the map, and continuous: consecutive points at most
 ``max_gap_m`` apart, so that, once each segment is densified to cell-diagonal steps, no jump is
 longer than a cell diagonal. Errors name the file and the feature index (or the CSV row).
-Synthetic demonstrations come from :mod:`learch.demonstrations.expert`.
+Synthetic demonstrations come from :mod:`learch.demonstrations.expert`; GPS tracks (GPX) are
+read and written by :mod:`learch.demonstrations.gpx`.
 """
 
 from __future__ import annotations
 
+import datetime
 import math
 import numbers
 import os
@@ -37,6 +40,7 @@ __all__ = [
     "demo_cells",
     "load_csv",
     "load_geojson",
+    "max_gap",
     "save_geojson",
 ]
 
@@ -61,6 +65,9 @@ class Demo:
     """``(row, col)`` start cell on the expert's grid, when known."""
     goal: tuple[int, int] | None = None
     """``(row, col)`` goal cell on the expert's grid, when known."""
+    times: np.ndarray | None = None
+    """(K,) ``datetime64[us]``, the UTC time of each point, non-decreasing, read-only; None
+    when the track has no times (every planned or drawn track)."""
 
     def __post_init__(self) -> None:
         xy = check_polyline(self.xy, "Demo.xy", min_points=2)
@@ -73,6 +80,8 @@ class Demo:
             if value is not None:
                 (cell,) = check_cells([value], f"Demo.{name}")
                 object.__setattr__(self, name, (int(cell[0]), int(cell[1])))
+        if self.times is not None:
+            object.__setattr__(self, "times", _check_times(self.times, len(xy), "Demo.times"))
 
     def cells(
         self, cell_size: float, origin: tuple[float, float], shape: tuple[int, int] | None = None
@@ -81,11 +90,75 @@ class Demo:
         return polyline_to_cells(self.xy, cell_size, origin, shape)
 
 
+def _check_times(value: object, k: int, name: str) -> np.ndarray:
+    """Point times: ``(k,)`` datetime64 without NaT, non-decreasing, as read-only ``[us]``."""
+    times = np.asarray(value)
+    if times.dtype.kind != "M" or times.shape != (k,):
+        raise InputError(
+            f"{name} must be a ({k},) datetime64 array (one UTC time per point), got "
+            f"{times.dtype} of shape {times.shape}"
+        )
+    times = times.astype("datetime64[us]")
+    if np.isnat(times).any():
+        raise InputError(f"{name}: point {int(np.flatnonzero(np.isnat(times))[0])} has no time")
+    back = np.flatnonzero(np.diff(times) < np.timedelta64(0, "us"))
+    if back.size:
+        i = int(back[0]) + 1
+        raise InputError(
+            f"{name}: point {i} at {times[i]} is earlier than point {i - 1} at {times[i - 1]}; "
+            "the times must not decrease along the track"
+        )
+    times.setflags(write=False)
+    return times
+
+
+def _iso_times(times: np.ndarray) -> list[str]:
+    """UTC ISO-8601 strings, to the microsecond where needed: ``2024-05-01T10:00:00.5Z``."""
+    return np.datetime_as_string(times, unit="auto", timezone="UTC").tolist()
+
+
+def _read_times(value: object, k: int, where: str) -> np.ndarray | None:
+    """The ``times`` property: None, or ``k`` ISO-8601 strings (no UTC offset: read as UTC)."""
+    if value is None:
+        return None
+    if not isinstance(value, list) or len(value) != k:
+        raise InputError(
+            f"{where}: property times must be a list of {k} ISO-8601 strings (one per point), "
+            f"got {shown(value)}"
+        )
+    parsed = []
+    for i, text in enumerate(value):
+        try:
+            if not isinstance(text, str):
+                raise ValueError
+            t = datetime.datetime.fromisoformat(text)
+        except ValueError:
+            raise InputError(
+                f"{where}: property times: point {i}: expected an ISO-8601 time such as "
+                f"'2024-05-01T10:00:00Z', got {shown(text)}"
+            ) from None
+        if t.tzinfo is not None:
+            t = t.astimezone(datetime.UTC).replace(tzinfo=None)
+        parsed.append(np.datetime64(t, "us"))
+    return _check_times(np.array(parsed, dtype="datetime64[us]"), k, f"{where}: property times")
+
+
 def _max_gap(value: object) -> float:
     """``max_gap_m``: a number of metres > 0, or infinity for no limit."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or not value > 0:
         raise InputError(f"max_gap_m must be a number > 0 m (inf: no limit), got {value!r}")
     return float(value)
+
+
+def max_gap(cell_size: float = 4.0, max_gap_m: float | None = None) -> float:
+    """The continuity limit of :func:`check_track`, metres: ``max_gap_m`` checked, or by
+    default 3 diagonals of a ``cell_size`` cell.
+
+    >>> round(max_gap(4.0), 3), max_gap(4.0, 10)
+    (16.971, 10.0)
+    """
+    h = check_cell_size(cell_size)
+    return 3.0 * math.sqrt(2.0) * h if max_gap_m is None else _max_gap(max_gap_m)
 
 
 def check_track(
@@ -114,8 +187,7 @@ def check_track(
     InputError
         Naming ``where``, the point index, the bad value and the allowed range.
     """
-    h = check_cell_size(cell_size)
-    gap = 3.0 * math.sqrt(2.0) * h if max_gap_m is None else _max_gap(max_gap_m)
+    gap = max_gap(cell_size, max_gap_m)
     xy = check_polyline(xy, where, min_points=2)
     if bounds is not None:
         x0, y0, x1, y1 = bounds
@@ -153,6 +225,8 @@ def save_geojson(demos: Sequence[Demo], path: str | os.PathLike) -> None:
             props["start"] = list(demo.start)
         if demo.goal is not None:
             props["goal"] = list(demo.goal)
+        if demo.times is not None:
+            props["times"] = _iso_times(demo.times)
         geometry = {"type": "LineString", "coordinates": demo.xy.tolist()}
         features.append({"type": "Feature", "geometry": geometry, "properties": props})
     write_json(
@@ -270,7 +344,8 @@ def load_geojson(
         xy = check_track([p[:2] for p in coords], where, bounds, cell_size, max_gap_m)
         start = _cell(props.get("start"), where, "start")
         goal = _cell(props.get("goal"), where, "goal")
-        demos.append(Demo(wid, xy, start, goal))
+        times = _read_times(props.get("times"), len(coords), where)
+        demos.append(Demo(wid, xy, start, goal, times))
     return demos
 
 
