@@ -262,7 +262,7 @@ def _outside(where: str, i: int, lonlat: np.ndarray, xy: np.ndarray, world: Worl
     msg = (
         f"{where}: lat {lat:.6f}, lon {lon:.6f} lies {d:.1f} m outside the map of world "
         f"{world.world_id!r}: it projects to ({x:.1f}, {y:.1f}) m in {world.crs}, the map is x "
-        f"in [{x0:g}, {x1:g}), y in [{y0:g}, {y1:g})"
+        f"in [{x0:.1f}, {x1:.1f}), y in [{y0:.1f}, {y1:.1f})"
     )
     area = crs.area_of_use
     if area is not None and not (area.west <= lon <= area.east and area.south <= lat <= area.north):
