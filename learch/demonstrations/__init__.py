@@ -1,2 +1,2 @@
-"""Demonstrations: track records and their files (:mod:`.tracks`) and the synthetic expert
-(:mod:`.expert`)."""
+"""Demonstrations: track records and their files (:mod:`.tracks`), GPS tracks in GPX
+(:mod:`.gpx`) and the synthetic expert (:mod:`.expert`)."""
