@@ -338,8 +338,14 @@ def load_gpx(
                             f"{where}, point {k}: lat {lat!r}, lon {lon!r} is not a position "
                             "on Earth (latitude in [-90, 90], longitude in [-180, 180] degrees)"
                         )
+                    try:
+                        times.append(_utc(point.time))
+                    except OverflowError:
+                        raise InputError(
+                            f"{where}, point {k}: time {point.time} lies outside the years 1 to "
+                            "9999 once converted to UTC"
+                        ) from None
                     lonlat.append((lon, lat))
-                    times.append(_utc(point.time))
                 segments.append(_Segment(where, start, len(lonlat)))
         if len(lonlat) == first:
             raise InputError(

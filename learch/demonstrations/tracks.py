@@ -132,13 +132,13 @@ def _read_times(value: object, k: int, where: str) -> np.ndarray | None:
             if not isinstance(text, str):
                 raise ValueError
             t = datetime.datetime.fromisoformat(text)
-        except ValueError:
+            if t.tzinfo is not None:
+                t = t.astimezone(datetime.UTC).replace(tzinfo=None)
+        except (ValueError, OverflowError):
             raise InputError(
                 f"{where}: property times: point {i}: expected an ISO-8601 time such as "
                 f"'2024-05-01T10:00:00Z', got {shown(text)}"
             ) from None
-        if t.tzinfo is not None:
-            t = t.astimezone(datetime.UTC).replace(tzinfo=None)
         parsed.append(np.datetime64(t, "us"))
     return _check_times(np.array(parsed, dtype="datetime64[us]"), k, f"{where}: property times")
 

@@ -202,6 +202,10 @@ def test_refusals_name_the_file_track_and_point(world, tmp_path):
     back = [(x, y, 0.0), (x + 1, y, 5.0), (x + 2, y, 4.0)]
     msg = _refusal(world, tmp_path, [back])
     assert "point 2: its time 2024-05-01T10:00:04" in msg and "time order" in msg
+    late = write_gpx(tmp_path / "late.gpx", [_walk(x, y, 2)]).read_text()
+    late = late.replace("2024-05-01T10:00:01Z", "9999-12-31T23:59:59-01:00")
+    msg = _refusal(world, tmp_path, text=late)
+    assert "point 1: time 9999-12-31 23:59:59-01:00 lies outside the years 1 to 9999" in msg
     msg = _refusal(world, tmp_path, [[(x, y, None)]])
     assert "no piece of the tracks has 2 or more distinct points" in msg
     msg = _refusal(world, tmp_path, [], waypoints=[(33.0, -99.0)] * 2, routes=[[(33.0, -99.0)]])
@@ -299,10 +303,11 @@ def test_geojson_keeps_times_and_reads_files_without_them(world, tmp_path):
         Demo("tx", xy, times=times[:1])
     with pytest.raises(InputError, match=r"point 1 at .* is earlier than point 0"):
         Demo("tx", xy, times=times[::-1])
-    text = path.read_text().replace("10:00:00.000001Z", "yesterday")
-    path.write_text(text)
-    with pytest.raises(InputError, match="feature 0: property times: point 1: expected an ISO"):
-        load_geojson(path, world)
+    original = path.read_text()
+    for bad in ("yesterday", "9999-12-31T23:59:59-01:00"):
+        path.write_text(original.replace("2024-05-01T10:00:00.000001Z", bad))
+        with pytest.raises(InputError, match="feature 0: property times: point 1: expected an"):
+            load_geojson(path, world)
 
 
 STEPS = st.lists(
