@@ -62,14 +62,15 @@ __all__ = [
     "MAX_GPX_BYTES",
     "Dropped",
     "GpxSummary",
+    "check_gaps",
     "load_gpx",
     "save_gpx",
     "world_crs",
 ]
 
-MAX_GPX_BYTES = 64 * 2**20
-"""Largest GPX file read (64 MiB, about half a million track points: days of 1 Hz logging);
-the parsed points take about ten times as much memory."""
+MAX_GPX_BYTES = 16 * 2**20
+"""Largest GPX file read: 16 MiB, about 150 000 track points (40 hours of logging at 1 Hz).
+Parsed, a file takes about twelve times its size in memory."""
 DEFAULT_MAX_GAP_S = 30.0
 """Default longest time between consecutive points of one piece, seconds."""
 _WGS84 = "EPSG:4326"
@@ -176,10 +177,18 @@ def world_crs(world: World):
     return crs
 
 
-def _check_limit(value: object, name: str, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not value > 0:
-        raise InputError(f"{name} must be a number > 0 {unit} (inf: no limit), got {value!r}")
-    return float(value)
+def check_gaps(
+    cell_size: float = 4.0, max_gap_s: float = DEFAULT_MAX_GAP_S, max_gap_m: float | None = None
+) -> tuple[float, float]:
+    """The splitting limits of :func:`load_gpx` checked: ``(max_gap_s, max_gap_m)``, seconds
+    and metres (``max_gap_m`` by default 3 diagonals of a ``cell_size`` cell).
+
+    >>> check_gaps(4.0, 30, 10)
+    (30.0, 10.0)
+    """
+    if isinstance(max_gap_s, bool) or not isinstance(max_gap_s, numbers.Real) or not max_gap_s > 0:
+        raise InputError(f"max_gap_s must be a number > 0 s (inf: no limit), got {max_gap_s!r}")
+    return float(max_gap_s), max_gap(cell_size, max_gap_m)
 
 
 def _read_gpx(path: Path, gpxpy):
@@ -189,7 +198,7 @@ def _read_gpx(path: Path, gpxpy):
     size = path.stat().st_size
     if size > MAX_GPX_BYTES:
         raise InputError(
-            f"{path}: {size} bytes, more than the {MAX_GPX_BYTES // 2**20} MiB a GPX file may have"
+            f"{path}: {size} bytes, more than the {MAX_GPX_BYTES / 2**20:g} MiB a GPX file may have"
         )
     data = path.read_bytes()
     try:
@@ -316,8 +325,7 @@ def load_gpx(
     paths = [Path(p) for p in paths]
     if not paths:
         raise InputError("no GPX files given")
-    limit_s = _check_limit(max_gap_s, "max_gap_s", "s")
-    limit_m = max_gap(cell_size, max_gap_m)
+    limit_s, limit_m = check_gaps(cell_size, max_gap_s, max_gap_m)
     crs = world_crs(world)
     lonlat: list[tuple[float, float]] = []
     times: list[np.datetime64] = []

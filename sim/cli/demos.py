@@ -236,13 +236,14 @@ def generate(args: argparse.Namespace) -> int:
 
 def import_tracks(args: argparse.Namespace) -> int:
     """Run ``roughnav demos import``."""
-    from learch.demonstrations.gpx import load_gpx
+    from learch.demonstrations.gpx import check_gaps, load_gpx
     from learch.demonstrations.tracks import save_geojson
     from sim.cli._outputs import check_output_file
 
+    gaps = {} if args.max_gap_s is None else {"max_gap_s": args.max_gap_s}
+    check_gaps(args.cell_size, max_gap_m=args.max_gap_m, **gaps)
     out = check_output_file(args.out, [*args.tracks, args.world], args.force)
     world = _georeferenced(args.world)
-    gaps = {} if args.max_gap_s is None else {"max_gap_s": args.max_gap_s}
     demos, summary = load_gpx(
         args.tracks, world, cell_size=args.cell_size, max_gap_m=args.max_gap_m, **gaps
     )

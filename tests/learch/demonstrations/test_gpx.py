@@ -15,6 +15,7 @@ import gpxpy
 import gpxpy.gpx
 import pyproj
 
+from learch.demonstrations import gpx as gpx_module
 from learch.demonstrations.gpx import load_gpx, save_gpx, world_crs
 from learch.demonstrations.tracks import Demo, load_geojson, save_geojson
 from learch.errors import FormatError, InputError
@@ -250,6 +251,16 @@ def test_invalid_files_are_format_errors(world, tmp_path, text, expected):
     path.write_bytes(b"<gpx>\xff</gpx>")
     with pytest.raises(FormatError, match="not UTF-8"):
         load_gpx(path, world)
+
+
+def test_a_file_over_the_size_limit_is_refused_unread(world, tmp_path, monkeypatch):
+    path = write_gpx(tmp_path / "big.gpx", [_walk(ORIGIN[0] + 10, ORIGIN[1] + 10, 3)])
+    size = path.stat().st_size
+    monkeypatch.setattr(gpx_module, "MAX_GPX_BYTES", size - 1)
+    with pytest.raises(InputError, match=f"big.gpx: {size} bytes, more than the .* MiB"):
+        load_gpx(path, world)
+    monkeypatch.setattr(gpx_module, "MAX_GPX_BYTES", size)
+    assert len(load_gpx(path, world)[0]) == 1
 
 
 def test_positions_off_the_earth_and_worlds_without_a_crs_are_refused(world, tmp_path):

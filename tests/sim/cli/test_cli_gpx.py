@@ -118,8 +118,10 @@ def test_import_export_import_round_trip(files, tmp_path):
         (["import", "track.kml", "--world", "w.npz"], "the root element is <kml>, not <gpx>"),
         (["import", "w.npz", "--world", "w.npz"], "w.npz: not a GPX file (not UTF-8 text"),
         (["import", "gone.gpx", "--world", "w.npz"], "gone.gpx: file does not exist"),
-        (["import", "walk.gpx", "--world", "w.npz", "--max-gap-s", "0"], "max_gap_s must be"),
-        (["import", "walk.gpx", "--world", "w.npz", "--max-gap-m", "-1"], "max_gap_m must be"),
+        # the options are checked first, before the world is read
+        (["import", "walk.gpx", "--world", "plain.npz", "--max-gap-s", "0"], "max_gap_s must be"),
+        (["import", "walk.gpx", "--world", "gone.npz", "--max-gap-m", "nan"], "max_gap_m must be"),
+        (["import", "walk.gpx", "--world", "gone.npz", "--cell-size", "-4"], "cell_size must be"),
         (["export", "plain.geojson", "--world", "plain.npz"], "world 'plain' has no crs"),
         (["export", "elsewhere.geojson", "--world", "w.npz"], "world_id 'elsewhere' is not among"),
     ],
