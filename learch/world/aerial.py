@@ -1,4 +1,25 @@
-"""A synthetic aerial image of a world: the stand-in for the paper's satellite maps.
+"""A world's aerial image: a real one imported with its DEM, or a synthetic render.
+
+:func:`aerial_image` is what figures, ``roughnav world show`` and recordings draw: the world's
+stored :attr:`~learch.world.world.World.aerial` when it has one (imported by
+:func:`import_aerial`), else :func:`render_aerial`, the stand-in for the paper's satellite maps.
+
+Imported images
+---------------
+:func:`import_aerial` stores an image of ``p`` whole pixels per elevation sample (so that
+:meth:`World.crop` cuts it exactly), ``p`` the ratio of the world's resolution to the image's
+pixel size, rounded, at least 1 and at most what keeps it within :data:`MAX_STORED_PIXELS`.
+
+- A GeoTIFF on the DEM file's CRS is resampled onto the world's extent (rasterio: averaged
+  where it is finer than the stored pixels, bilinear otherwise); one on another CRS, or one
+  that does not cover the world, is refused (:func:`learch.world.geotiff.read_aerial`).
+- A plain image (PNG, JPEG, TIFF without georeference) is taken to cover the DEM *source*'s
+  extent exactly, its rows north to south; its aspect ratio must match that extent's within
+  1 % (or a pixel). The part over the world is resampled (area-averaged when shrunk, bilinear)
+  with OpenCV.
+
+Synthetic render
+----------------
 
 :func:`render_aerial` paints, per pixel and without loops over pixels or items:
 
@@ -17,11 +38,13 @@ order of :mod:`learch.grid`.
 
 from __future__ import annotations
 
+import math
 import os
+from pathlib import Path
 
 import numpy as np
 
-from learch.errors import InputError
+from learch.errors import FormatError, InputError
 from learch.fileio import atomic_write
 from learch.terrain.cells import surface_layers
 from learch.world.world import World
@@ -43,6 +66,8 @@ LIGHT_ALTITUDE = np.radians(45.0)
 MAX_PIXELS = 8192 * 8192
 """Most pixels of a rendered aerial image (an output; the limit on images read is
 :data:`learch.checks.MAX_PIXELS`)."""
+MAX_STORED_PIXELS = 4096 * 4096
+"""Most pixels of an aerial image stored in a world by :func:`import_aerial` (48 MiB of RGB)."""
 
 
 def hillshade(surface: np.ndarray, pixel: float) -> np.ndarray:
@@ -137,3 +162,127 @@ def save_png(path: str | os.PathLike, image: np.ndarray) -> None:
         raise InputError(f"{path}: PNG encoding failed")
     with atomic_write(path, "wb") as handle:
         handle.write(data.tobytes())
+
+
+def aerial_image(world: World, north_up: bool = True) -> np.ndarray:
+    """The aerial image of ``world``: its stored one, else :func:`render_aerial` of it.
+
+    Parameters
+    ----------
+    world : World
+    north_up : bool
+        Row 0 at the north (image order) when True, at the south (grid order) when False.
+
+    Returns
+    -------
+    (H p, W p, 3) uint8
+        RGB; ``p`` is the stored image's pixels per sample, 1 for a render.
+
+    Examples
+    --------
+    >>> w = World(elevation=np.zeros((2, 3)))
+    >>> aerial_image(w).shape
+    (2, 3, 3)
+    >>> photo = np.zeros((4, 6, 3), np.uint8); photo[0] = 255   # the southern row is white
+    >>> aerial_image(w.replace(aerial=photo))[-1, 0].tolist()
+    [255, 255, 255]
+    """
+    if world.aerial is None:
+        return render_aerial(world, north_up=north_up)
+    return np.ascontiguousarray(world.aerial[::-1] if north_up else world.aerial)
+
+
+def stored_pixels_per_sample(world: World, pixel: float) -> int:
+    """``p`` for an image of ``pixel`` metres stored in ``world`` (see the module docstring).
+
+    >>> stored_pixels_per_sample(World(elevation=np.zeros((4, 4)), resolution=1.0), 0.3)
+    3
+    """
+    rows, cols = world.shape
+    most = max(1, math.isqrt(MAX_STORED_PIXELS // (rows * cols)))
+    if not (math.isfinite(pixel) and pixel > 0):
+        return 1
+    return int(min(max(1, round(world.resolution / pixel)), most))
+
+
+def import_aerial(
+    world: World,
+    path: str | os.PathLike,
+    extent: tuple[float, float, float, float],
+    source_crs=None,
+) -> World:
+    """``world`` with the aerial image ``path`` stored in it (see the module docstring).
+
+    Parameters
+    ----------
+    world : World
+        Imported from a DEM whose pixels covered ``extent``.
+    path : path-like
+        A GeoTIFF on ``source_crs``, or a plain image of ``extent``.
+    extent : (xmin, ymin, xmax, ymax)
+        The DEM source's extent, metres of the world's coordinates.
+    source_crs : rasterio CRS, optional
+        The DEM file's own CRS.
+
+    Raises
+    ------
+    InputError, FormatError
+        Naming ``path``: not an image, another CRS, another extent.
+    """
+    from learch.world.geotiff import is_geotiff, read_aerial
+    from learch.world.images import check_header, decode
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: file does not exist")
+    header = check_header(path, lossy=True)
+    if header.kind == "tiff" and is_geotiff(path, header.geotiff):
+        image = read_aerial(path, source_crs, world, lambda m: stored_pixels_per_sample(world, m))
+        return world.replace(aerial=image)
+    return world.replace(aerial=_plain(path, decode(path, lossy=True), world, extent))
+
+
+def _plain(path: Path, image: np.ndarray, world: World, extent) -> np.ndarray:
+    """A plain image of ``extent`` (north up, BGR) resampled onto ``world``, in grid order."""
+    import cv2
+
+    if image.dtype != np.uint8:
+        raise FormatError(f"{path}: field dtype: an aerial image is 8-bit, got {image.dtype}")
+    if image.ndim == 2:
+        image = cv2.cvtColor(image, cv2.COLOR_GRAY2RGB)
+    elif image.shape[2] in (3, 4):
+        code = cv2.COLOR_BGR2RGB if image.shape[2] == 3 else cv2.COLOR_BGRA2RGB
+        image = cv2.cvtColor(image, code)
+    else:
+        raise FormatError(f"{path}: field channels: 1, 3 or 4, got {image.shape[2]}")
+    h, w = image.shape[:2]
+    X0, Y0, X1, Y1 = extent
+    expected = w * (Y1 - Y0) / (X1 - X0)
+    if abs(h - expected) > max(1.0, 0.01 * h):
+        raise InputError(
+            f"{path}: a {w} x {h} image cannot cover the DEM's {X1 - X0:.6g} x {Y1 - Y0:.6g} m "
+            f"(it would be {w} x {expected:.0f}); give an image of the DEM's extent"
+        )
+    px, py = (X1 - X0) / w, (Y1 - Y0) / h
+    p = stored_pixels_per_sample(world, min(px, py))
+    q = world.resolution / p
+    if q > 1.5 * min(px, py):  # shrinking: average first, to q exactly
+        image = cv2.resize(image, None, fx=px / q, fy=py / q, interpolation=cv2.INTER_AREA)
+        px = py = q
+    x0, _, _, y1 = world.bounds
+    rows, cols = world.shape[0] * p, world.shape[1] * p
+    # Destination pixel (k, j), north up, to source pixel coordinates (inverse map).
+    m = np.array(
+        [
+            [q / px, 0.0, ((x0 - X0) + 0.5 * q) / px - 0.5],
+            [0.0, q / py, ((Y1 - y1) + 0.5 * q) / py - 0.5],
+        ]
+    )
+    out = cv2.warpAffine(
+        image,
+        m,
+        (cols, rows),
+        flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
+    return np.ascontiguousarray(out[::-1])

@@ -12,13 +12,19 @@ Sources
   such a file: 344 x 403 samples of 3 arc-seconds, about 92.7 m north-south by 74.5 m east-west,
   elevation in metres.
 - images (``.png``, ``.tif``, ``.tiff``): one channel of 8 or 16 bits (or a float TIFF), read
-  with OpenCV, times ``vertical_scale`` metres per pixel unit. Their pixel size defaults to the
-  target resolution.
+  with OpenCV, times ``vertical_scale`` metres per pixel unit. An image carries no scale: its
+  pixel size must be given, never guessed.
+- GeoTIFFs (a TIFF with GeoTIFF or GDAL tags): read with rasterio by :mod:`learch.world.geotiff`.
+  A georeferenced one gives its pixel size, its origin (the south-west corner of the world) and
+  its CRS (:attr:`World.crs`); a geographic one is projected to UTM. A given ``pixel_size`` or
+  ``origin`` that disagrees with the georeference is refused. Nodata pixels are refused, or
+  filled from the nearest valid ones (``nodata="fill"``), never used as heights; the same
+  policy applies to the NaN samples of any other source.
 
 Both are taken to be in raster order, row 0 at the *northern* edge, as GIS rasters and images
 are; they are flipped to the project's convention (row 0 south). A roughnav world file (whose
 metadata says ``roughnav.world``) is already in that order and keeps it. The imported world's origin
-is its south-west corner, (0, 0) unless given.
+is its south-west corner: a GeoTIFF's own, else (0, 0) unless given.
 
 Resampling and slopes
 ---------------------
@@ -49,10 +55,12 @@ from pathlib import Path
 
 import numpy as np
 
-from learch.checks import MAX_IMPORT_SAMPLES, check_array, check_length, shown
+from learch.checks import MAX_IMPORT_SAMPLES, check_array, check_length, check_point, shown
 from learch.errors import FormatError, InputError
 from learch.fileio import load_npz
 from learch.grid import check_cell_size
+from learch.world.geotiff import NODATA_POLICIES, Raster, fill_nodata, is_geotiff, read_dem
+from learch.world.images import check_header
 from learch.world.images import decode as decode_image
 from learch.world.world import World
 
@@ -71,21 +79,24 @@ def read_heightmap(
     vertical_scale: float | None = None,
     *,
     lossy: bool = False,
+    nodata: str = "refuse",
 ) -> tuple[np.ndarray, tuple[float, float]]:
     """Read a DEM or heightmap file.
 
     Parameters
     ----------
     path : path-like
-        ``.npz`` DEM, or ``.png``/``.tif``/``.tiff`` heightmap. What an image is comes from its
-        first bytes, not its name (:mod:`learch.world.images`).
+        ``.npz`` DEM, or ``.png``/``.tif``/``.tiff`` heightmap or GeoTIFF. What an image is comes
+        from its first bytes, not its name (:mod:`learch.world.images`).
     pixel_size : float or (float, float), optional
-        Source spacing ``(dx, dy)`` in metres; overrides what the file says. Required for images
-        unless the caller supplies a default.
+        Source spacing ``(dx, dy)`` in metres; overrides what an ``.npz`` says, must agree with
+        a GeoTIFF's georeference. Required for an image without one.
     vertical_scale : float, optional
         Metres per stored unit (default 1).
     lossy : bool
         Accept a lossy image (a JPEG, or a JPEG-compressed TIFF); refused by default.
+    nodata : {"refuse", "fill"}
+        What to do with nodata (and NaN) samples (:func:`learch.world.geotiff.fill_nodata`).
 
     Returns
     -------
@@ -97,15 +108,40 @@ def read_heightmap(
     InputError, FormatError
         Naming the file and the field (or option) at fault.
     """
+    source = read_source(path, pixel_size, vertical_scale, lossy=lossy, nodata=nodata)
+    return source.values, source.spacing
+
+
+def read_source(
+    path: str | os.PathLike,
+    pixel_size: float | tuple[float, float] | None = None,
+    vertical_scale: float | None = None,
+    *,
+    lossy: bool = False,
+    nodata: str = "refuse",
+) -> Raster:
+    """:func:`read_heightmap` with the georeference: origin and CRS (None when the file has none).
+
+    The returned :class:`~learch.world.geotiff.Raster` holds the heights in metres (vertical
+    scale applied) and always a spacing.
+    """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: file does not exist")
+    if nodata not in NODATA_POLICIES:
+        raise InputError(f"nodata must be one of {', '.join(NODATA_POLICIES)}, got {shown(nodata)}")
     scale = 1.0 if vertical_scale is None else _positive(vertical_scale, "vertical_scale", path)
     suffix = path.suffix.lower()
+    geo = None
     if suffix == ".npz":
         raw, spacing = _read_npz(path)
     elif suffix in IMAGE_SUFFIXES:
-        raw, spacing = _read_image(path, lossy), None
+        header = check_header(path, lossy)
+        if header.kind == "tiff" and is_geotiff(path, header.geotiff):
+            geo = read_dem(path, nodata)
+            raw, spacing = geo.values, geo.spacing
+        else:
+            raw, spacing = _read_image(path, lossy), None
     else:
         raise FormatError(f"{path}: not a heightmap (expected .npz, {', '.join(IMAGE_SUFFIXES)})")
     if pixel_size is not None:
@@ -114,18 +150,50 @@ def read_heightmap(
             raise InputError(
                 f"{path}: field pixel_size: one or two numbers, got {shown(pixel_size)}"
             )
-        spacing = (_positive(pair[0], "pixel_size", path), _positive(pair[1], "pixel_size", path))
+        given = (_positive(pair[0], "pixel_size", path), _positive(pair[1], "pixel_size", path))
+        if geo is not None and geo.spacing is not None:
+            _agree(path, given, geo)
+        spacing = given
     if spacing is None:
         raise InputError(
-            f"{path}: field pixel_size: the file carries no scale roughnav reads (an image, a "
-            "GeoTIFF's georeference included): give its metres per pixel (--pixel-size)"
+            f"{path}: field pixel_size: the file carries no scale roughnav reads (an image, or "
+            "a TIFF without georeference): give its metres per pixel (--pixel-size)"
         )
     with np.errstate(over="ignore", invalid="ignore"):
         elevation = raw.astype(np.float64) * scale
-    if not np.all(np.isfinite(elevation)):
-        bad = int(np.count_nonzero(~np.isfinite(elevation)))
-        raise InputError(f"{path}: field elevation: {bad} NaN or infinite values")
-    return np.ascontiguousarray(elevation), spacing
+    bad = ~np.isfinite(elevation)
+    if bad.any():
+        # A height the vertical scale overflows is no nodata: refused whatever the policy.
+        if nodata == "refuse" or np.any(bad & np.isfinite(raw)):
+            raise InputError(
+                f"{path}: field elevation: {int(np.count_nonzero(bad))} NaN or infinite values "
+                "(--nodata fill fills them from the nearest valid samples)"
+            )
+        elevation = fill_nodata(elevation, bad, nodata, str(path))
+    return Raster(
+        np.ascontiguousarray(elevation),
+        spacing,
+        None if geo is None else geo.origin,
+        None if geo is None else geo.crs,
+        None if geo is None else geo.source_crs,
+        projected=geo is not None and geo.projected,
+    )
+
+
+def _agree(path: Path, given: tuple[float, float], geo: Raster) -> None:
+    """Refuse a pixel size that disagrees with a GeoTIFF's georeference."""
+    if geo.projected:
+        raise InputError(
+            f"{path}: field pixel_size: the file's georeference gives its pixel size (it is "
+            f"projected to {geo.crs}, {geo.spacing[0]:.6g} x {geo.spacing[1]:.6g} m); drop "
+            "--pixel-size"
+        )
+    if not np.allclose(given, geo.spacing, rtol=1e-6, atol=0.0):
+        raise InputError(
+            f"{path}: field pixel_size: ({given[0]:g}, {given[1]:g}) m disagrees with the "
+            f"file's georeference ({geo.spacing[0]:.10g}, {geo.spacing[1]:.10g}) m; drop "
+            "--pixel-size"
+        )
 
 
 def _pair(value: object) -> tuple | None:
@@ -277,27 +345,31 @@ def import_heightmap(
     resolution: float = 0.5,
     pixel_size: float | tuple[float, float] | None = None,
     vertical_scale: float | None = None,
-    origin: tuple[float, float] = (0.0, 0.0),
+    origin: tuple[float, float] | None = None,
     world_id: str | None = None,
     crop_to: float | None = None,
     *,
     lossy: bool = False,
+    nodata: str = "refuse",
+    aerial: str | os.PathLike | None = None,
 ) -> World:
     """Import a DEM or heightmap file as a bare :class:`World` (no rocks, no plants).
 
     Parameters
     ----------
     path : path-like
-        ``.npz`` DEM or ``.png``/``.tif``/``.tiff`` heightmap (see the module doc).
+        ``.npz`` DEM, ``.png``/``.tif``/``.tiff`` heightmap or GeoTIFF (see the module doc).
     resolution : float
         Sample spacing of the world, metres.
     pixel_size : float or (float, float), optional
-        The source's metres per pixel. Default: what an ``.npz`` DEM says; an image carries no
-        scale this reads (a GeoTIFF's georeference included), so an image needs it given.
+        The source's metres per pixel. Default: what an ``.npz`` DEM or a georeferenced
+        GeoTIFF says (a value that disagrees with the georeference is refused); an image
+        without one carries no scale, so it needs it given.
     vertical_scale : float, optional
         Metres per stored unit, default 1.
-    origin : (float, float)
-        South-west corner of the world, metres.
+    origin : (float, float), optional
+        South-west corner of the world, metres. Default: a GeoTIFF's own (a value that
+        disagrees with it is refused), else ``(0, 0)``.
     world_id : str, optional
         Default: the file's stem.
     crop_to : float, optional
@@ -306,22 +378,28 @@ def import_heightmap(
     lossy : bool
         Accept a lossy image (a JPEG, or a JPEG-compressed TIFF); refused by default, whatever
         the file is called.
+    nodata : {"refuse", "fill"}
+        Refuse a source with nodata (or NaN) samples, or fill them from the nearest valid ones.
+    aerial : path-like, optional
+        An aerial image of the source's extent, stored in :attr:`World.aerial`
+        (:func:`learch.world.aerial.import_aerial`).
 
     Examples
     --------
     >>> import matplotlib.cbook
     >>> dem = matplotlib.cbook.get_sample_data("jacksboro_fault_dem.npz", asfileobj=False)
     >>> w = import_heightmap(dem, resolution=100.0, crop_to=400.0)
-    >>> w.shape, w.world_id
-    ((316, 296), 'jacksboro_fault_dem')
+    >>> w.shape, w.world_id, w.crs
+    ((316, 296), 'jacksboro_fault_dem', None)
     """
     path = Path(path)
     resolution = check_cell_size(resolution, "resolution")
     if crop_to is not None:
         crop_to = check_cell_size(crop_to, "crop_to")
-    elevation, spacing = read_heightmap(path, pixel_size, vertical_scale, lossy=lossy)
+    source = read_source(path, pixel_size, vertical_scale, lossy=lossy, nodata=nodata)
+    origin = _origin(path, origin, source.origin)
     try:
-        grid = resample(elevation, spacing, resolution)
+        grid = resample(source.values, source.spacing, resolution)
         if crop_to is not None:
             if crop_to > min(grid.shape) * resolution:
                 raise InputError(
@@ -337,11 +415,45 @@ def import_heightmap(
             if rows == 0 or cols == 0:
                 raise InputError(f"crop_to {crop_to} m is larger than the map")
             grid = grid[:rows, :cols]
-        return World(
+        world = World(
             elevation=grid,
             resolution=resolution,
             origin=origin,
             world_id=path.stem if world_id is None else world_id,
+            crs=source.crs,
         )
     except InputError as exc:
         raise InputError(f"{path}: {exc}") from None
+    if aerial is None:
+        return world
+    from learch.world.aerial import import_aerial
+
+    height, width = source.values.shape
+    extent = (
+        world.origin[0],
+        world.origin[1],
+        world.origin[0] + width * source.spacing[0],
+        world.origin[1] + height * source.spacing[1],
+    )
+    return import_aerial(world, aerial, extent, source.source_crs)
+
+
+def _origin(
+    path: Path, given: tuple[float, float] | None, georeferenced: tuple[float, float] | None
+) -> tuple[float, float]:
+    """The world's origin: the file's (a given one must agree), the given one, or (0, 0)."""
+    if georeferenced is None:
+        return (0.0, 0.0) if given is None else given
+    if given is not None:
+        try:
+            point = check_point(given, "origin")
+        except InputError as exc:
+            raise InputError(f"{path}: {exc}") from None
+        pairs = zip(point, georeferenced, strict=True)
+        if not all(abs(a - b) <= 1e-6 * max(1.0, abs(b)) for a, b in pairs):
+            raise InputError(
+                f"{path}: field origin: ({point[0]:g}, {point[1]:g}) m disagrees with the file's "
+                f"georeference, whose south-west corner is ({georeferenced[0]:.10g}, "
+                f"{georeferenced[1]:.10g}); drop --origin"
+            )
+    return georeferenced

@@ -7,6 +7,10 @@ it is refused unless the caller asks for it (``lossy=True``). Whatever the file 
 first bytes decide what it is, and its header gives its size: an image of more than
 :data:`learch.checks.MAX_PIXELS` pixels is refused before anything is decoded.
 
+A TIFF that carries GeoTIFF or GDAL tags (:data:`GEO_TAGS`: a georeference, a nodata value) is
+a GeoTIFF: :attr:`ImageHeader.geotiff` says so, and :mod:`learch.world.geotiff` reads it with
+rasterio, never OpenCV (which knows none of those tags).
+
 OpenCV and the libraries under it (libpng, libtiff) print their complaints about a broken file
 on the process's standard error, below Python; :func:`decode` sends them into the error it
 raises instead.
@@ -29,7 +33,7 @@ import numpy as np
 from learch.checks import MAX_PIXELS
 from learch.errors import FormatError, InputError
 
-__all__ = ["ImageHeader", "decode", "read_header"]
+__all__ = ["GEO_TAGS", "ImageHeader", "decode", "read_header"]
 
 _PNG = b"\x89PNG\r\n\x1a\n"
 _JPEG = b"\xff\xd8\xff"
@@ -42,6 +46,9 @@ _LOSSY_TIFF = {
     50002: "JPEG XL",
 }
 """TIFF compression codes (tag 259) whose pixels are stored lossily."""
+GEO_TAGS = frozenset({33550, 33922, 34264, 34735, 34736, 34737, 42112, 42113})
+"""TIFF tags of a GeoTIFF (pixel scale, tie points, transformation, the three GeoKey tags) and
+of GDAL (its metadata and its nodata value)."""
 _OTHER = {
     b"RIFF": "a RIFF (WebP) image",
     b"GIF8": "a GIF image",
@@ -63,6 +70,8 @@ class ImageHeader:
     """Rows."""
     lossy: str | None
     """Why the pixels are lossy (``"JPEG"``, ...), or None for a lossless image."""
+    geotiff: bool = False
+    """True for a TIFF carrying any of :data:`GEO_TAGS`."""
 
 
 def read_header(path: str | os.PathLike) -> ImageHeader:
@@ -122,9 +131,11 @@ def _tiff(path: Path, handle, head: bytes) -> ImageHeader:
     except (struct.error, OSError, OverflowError, ValueError):
         raise broken from None
     tags: dict[int, int] = {}
+    seen: set[int] = set()
     for i in range(count):
         item = table[i * entry : (i + 1) * entry]
         tag, kind = struct.unpack(order + "HH", item[:4])
+        seen.add(tag)
         raw = item[value_at : value_at + value_size]
         if kind == 3:  # SHORT
             tags[tag] = struct.unpack(order + "H", raw[:2])[0]
@@ -136,7 +147,13 @@ def _tiff(path: Path, handle, head: bytes) -> ImageHeader:
         raise FormatError(f"{path}: not a readable image: a TIFF without its width and height")
     compression = tags.get(259, 1)
     lossy = _LOSSY_TIFF.get(compression)
-    return ImageHeader("tiff", tags[256], tags[257], None if lossy is None else f"{lossy}-TIFF")
+    return ImageHeader(
+        "tiff",
+        tags[256],
+        tags[257],
+        None if lossy is None else f"{lossy}-TIFF",
+        geotiff=bool(seen & GEO_TAGS),
+    )
 
 
 def _jpeg(path: Path, handle) -> ImageHeader:

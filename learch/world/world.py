@@ -4,7 +4,8 @@ A :class:`World` holds elevation samples at a fine resolution (default 0.5 m) fo
 convention of :mod:`learch.grid`, plus the rocks and plants standing on it. Everything else in the
 project (annotations, features, the hidden true cost, MuJoCo scenes) is derived from a World.
 
-File format (``.npz``, see ``docs/formats.md``): one array per field below, and a JSON metadata
+File format (``.npz``, see ``docs/formats.md``): one array per field below (``aerial`` only when
+the world has one), and a JSON metadata
 entry with ``format`` (``"roughnav.world"``), ``version``, ``resolution``, ``origin``, ``world_id``
 and ``units``.
 """
@@ -18,7 +19,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from learch.checks import MAX_ELEVATION_M, MAX_SAMPLES, check_array, check_point, shown
+from learch.checks import (
+    MAX_ELEVATION_M,
+    MAX_PIXELS,
+    MAX_SAMPLES,
+    check_array,
+    check_point,
+    shown,
+)
 from learch.errors import FormatError, InputError
 from learch.fileio import check_format, load_npz, save_npz
 from learch.grid import check_cell_size
@@ -51,6 +59,25 @@ def _elevation(value: object) -> np.ndarray:
             f"elevation reaches {peak:.4g} m in absolute value; at most {MAX_ELEVATION_M:g} m"
         )
     return elevation
+
+
+def _aerial(value: object, shape: tuple[int, int]) -> np.ndarray:
+    """The aerial image checked: ``(H p, W p, 3)`` uint8 for a whole ``p >= 1``."""
+    image = np.asarray(value) if isinstance(value, np.ndarray) else None
+    if image is None or image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+        got = f"{image.shape} {image.dtype}" if image is not None else type(value).__name__
+        raise InputError(f"aerial must be an (H p, W p, 3) uint8 RGB image, got {got}")
+    rows, cols = shape
+    p = image.shape[0] // rows
+    if p < 1 or image.shape[:2] != (rows * p, cols * p):
+        raise InputError(
+            f"aerial must be (H p, W p, 3) for the {rows} x {cols} samples and a whole p >= 1, "
+            f"got {image.shape}"
+        )
+    if image.shape[0] * image.shape[1] > MAX_PIXELS:
+        rows, cols = image.shape[:2]
+        raise InputError(f"aerial has {rows} x {cols} pixels, more than {MAX_PIXELS}")
+    return np.array(image, copy=True)
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,6 +127,10 @@ class World:
     """The coordinate reference system of ``origin`` and every x, y of the world (a metric,
     projected CRS as an authority code such as ``"EPSG:32614"`` or as WKT), or None for plain
     map metres (a generated world)."""
+    aerial: np.ndarray | None = None
+    """``(H p, W p, 3)`` uint8, an RGB aerial image of the map in grid order (row 0 at the
+    southern edge, as the elevation), ``p >= 1`` whole pixels along each sample; or None, when
+    figures render one (:func:`learch.world.aerial.aerial_image`)."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -117,6 +148,8 @@ class World:
             else check_array(self.grass, "grass", shape=elevation.shape)
         )
         set_(self, "grass", grass)
+        if self.aerial is not None:
+            set_(self, "aerial", _aerial(self.aerial, elevation.shape))
         self._set_group(_ROCK_FIELDS, ("rock_radius", "rock_height"))
         self._set_group(_PLANT_FIELDS, ("plant_radius", "plant_height"))
         for name in ("grass", "plant_density"):
@@ -163,6 +196,11 @@ class World:
         w, h = self.size_m
         return (self.origin[0], self.origin[1], self.origin[0] + w, self.origin[1] + h)
 
+    @property
+    def aerial_pixels_per_sample(self) -> int:
+        """Pixels of :attr:`aerial` along each elevation sample (0 without an aerial image)."""
+        return 0 if self.aerial is None else self.aerial.shape[0] // self.shape[0]
+
     def height_at(self, xy: np.ndarray) -> np.ndarray:
         """Bilinear ground height (m) at ``(..., 2)`` points ``xy`` (m), clamped to the map."""
         xy = np.asarray(xy, dtype=np.float64)
@@ -192,7 +230,8 @@ class World:
         The box is widened to whole samples and clipped to the map. Rocks and plants whose
         footprint (disc of their radius) reaches into the kept samples come along whole, so a
         drive inside the box meets the same ground and the same obstacles. The crop's
-        ``world_id`` is the world's, with the kept sample window appended.
+        ``world_id`` is the world's, with the kept sample window appended. The aerial image,
+        whole pixels per sample, is cut to the same window exactly.
 
         >>> w = World(elevation=np.arange(16.0).reshape(4, 4), resolution=1.0, world_id="w")
         >>> c = w.crop(1.2, 0.0, 2.5, 1.5)
@@ -223,6 +262,10 @@ class World:
         rocks = reaching(self.rock_xy, self.rock_radius)
         plants = reaching(self.plant_xy, self.plant_radius)
         window = (slice(r0, r1), slice(c0, c1))
+        aerial = None
+        if self.aerial is not None:
+            p = self.aerial_pixels_per_sample
+            aerial = self.aerial[r0 * p : r1 * p, c0 * p : c1 * p]
         return World(
             elevation=self.elevation[window],
             resolution=res,
@@ -238,6 +281,7 @@ class World:
             grass=self.grass[window],
             world_id=f"{self.world_id}@r{r0}:{r1},c{c0}:{c1}",
             crs=self.crs,
+            aerial=aerial,
         )
 
 

@@ -2,8 +2,10 @@
 
 - ``generate --seed S [--size 200] [--kind mixed] [--resolution 0.5] --out W.npz``
 - ``import FILE --resolution 0.5 [--vertical-scale M] [--pixel-size M] [--origin X,Y]
-  [--crop-to H] --out W.npz``
-- ``show W.npz --out W.png [--cell-size 4] [--slope-scale robot]``: the aerial image and the
+  [--crop-to H] [--nodata refuse|fill] [--aerial IMAGE] --out W.npz``: a GeoTIFF gives its
+  pixel size, origin and CRS (printed in the summary line); see :mod:`learch.world.dem`.
+- ``show W.npz --out W.png [--cell-size 4] [--slope-scale robot]``: the aerial image (the
+  world's own when it stores one, else a render) and the
   annotation layers (vegetation density, rubble, slope coded at ``--slope-scale``) side by
   side.
 
@@ -29,6 +31,7 @@ FORCE_HELP = "replace an existing output file"
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``world`` command group to the top-level CLI."""
     from learch.names import SLOPE_SCALE, SLOPE_SCALES, WORLD_KINDS
+    from learch.world.geotiff import NODATA_POLICIES
 
     world = subparsers.add_parser("world", help="generate, import and show worlds")
     commands = world.add_subparsers(dest="world_command", metavar="ACTION", required=True)
@@ -41,17 +44,36 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_output_options(gen, required=True, help="world file to write (.npz)", force_help=FORCE_HELP)
     gen.set_defaults(func=run_generate)
 
-    imp = commands.add_parser("import", help="import a DEM (.npz) or a PNG/TIFF heightmap")
-    imp.add_argument("file", help="DEM .npz, or 8/16-bit .png/.tif/.tiff heightmap")
+    imp = commands.add_parser("import", help="import a DEM (.npz, GeoTIFF) or a PNG/TIFF heightmap")
+    imp.add_argument("file", help="DEM .npz or GeoTIFF, or 8/16-bit .png/.tif/.tiff heightmap")
     imp.add_argument("--resolution", type=float, default=0.5, help="world sample spacing, m")
     imp.add_argument("--vertical-scale", type=float, default=None, help="metres per pixel unit (1)")
     imp.add_argument(
         "--pixel-size",
         type=float,
         default=None,
-        help="source metres per pixel: from an .npz DEM by default; required for an image",
+        help="source metres per pixel: from an .npz DEM or a GeoTIFF's georeference by "
+        "default (must agree with it); required for an image",
     )
-    imp.add_argument("--origin", default=None, help="south-west corner X,Y in metres (0,0)")
+    imp.add_argument(
+        "--origin",
+        default=None,
+        help="south-west corner X,Y in metres: a GeoTIFF's own (must agree with it), else 0,0",
+    )
+    imp.add_argument(
+        "--nodata",
+        choices=NODATA_POLICIES,
+        default="refuse",
+        help="nodata (and NaN) samples: refuse the file, or fill them from the nearest valid "
+        "ones (refuse)",
+    )
+    imp.add_argument(
+        "--aerial",
+        default=None,
+        metavar="IMAGE",
+        help="aerial image to store in the world: a GeoTIFF on the DEM's CRS covering it, or "
+        "a PNG/JPEG of the DEM's extent",
+    )
     imp.add_argument("--id", default=None, help="world id (default: the file name)")
     imp.add_argument(
         "--crop-to",
@@ -78,11 +100,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _summary(world, out: str) -> str:
+    from learch.world.geotiff import crs_label
+
     rows, cols = world.shape
-    return (
+    text = (
         f"wrote {out}: {world.world_id}, {cols} x {rows} samples of {world.resolution:g} m, "
         f"{len(world.rock_xy)} rocks, {len(world.plant_xy)} plants"
     )
+    if world.crs is not None:
+        x0, y0 = world.origin
+        text += f", crs {crs_label(world.crs)}, south-west corner ({x0:.10g}, {y0:.10g})"
+    if world.aerial is not None:
+        text += f", aerial image {world.aerial.shape[1]} x {world.aerial.shape[0]}"
+    return text
 
 
 def run_generate(args: argparse.Namespace) -> int:
@@ -103,8 +133,9 @@ def run_import(args: argparse.Namespace) -> int:
     from learch.world.dem import import_heightmap
     from learch.world.world import save_world
 
-    origin = (0.0, 0.0) if args.origin is None else parse_xy(args.origin, "--origin")
-    check_output_file(args.out, (args.file,), args.force)
+    origin = None if args.origin is None else parse_xy(args.origin, "--origin")
+    inputs = (args.file,) if args.aerial is None else (args.file, args.aerial)
+    check_output_file(args.out, inputs, args.force)
     # libpng, libtiff and OpenCV write their complaints straight to stderr: held back
     with native_stderr(verbose=getattr(args, "verbose", False)):
         world = import_heightmap(
@@ -115,6 +146,8 @@ def run_import(args: argparse.Namespace) -> int:
             origin=origin,
             world_id=args.id,
             crop_to=args.crop_to,
+            nodata=args.nodata,
+            aerial=args.aerial,
         )
     save_world(world, args.out)
     print(_summary(world, args.out), file=sys.stdout)
@@ -131,7 +164,7 @@ def run_show(args: argparse.Namespace) -> int:
 
     from learch.fileio import atomic_write
     from learch.terrain.annotate import annotate
-    from learch.world.aerial import render_aerial
+    from learch.world.aerial import aerial_image
     from learch.world.world import load_world
 
     check_output_file(args.out, (args.world,), args.force)
@@ -148,7 +181,7 @@ def run_show(args: argparse.Namespace) -> int:
         (f"slope (deg, {ann.slope_scale} scale)", np.degrees(ann.slope), "magma", (0.0, 60.0)),
     )
     fig, axes = plt.subplots(1, 4, figsize=(17, 4.6), constrained_layout=True)
-    axes[0].imshow(render_aerial(world), extent=extent, origin="upper", interpolation="nearest")
+    axes[0].imshow(aerial_image(world), extent=extent, origin="upper", interpolation="nearest")
     axes[0].set_title(f"aerial: {world.world_id}")
     for ax, (title, data, cmap, (lo, hi)) in zip(axes[1:], layers, strict=True):
         image = ax.imshow(
