@@ -296,7 +296,7 @@ def write_recording(out: Path, world, result, paths: dict, driven: dict, config:
     """The rerun recording of ``world``: its true and learned cost maps, the first
     ``record_rollouts`` demonstrated, planned and driven paths of each planner on it; returns
     its file name."""
-    from learch.world.aerial import render_aerial
+    from learch.world.aerial import aerial_image
     from sim.record.recording import record_run
 
     demos = result.test_demos
@@ -320,7 +320,7 @@ def write_recording(out: Path, world, result, paths: dict, driven: dict, config:
     record_run(
         out / "run.rrd",
         world,
-        aerial=render_aerial(world),
+        aerial=aerial_image(world),
         cost_maps=cost_maps,
         cell_size=config.cell_size,
         paths=lines,

@@ -64,7 +64,7 @@ from learch.experiment import (
 from learch.fileio import write_json, write_text
 from learch.names import FEATURE_SPACES, RULES, SLOPE_SCALES, TRUTHS
 from learch.planning.planner import cells_to_polyline
-from learch.world.aerial import render_aerial
+from learch.world.aerial import aerial_image
 
 log = logging.getLogger("reproduce_paper")
 
@@ -228,7 +228,7 @@ def draw(config: ExperimentConfig, figures: Path, result: ExperimentResult) -> l
     world, demos, evaluations = result.test_worlds[0], result.test_demos, result.evaluations
     first = next(i for i, d in enumerate(demos) if d.world_id == world.world_id)
     h, spaces = config.cell_size, config.features
-    aerial = render_aerial(world, north_up=False)
+    aerial = aerial_image(world, north_up=False)
     truth = result.true_costs[world.world_id]
     extent = grid_extent(truth.shape, h, world.origin)
     written = []

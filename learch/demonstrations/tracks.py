@@ -142,8 +142,14 @@ def check_track(
     return xy
 
 
-def save_geojson(demos: Sequence[Demo], path: str | os.PathLike) -> None:
-    """Atomically write ``demos`` as a GeoJSON FeatureCollection of LineStrings in map metres."""
+def save_geojson(demos: Sequence[Demo], path: str | os.PathLike, crs: str | None = None) -> None:
+    """Atomically write ``demos`` as a GeoJSON FeatureCollection of LineStrings in map metres.
+
+    ``crs``, the worlds' :attr:`~learch.world.world.World.crs`, is written as the collection's
+    old-style (GeoJSON 2008) ``crs`` member that GIS tools read: ``{"type": "name",
+    "properties": {"name": "urn:ogc:def:crs:EPSG::32614"}}`` for ``"EPSG:32614"``, the WKT
+    itself otherwise.
+    """
     if len(demos) == 0:
         raise InputError(f"{path}: no demonstrations to write")
     features = []
@@ -155,16 +161,30 @@ def save_geojson(demos: Sequence[Demo], path: str | os.PathLike) -> None:
             props["goal"] = list(demo.goal)
         geometry = {"type": "LineString", "coordinates": demo.xy.tolist()}
         features.append({"type": "Feature", "geometry": geometry, "properties": props})
-    write_json(
-        path,
-        {
-            "type": "FeatureCollection",
-            "format": DEMOS_FORMAT,
-            "version": DEMOS_VERSION,
-            "units": "m",
-            "features": features,
-        },
-    )
+    collection = {
+        "type": "FeatureCollection",
+        "format": DEMOS_FORMAT,
+        "version": DEMOS_VERSION,
+        "units": "m",
+        "features": features,
+    }
+    if crs is not None:
+        code = re.fullmatch(r"EPSG:(\d+)", crs)
+        name = f"urn:ogc:def:crs:EPSG::{code.group(1)}" if code else crs
+        collection["crs"] = {"type": "name", "properties": {"name": name}}
+    write_json(path, collection)
+
+
+def _file_crs(data: dict, path: str | os.PathLike) -> str | None:
+    """The CRS a file's ``crs`` member names (``"EPSG:n"`` for an EPSG URN), or None."""
+    member = data.get("crs")
+    if member is None:
+        return None
+    name = member.get("properties", {}).get("name") if isinstance(member, dict) else None
+    if not isinstance(name, str) or not name.strip():
+        raise FormatError(f"{path}: field crs: expected a named CRS, got {shown(member)}")
+    code = re.fullmatch(r"(?:urn:ogc:def:crs:)?EPSG:(?:[^:]*:)?(\d+)", name.strip(), re.IGNORECASE)
+    return f"EPSG:{code.group(1)}" if code else name
 
 
 def _worlds_by_id(world: World | Sequence[World] | None) -> dict[str, World] | None:
@@ -211,6 +231,9 @@ def load_geojson(
     -------
     list of Demo, in file order
 
+    A file's ``crs`` member (see :func:`save_geojson`) must name the CRS of every given world
+    that has one.
+
     Raises
     ------
     InputError, FormatError
@@ -229,6 +252,7 @@ def load_geojson(
     if not isinstance(features, list) or not features:
         raise InputError(f"{path}: the file holds no demonstrations (no features)")
     worlds = _worlds_by_id(world)
+    crs = _file_crs(data, path)
     demos = []
     for i, feature in enumerate(features):
         where = f"{path}: feature {i}"
@@ -267,6 +291,11 @@ def load_geojson(
                     f"{where}: world_id {wid!r} is not among the given worlds {sorted(worlds)}"
                 )
             bounds = worlds[wid].bounds
+            if crs is not None and worlds[wid].crs is not None and worlds[wid].crs != crs:
+                raise InputError(
+                    f"{where}: the file's coordinates are on {crs}, world {wid!r} on "
+                    f"{worlds[wid].crs}"
+                )
         xy = check_track([p[:2] for p in coords], where, bounds, cell_size, max_gap_m)
         start = _cell(props.get("start"), where, "start")
         goal = _cell(props.get("goal"), where, "goal")

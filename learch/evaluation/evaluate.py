@@ -184,7 +184,7 @@ def write_evaluation_figures(stage: Path, names, models, worlds, demos, evaluati
         training_curves_figure,
     )
     from learch.planning.planner import cells_to_polyline
-    from learch.world.aerial import render_aerial
+    from learch.world.aerial import aerial_image
 
     written = []
     first = next(i for i, d in enumerate(demos) if d.world_id in evaluations[names[0]].cost_maps)
@@ -207,7 +207,7 @@ def write_evaluation_figures(stage: Path, names, models, worlds, demos, evaluati
         stage / "fig1_cost_maps.png",
         maps,
         extent,
-        aerial=render_aerial(world, north_up=False),
+        aerial=aerial_image(world, north_up=False),
         paths=paths,
         title=f"world {wid}: learned and true costs, demonstration {first}",
     )

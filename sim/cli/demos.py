@@ -78,6 +78,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gen.set_defaults(func=generate)
 
 
+def _one_crs(worlds) -> str | None:
+    """The CRS the worlds share (None for plain map metres); worlds on several are refused."""
+    from learch.errors import InputError
+
+    found = sorted({w.crs for w in worlds}, key=str)
+    if len(found) > 1:
+        raise InputError(
+            f"--world: the worlds lie on different CRSs ({', '.join(map(str, found))}); one "
+            "GeoJSON file holds coordinates on one"
+        )
+    return found[0] if found else None
+
+
 def generate(args: argparse.Namespace) -> int:
     """Run ``roughnav demos generate``."""
     import numpy as np
@@ -95,6 +108,7 @@ def generate(args: argparse.Namespace) -> int:
     truth = truth_from_args(args)
     worlds = [load_world(path) for path in args.world]
     check_unique_ids([w.world_id for w in worlds], "--world", args.world)
+    crs = _one_crs(worlds)
     counts = [n // len(worlds) + (i < n % len(worlds)) for i in range(len(worlds))]
     seeds = np.random.SeedSequence(seed).spawn(len(worlds))
     noise = ExpertNoise() if args.noise == "human" else None
@@ -114,6 +128,6 @@ def generate(args: argparse.Namespace) -> int:
             truth=truth,
         )
         log.info("%s: %d demonstrations", world.world_id, count)
-    save_geojson(demos, out)
+    save_geojson(demos, out, crs=crs)
     print(f"wrote {len(demos)} demonstrations on {len(worlds)} world(s) to {out}")
     return 0

@@ -310,7 +310,7 @@ def run_plan(args: argparse.Namespace) -> int:
         cells.append((r, c))
     path, total = plan(cost, cells[0], cells[1], h)
     xy = cells_to_polyline(path, h, world.origin)
-    save_geojson([Demo(world.world_id, xy)], out)
+    save_geojson([Demo(world.world_id, xy)], out, crs=world.crs)
     print(
         f"wrote {out}: {len(path)} cells, {_length(xy):.1f} m, learned cost {total:.3g}, "
         f"true cost {_true(truth, path, h)}"

@@ -115,6 +115,7 @@ def run(args: argparse.Namespace) -> int:
         summary = {
             "world": str(args.world),
             "world_id": world.world_id,
+            "crs": world.crs,
             "paths": str(args.path),
             "seed": seed,
             "config": _jsonable(dataclasses.asdict(config)),

@@ -165,6 +165,7 @@ def run_show(args: argparse.Namespace) -> int:
     from learch.fileio import atomic_write
     from learch.terrain.annotate import annotate
     from learch.world.aerial import aerial_image
+    from learch.world.geotiff import crs_label
     from learch.world.world import load_world
 
     check_output_file(args.out, (args.world,), args.force)
@@ -182,7 +183,8 @@ def run_show(args: argparse.Namespace) -> int:
     )
     fig, axes = plt.subplots(1, 4, figsize=(17, 4.6), constrained_layout=True)
     axes[0].imshow(aerial_image(world), extent=extent, origin="upper", interpolation="nearest")
-    axes[0].set_title(f"aerial: {world.world_id}")
+    source = "aerial" if world.aerial is not None else "aerial (rendered)"
+    axes[0].set_title(f"{source}: {world.world_id}")
     for ax, (title, data, cmap, (lo, hi)) in zip(axes[1:], layers, strict=True):
         image = ax.imshow(
             data,
@@ -195,9 +197,10 @@ def run_show(args: argparse.Namespace) -> int:
         )
         ax.set_title(f"{title}, {ann.cell_size:g} m cells")
         fig.colorbar(image, ax=ax, shrink=0.8)
+    on = "" if world.crs is None else f", {crs_label(world.crs)}"
     for ax in axes:
-        ax.set_xlabel("x (m, east)")
-    axes[0].set_ylabel("y (m, north)")
+        ax.set_xlabel(f"x (m, east{on})")
+    axes[0].set_ylabel(f"y (m, north{on})")
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=90)
     plt.close(fig)

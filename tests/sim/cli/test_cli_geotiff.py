@@ -1,5 +1,6 @@
 """``roughnav world import`` of GeoTIFFs, driven as a subprocess."""
 
+import json
 import subprocess
 import sys
 import warnings
@@ -117,3 +118,40 @@ def test_bad_geotiffs_exit_2_with_one_line_and_no_file(tmp_path, make, extra, wo
     for word in words:
         assert word in lines[0], lines[0]
     assert not out.exists() and not list(tmp_path.glob("*.npz*"))
+
+
+def test_demonstrations_of_a_georeferenced_world_carry_its_crs(tmp_path):
+    world = tmp_path / "w.npz"
+    done = _cli(
+        "import",
+        _tif(tmp_path / "r.tif", _ramp()),
+        "--resolution",
+        "1",
+        "--out",
+        world,
+        cwd=tmp_path,
+    )
+    assert done.returncode == 0, done.stderr
+    demos = tmp_path / "d.geojson"
+    args = ["--n", "2", "--cell-size", "5", "--min-separation", "20", "--noise", "none"]
+    cmd = [sys.executable, "-m", "sim.cli", "demos", "generate", "--world", world, *args]
+    done = subprocess.run(
+        [*map(str, cmd), "--out", str(demos)], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    data = json.loads(demos.read_text())
+    assert data["crs"]["properties"]["name"] == "urn:ogc:def:crs:EPSG::32614"
+    xy = np.array(data["features"][0]["geometry"]["coordinates"])
+    assert np.all(xy[:, 0] > 500000) and np.all(xy[:, 1] > 3999960)  # in the CRS's metres
+    other = tmp_path / "o.npz"
+    tif = _tif(tmp_path / "o.tif", _ramp(), crs="EPSG:32615")
+    assert _cli("import", tif, "--resolution", "1", "--out", other, cwd=tmp_path).returncode == 0
+    cmd = [sys.executable, "-m", "sim.cli", "demos", "generate", "--world", world, "--world", other]
+    done = subprocess.run(
+        [*map(str, cmd), *args, "--out", str(tmp_path / "both.geojson")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 2 and "different CRSs" in done.stderr, done.stderr
+    assert not (tmp_path / "both.geojson").exists()
