@@ -334,10 +334,22 @@ def resample(elevation: np.ndarray, spacing: tuple[float, float], resolution: fl
     source = elevation
     if box != (1, 1):
         source = ndimage.uniform_filter(elevation, size=box, mode="nearest")
-    fr = (np.arange(rows) + 0.5) * resolution / dy - 0.5
-    fc = (np.arange(cols) + 0.5) * resolution / dx - 0.5
-    grid = np.meshgrid(fr, fc, indexing="ij")
-    return ndimage.map_coordinates(source, grid, order=1, mode="nearest")
+    if box == (1, 1) and dx == resolution and dy == resolution:
+        return source[:rows, :cols].copy()  # the samples themselves: nothing to interpolate
+    # Bilinear, separably: along the rows, then along the columns (what
+    # ndimage.map_coordinates(order=1, mode="nearest") computes, in two gathers).
+    r0, t = _linear_weights(source.shape[0], (np.arange(rows) + 0.5) * resolution / dy - 0.5)
+    c0, u = _linear_weights(source.shape[1], (np.arange(cols) + 0.5) * resolution / dx - 0.5)
+    along = source[r0] * (1.0 - t)[:, None] + source[r0 + 1] * t[:, None]
+    return along[:, c0] * (1.0 - u) + along[:, c0 + 1] * u
+
+
+def _linear_weights(n: int, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Left neighbour index and weight of the right one, for linear interpolation at ``at``
+    (source sample coordinates) on ``n >= 2`` samples, clamped to the first and last."""
+    at = np.clip(at, 0.0, n - 1.0)
+    left = np.minimum(np.floor(at).astype(np.intp), n - 2)
+    return left, at - left
 
 
 def import_heightmap(

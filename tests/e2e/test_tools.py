@@ -50,3 +50,25 @@ def test_expert_success_explains_every_failure(tmp_path):
     assert all(f["class"] in FAILURE_CLASSES for f in seed["failures"])
     low, high = result["all"]["wilson95"]
     assert 0.0 <= low <= result["all"]["success_rate"] <= high <= 1.0
+
+
+def test_the_geotiff_import_benchmark_times_the_import_beside_its_peer(tmp_path):
+    out = tmp_path / "geotiff.json"
+    done = _tool(
+        str(ROOT / "tools/bench/geotiff_import.py"),
+        "--quick",
+        "--repeats",
+        "1",
+        "--resolutions",
+        "0.2,1",
+        "--out",
+        str(out),
+        cwd=tmp_path,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads(out.read_text())
+    skipped, run = result["runs"]
+    assert skipped == {"resolution_m": 0.2, "skipped": "over MAX_IMPORT_SAMPLES"}
+    assert run["samples"] == [1000, 1000] and run["crs"] == "EPSG:32614"
+    assert run["origin"] == [500000.0, 3999000.0] and run["median_abs_difference_m"] == 0.0
+    assert run["import_over_reference"] > 0 and "import / reference" in done.stdout

@@ -144,3 +144,22 @@ def test_a_world_file_imports_as_itself(tmp_path):
     np.testing.assert_array_equal(back.elevation, w.elevation)  # spacing from the metadata
     coarse = import_heightmap(tmp_path / "w.npz", resolution=1.0)
     assert coarse.shape == (20, 20)
+
+
+@pytest.mark.parametrize(
+    ("shape", "spacing", "resolution"),
+    [((37, 53), (1.0, 1.0), 0.5), ((40, 30), (0.7, 1.3), 2.0), ((5, 4), (1.0, 1.0), 1.0)],
+)
+def test_resample_is_scipy_bilinear_at_the_sample_centres(shape, spacing, resolution):
+    from scipy import ndimage
+
+    z = np.random.default_rng(3).random(shape)
+    out = resample(z, spacing, resolution)
+    dx, dy = spacing
+    box = tuple(2 * int(resolution / (2 * d)) + 1 for d in (dy, dx))
+    source = ndimage.uniform_filter(z, size=box, mode="nearest")
+    fr = (np.arange(out.shape[0]) + 0.5) * resolution / dy - 0.5
+    fc = (np.arange(out.shape[1]) + 0.5) * resolution / dx - 0.5
+    grid = np.meshgrid(fr, fc, indexing="ij")
+    expected = ndimage.map_coordinates(source, grid, order=1, mode="nearest")
+    np.testing.assert_allclose(out, expected, rtol=0, atol=1e-12)
