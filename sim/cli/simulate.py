@@ -142,7 +142,11 @@ def _record(path: Path, world, paths, rollouts) -> None:
         raise InputError(
             f"--record needs sim.record.recording, which cannot be imported ({exc})"
         ) from None
-    record_run(path, world, paths={"path": paths}, rollouts={"path": rollouts})
+    from learch.world.aerial import aerial_image
+
+    # A world's own aerial image when it stores one; else the heights, coloured, stand in.
+    aerial = None if world.aerial is None else aerial_image(world)
+    record_run(path, world, aerial=aerial, paths={"path": paths}, rollouts={"path": rollouts})
 
 
 def _jsonable(value):
