@@ -1,2 +1,3 @@
 """Worlds: the ground truth at 0.5 m (:mod:`.world`), its generator (:mod:`.generate`), DEM
-import (:mod:`.dem`) and the aerial image (:mod:`.aerial`)."""
+import (:mod:`.dem`, GeoTIFFs with their CRS through :mod:`.geotiff`) and the aerial image
+(:mod:`.aerial`: a world's stored one, or a render)."""

@@ -274,14 +274,15 @@ def read_dem(path: str | os.PathLike, nodata: str = "refuse") -> Raster:
         if min(ds.width, ds.height) < 2:
             raise FormatError(f"{path}: field elevation: expected at least 2 x 2 pixels")
         transform, crs = ds.transform, ds.crs
+        georeferenced = crs is not None or not transform.is_identity
+        if georeferenced:
+            _north_up(path, transform)
         band = ds.read(1, masked=True)
     values = np.ma.getdata(band).astype(np.float64)
     invalid = np.ma.getmaskarray(band) | ~np.isfinite(values)
     values = fill_nodata(values, invalid, nodata, str(path))
-    if crs is None and transform.is_identity:
-        grid, _ = _grid_order(values, transform)
-        return Raster(grid, None, None, None, None)
-    _north_up(path, transform)
+    if not georeferenced:  # image order: rows north to south, whatever the identity says
+        return Raster(np.ascontiguousarray(values[::-1]), None, None, None, None)
     if crs is None or _metric(crs):
         grid, origin = _grid_order(values, transform)
         name = None if crs is None else crs_name(crs)

@@ -134,11 +134,13 @@ def test_bad_geotiffs_are_refused(tmp_path):
     with pytest.raises(FormatError, match="a DEM has one band, got 3"):
         import_heightmap(write_tif(tmp_path / "rgb.tif", rgb, transform=from_origin(0, 4, 1, 1)))
     # no georeference: the pixels are read, the scale must be given
-    plain = write_tif(tmp_path / "plain.tif", z + 2, crs=None, nodata=-9999.0)
+    rows = np.arange(4, dtype=np.float32)[:, None].repeat(5, axis=1)  # row 0 north
+    plain = write_tif(tmp_path / "plain.tif", rows, crs=None, nodata=-9999.0)
     with pytest.raises(InputError, match="--pixel-size"):
         import_heightmap(plain)
     world = import_heightmap(plain, resolution=1.0, pixel_size=1.0)
-    assert world.crs is None and world.origin == (0.0, 0.0) and np.all(world.elevation == 2)
+    assert world.crs is None and world.origin == (0.0, 0.0)
+    assert world.elevation[:, 0].tolist() == [3.0, 2.0, 1.0, 0.0]  # as an image: flipped
 
 
 def test_nodata_is_refused_or_filled_from_the_nearest_valid_pixel(tmp_path):
