@@ -244,3 +244,29 @@ def test_world_checks_its_aerial_image():
     image = np.zeros((6, 9, 3), np.uint8)
     stored = w.replace(aerial=image)
     assert stored.aerial_pixels_per_sample == 3 and not stored.aerial.flags.writeable
+
+
+def test_geographic_aerial_follows_its_geographic_dem_to_utm(tmp_path):
+    step, lon0, lat1 = 1e-5, -99.0, 35.001
+    dem = write_tif(
+        tmp_path / "geo.tif",
+        np.zeros((60, 80)),
+        crs="EPSG:4326",
+        transform=from_origin(lon0, lat1, step, step),
+    )
+    # 4x finer, a pixel wider on each side; red west of the DEM's middle meridian
+    fine = step / 4
+    cols, rows = 80 * 4 + 8, 60 * 4 + 8
+    lon = lon0 - 4 * fine + (np.arange(cols) + 0.5) * fine
+    rgb = np.zeros((3, rows, cols), np.uint8)
+    rgb[0] = np.where(lon < lon0 + 40 * step, 250, 10)[None, :]
+    transform = from_origin(lon0 - 4 * fine, lat1 + 4 * fine, fine, fine)
+    aerial = write_tif(tmp_path / "a.tif", rgb, crs="EPSG:4326", transform=transform)
+    world = import_heightmap(dem, resolution=0.5, aerial=aerial)
+    assert world.crs == "EPSG:32614" and world.aerial_pixels_per_sample == 2
+    middle = pyproj.Transformer.from_crs(4326, 32614, always_xy=True).transform(
+        lon0 + 40 * step, lat1 - 30 * step
+    )[0]
+    x = world.origin[0] + (np.arange(world.aerial.shape[1]) + 0.5) * 0.25
+    red = world.aerial[..., 0]
+    assert np.all(red[:, x < middle - 0.5] == 250) and np.all(red[:, x > middle + 0.5] == 10)
