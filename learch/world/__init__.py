@@ -1,3 +1,4 @@
 """Worlds: the ground truth at 0.5 m (:mod:`.world`), its generator (:mod:`.generate`), DEM
-import (:mod:`.dem`), the aerial image (:mod:`.aerial`) and annotated maps made into worlds
+import (:mod:`.dem`, GeoTIFFs with their CRS through :mod:`.geotiff`), the aerial image
+(:mod:`.aerial`: a world's stored one, or a render) and annotated maps made into worlds
 (:mod:`.realize`)."""
