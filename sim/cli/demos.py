@@ -261,7 +261,7 @@ def import_tracks(args: argparse.Namespace) -> int:
     demos, summary = load_gpx(
         args.tracks, world, cell_size=args.cell_size, max_gap_m=args.max_gap_m, **gaps
     )
-    save_geojson(demos, out)
+    save_geojson(demos, out, crs=world.crs)
     for line in summary.lines():
         print(line)
     print(f"wrote {len(demos)} demonstrations on world {world.world_id!r} to {out}")

@@ -80,7 +80,9 @@ def test_import_export_import_round_trip(files, tmp_path):
         "dropped walk.gpx: track 0 'walk', segment 0, point 14: 1 point(s), a single point",
         f"wrote 2 demonstrations on world 'tx' to {demos_path}",
     ]
-    feature = json.loads(demos_path.read_text())["features"][1]
+    written = json.loads(demos_path.read_text())
+    assert written["crs"]["properties"]["name"] == "urn:ogc:def:crs:EPSG::32614"  # the world's
+    feature = written["features"][1]
     assert feature["properties"]["times"][:2] == ["2024-05-01T10:00:47Z", "2024-05-01T10:00:48Z"]
     first = load_geojson(demos_path)
     gpx_path = tmp_path / "walk-out.gpx"
