@@ -66,6 +66,7 @@ __all__ = [
     "crs_name",
     "fill_nodata",
     "is_geotiff",
+    "project_geographic",
     "read_aerial",
     "read_dem",
     "utm_crs",
@@ -94,13 +95,13 @@ class Raster:
     """True when the raster was projected to UTM (its CRS was not metric)."""
 
 
-def _rasterio():
+def _rasterio(what: str = "reading a GeoTIFF"):
     """rasterio (and pyproj, which the CRS checks use), or the error naming the extra."""
     try:
         import pyproj  # noqa: F401
         import rasterio
     except ImportError:
-        raise InputError(f"reading a GeoTIFF {GEO_EXTRA}") from None
+        raise InputError(f"{what} {GEO_EXTRA}") from None
     return rasterio
 
 
@@ -292,13 +293,67 @@ def read_dem(path: str | os.PathLike, nodata: str = "refuse") -> Raster:
     return Raster(grid, (transform.a, -transform.e), origin, utm, crs, projected=True)
 
 
+def project_geographic(
+    values: np.ndarray,
+    west: float,
+    north: float,
+    spacing: tuple[float, float],
+    where: str = "raster",
+) -> Raster:
+    """Project a raster on longitude and latitude (EPSG:4326) to UTM, as a geographic GeoTIFF.
+
+    The raster's transform is north-up, from its north-west corner ``(west, north)`` (degrees)
+    and its pixel size ``spacing`` (degrees); it is projected by the same code as a geographic
+    GeoTIFF (module docstring): to the UTM zone of its centre, onto the largest rectangle
+    inside its footprint, at its pixel size in metres at the centre.
+
+    Parameters
+    ----------
+    values : (H, W) float64
+        Heights in raster order (row 0 north, column 0 west).
+    west, north : float
+        Longitude and latitude (degrees) of the raster's outer north-west corner.
+    spacing : (float, float)
+        ``(dlon, dlat)`` degrees per pixel, both positive.
+    where : str
+        Names the source in the errors.
+
+    Returns
+    -------
+    Raster
+        In grid order (row 0 south), ``projected`` True, ``crs`` the UTM zone (``"EPSG:326zz"``
+        or ``"327zz"``), ``source_crs`` EPSG:4326.
+
+    Raises
+    ------
+    InputError
+        Without the geo extra, or for a raster UTM cannot take (outside 80 S to 84 N).
+
+    Examples
+    --------
+    >>> r = project_geographic(np.zeros((6, 6)), -99.01, 35.01, (0.005, 0.005))
+    >>> r.crs, r.values.shape, round(r.spacing[0]), round(r.spacing[1])
+    ('EPSG:32614', (4, 4), 456, 554)
+    """
+    _rasterio("projecting a geographic raster to UTM")
+    from rasterio.crs import CRS
+    from rasterio.transform import Affine
+
+    dlon, dlat = spacing
+    transform = Affine(dlon, 0.0, west, 0.0, -dlat, north)
+    crs = CRS.from_epsg(4326)
+    projected, dst, utm = _to_utm(where, np.asarray(values, dtype=np.float64), transform, crs)
+    grid, origin = _grid_order(projected, dst)
+    return Raster(grid, (dst.a, -dst.e), origin, utm, crs, projected=True)
+
+
 def _apply(transform, col, row):
     """Map coordinates ``(x, y)`` of pixel coordinates ``(col, row)`` under ``transform``."""
     a, b, c, d, e, f = transform[:6]
     return a * col + b * row + c, d * col + e * row + f
 
 
-def _to_utm(path: Path, values: np.ndarray, transform, crs):
+def _to_utm(path: Path | str, values: np.ndarray, transform, crs):
     """Project raster ``values`` on ``crs`` to the UTM zone of their centre (module doc)."""
     from pyproj import Transformer
     from pyproj.exceptions import ProjError
@@ -309,7 +364,10 @@ def _to_utm(path: Path, values: np.ndarray, transform, crs):
     try:
         to_lonlat = Transformer.from_crs(crs.to_wkt(), "EPSG:4326", always_xy=True)
         lon, lat = to_lonlat.transform(*_apply(transform, cols / 2, rows / 2))
-        utm = utm_crs(lon, lat)
+        try:
+            utm = utm_crs(lon, lat)
+        except InputError as exc:
+            raise InputError(f"{path}: {exc}") from None
         to_utm = Transformer.from_crs(crs.to_wkt(), utm, always_xy=True)
 
         def at(c, r):
@@ -331,6 +389,8 @@ def _to_utm(path: Path, values: np.ndarray, transform, crs):
     south_edge, north_edge = sorted((first_row, last_row), key=lambda e: e[1].mean())
     west, east = west_edge[0].max(), east_edge[0].min()
     south, north = south_edge[1].max(), north_edge[1].min()
+    if not np.all(np.isfinite([west, east, south, north])):
+        raise InputError(f"{path}: cannot project its CRS to UTM (non-finite coordinates)")
     out_cols, out_rows = int((east - west) // dx), int((north - south) // dy)
     if out_cols < 2 or out_rows < 2:
         raise InputError(f"{path}: projected to {utm}, fewer than 2 x 2 pixels remain")

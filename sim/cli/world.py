@@ -3,8 +3,9 @@ worlds, and realise annotated maps.
 
 - ``generate --seed S [--size 200] [--kind mixed] [--resolution 0.5] --out W.npz``
 - ``import FILE --resolution 0.5 [--vertical-scale M] [--pixel-size M] [--origin X,Y]
-  [--crop-to H] [--nodata refuse|fill] [--aerial IMAGE] --out W.npz``: a GeoTIFF gives its
-  pixel size, origin and CRS (printed in the summary line); see :mod:`learch.world.dem`.
+  [--crop-to H] [--nodata refuse|fill] [--aerial IMAGE] [--window XMIN,YMIN,XMAX,YMAX] --out
+  W.npz``: a GeoTIFF (or a geographic ``.npz``) gives its pixel size, origin and CRS (printed
+  in the summary line); ``--window`` imports a rectangle of it; see :mod:`learch.world.dem`.
 - ``show W.npz --out W.png [--cell-size 4] [--slope-scale robot]``: the aerial image (the
   world's own when it stores one, else a render) and the
   annotation layers (vegetation density, rubble, slope coded at ``--slope-scale``) side by
@@ -88,6 +89,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="H",
         help="crop the east and north edges to a whole number of H-metre cells",
     )
+    imp.add_argument(
+        "--window",
+        default=None,
+        metavar="XMIN,YMIN,XMAX,YMAX",
+        help="import this rectangle only, in the world's metres (its CRS after any projection "
+        "to UTM, else from --origin); the source is cropped before it is resampled",
+    )
     add_output_options(imp, required=True, help="world file to write (.npz)", force_help=FORCE_HELP)
     imp.set_defaults(func=run_import)
 
@@ -142,6 +150,14 @@ def run_import(args: argparse.Namespace) -> int:
     from learch.world.world import save_world
 
     origin = None if args.origin is None else parse_xy(args.origin, "--origin")
+    window = None
+    if args.window is not None:
+        try:
+            window = tuple(float(v) for v in args.window.split(","))
+        except ValueError:
+            window = ()
+        if len(window) != 4:
+            raise InputError(f"--window must be XMIN,YMIN,XMAX,YMAX in metres, got {args.window!r}")
     inputs = (args.file,) if args.aerial is None else (args.file, args.aerial)
     check_output_file(args.out, inputs, args.force)
     # libpng, libtiff and OpenCV write their complaints straight to stderr: held back
@@ -156,6 +172,7 @@ def run_import(args: argparse.Namespace) -> int:
             crop_to=args.crop_to,
             nodata=args.nodata,
             aerial=args.aerial,
+            window=window,
         )
     save_world(world, args.out)
     print(_summary(world, args.out), file=sys.stdout)

@@ -60,7 +60,7 @@ def test_round_trip_on_a_generated_world():
 
 def test_round_trip_on_the_imported_dem():
     dem = import_heightmap(JACKSBORO, resolution=50.0, crop_to=200.0)  # 4 x 4 samples per cell
-    assert dem.shape == (636, 596) and len(dem.rock_xy) == 0
+    assert dem.shape == (616, 580) and len(dem.rock_xy) == 0
     slope = annotate(dem, 200.0).slope
     rng = np.random.default_rng(4)
     shape = slope.shape

@@ -50,7 +50,8 @@ def test_import_dem_and_image(tmp_path):
     done = _cli("import", JACKSBORO, "--resolution", "100", "--crop-to", "400", "--out", out)
     assert done.returncode == 0, done.stderr
     world = load_world(out)
-    assert world.shape == (316, 296) and world.origin == (0.0, 0.0)
+    assert world.shape == (308, 288) and world.crs == "EPSG:32616"  # projected to UTM
+    assert "crs EPSG:32616" in done.stdout
     assert _run("show", out, "--cell-size", "400", "--out", tmp_path / "j.png") == 0
 
     heights = (np.arange(16, dtype=np.uint16)[None, :] * 50).repeat(8, axis=0)
@@ -67,6 +68,25 @@ def test_import_dem_and_image(tmp_path):
     args = ["--pixel-size", "1.0", "--resolution", "1.0", "--out", tmp_path / "h1.npz"]
     assert _run("import", tmp_path / "h.png", *args) == 0
     assert load_world(tmp_path / "h1.npz").size_m == (16.0, 8.0)
+
+
+def test_import_a_window(tmp_path):
+    out = tmp_path / "piece.npz"
+    window = "752000,4066000,752300,4066200"
+    done = _cli("import", JACKSBORO, "--resolution", "0.5", f"--window={window}", "--out", out)
+    assert done.returncode == 0, done.stderr
+    world = load_world(out)
+    assert world.shape == (400, 600) and world.origin == (752000.0, 4066000.0)
+    assert world.crs == "EPSG:32616"
+    for bad, words in (
+        ("0,0,300,300", "is not inside the map x [731831.7504, 760850.8107]"),
+        ("752300,4066000,752000,4066200", "is empty"),
+        ("752000,4066000,752300", "--window must be XMIN,YMIN,XMAX,YMAX in metres"),
+        ("a,b,c,d", "--window must be XMIN,YMIN,XMAX,YMAX"),
+    ):
+        done = _cli("import", JACKSBORO, f"--window={bad}", "--out", tmp_path / "bad.npz")
+        assert done.returncode == 2 and words in done.stderr, done.stderr
+        assert len(done.stderr.strip().splitlines()) == 1 and not (tmp_path / "bad.npz").exists()
 
 
 def _world_file(tmp_path, name: str, **changes) -> str:
