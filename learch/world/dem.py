@@ -518,12 +518,10 @@ def import_heightmap(
             if rows == 0 or cols == 0:
                 raise InputError(f"crop_to {crop_to} m is larger than the map")
             grid = grid[:rows, :cols]
-        if window is not None:
-            origin = (float(window[0]), float(window[1]))
         world = World(
             elevation=grid,
             resolution=resolution,
-            origin=origin,
+            origin=origin if window is None else (float(window[0]), float(window[1])),
             world_id=path.stem if world_id is None else world_id,
             crs=source.crs,
         )
@@ -534,11 +532,11 @@ def import_heightmap(
     from learch.world.aerial import import_aerial
 
     height, width = source.values.shape
-    extent = (
-        world.origin[0],
-        world.origin[1],
-        world.origin[0] + width * source.spacing[0],
-        world.origin[1] + height * source.spacing[1],
+    extent = (  # the source's, which a window's world lies inside
+        origin[0],
+        origin[1],
+        origin[0] + width * source.spacing[0],
+        origin[1] + height * source.spacing[1],
     )
     return import_aerial(world, aerial, extent, source.source_crs)
 
@@ -549,7 +547,9 @@ def _window(
     """A window in world coordinates, checked, as metres from the source's south-west corner."""
     values = _pair4(window)
     if values is None:
-        raise InputError(f"{path}: window: four numbers XMIN,YMIN,XMAX,YMAX, got {shown(window)}")
+        raise InputError(
+            f"{path}: window: four finite numbers XMIN,YMIN,XMAX,YMAX (m), got {shown(window)}"
+        )
     x0, y0, x1, y1 = values
     if not (x0 < x1 and y0 < y1):
         raise InputError(

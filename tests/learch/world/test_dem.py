@@ -253,7 +253,8 @@ def test_import_a_window_in_world_coordinates(tmp_path):
         ((104, 202, 121, 203), "not inside the map"),
         ((106, 202, 104, 203), "is empty"),
         ((104, 202, 104, 203), "is empty"),
-        ((104, 202, 106), "four numbers"),
+        ((104, 202, 106), "four finite numbers"),
+        ((104, 202, 106, float("nan")), "four finite numbers"),
     ):
         with pytest.raises(InputError, match=rf"p\.npz: window.*{words}"):
             import_heightmap(tmp_path / "p.npz", origin=(100.0, 200.0), window=bad)

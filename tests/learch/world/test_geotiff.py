@@ -226,6 +226,11 @@ def test_plain_aerial_image_covers_the_dem_extent(tmp_path):
     rgb = world.aerial.astype(int)
     assert np.all(rgb[:118, :, 0] == 0) and np.all(rgb[122:, :, 0] == 255)  # north red
     assert np.all(rgb[:, :158, 2] == 255) and np.all(rgb[:, 162:, 2] == 0)  # west blue
+    # A window's world takes its piece of the image of the whole DEM: the north-west quarter.
+    window = (WEST, NORTH - 30.0, WEST + 40.0, NORTH)
+    piece = import_heightmap(dem, resolution=0.5, aerial=tmp_path / "photo.png", window=window)
+    assert piece.origin == (WEST, NORTH - 30.0) and piece.aerial.shape == (120, 160, 3)
+    assert np.abs(piece.aerial.astype(int) - rgb[120:, :160]).max() <= 1
     cv2.imwrite(str(tmp_path / "square.png"), np.zeros((400, 400, 3), np.uint8))
     with pytest.raises(InputError, match="cannot cover the DEM's 80 x 60 m"):
         import_heightmap(dem, aerial=tmp_path / "square.png")
