@@ -114,6 +114,8 @@ def test_the_model_plans_a_path_the_robot_drives(example):
         np.linalg.norm(xy[0] - (752240, 4066030)) < 4
         and np.linalg.norm(xy[-1] - (752270, 4066170)) < 4
     )
+    # The plan runs down the hillside east of the rocks: a five-iteration model is not relied
+    # on to route around them (planned across them, the robot got stuck), so "reached" holds.
     run = json.loads((folder / "run" / "simulate.json").read_text())
     assert run["verdicts"] == {"reached": 1}
     assert re.search(r"path 0: reached after", stdout)
