@@ -94,17 +94,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="none: exact optima of the true cost; human: seeded human-like imperfection",
     )
     add_truth_options(gen)
-    add_output_options(
-        gen,
-        required=True,
-        type=Path,
-        metavar="D.geojson",
-        help="output file",
-        force_help="replace an existing output file",
-    )
+    _add_output(gen, "D.geojson")
     gen.set_defaults(func=generate)
     _register_import(actions)
     _register_export(actions)
+
+
+def _add_output(parser: argparse.ArgumentParser, metavar: str) -> None:
+    """The required output file and ``--force`` of every demos action."""
+    add_output_options(
+        parser,
+        required=True,
+        type=Path,
+        metavar=metavar,
+        help="output file",
+        force_help="replace an existing output file",
+    )
 
 
 def _register_import(actions: argparse._SubParsersAction) -> None:
@@ -141,14 +146,7 @@ def _register_import(actions: argparse._SubParsersAction) -> None:
         help="split where consecutive points are more than M metres apart (default: 3 cell "
         "diagonals, the continuity limit of every imported track)",
     )
-    add_output_options(
-        imp,
-        required=True,
-        type=Path,
-        metavar="D.geojson",
-        help="output file",
-        force_help="replace an existing output file",
-    )
+    _add_output(imp, "D.geojson")
     imp.set_defaults(func=import_tracks)
 
 
@@ -168,14 +166,7 @@ def _register_export(actions: argparse._SubParsersAction) -> None:
     exp.add_argument(
         "--format", choices=("gpx",), default="gpx", help="the output format (default gpx)"
     )
-    add_output_options(
-        exp,
-        required=True,
-        type=Path,
-        metavar="T.gpx",
-        help="output file",
-        force_help="replace an existing output file",
-    )
+    _add_output(exp, "T.gpx")
     exp.set_defaults(func=export_tracks)
 
 

@@ -37,7 +37,7 @@ FORCE_HELP = "replace an existing output file"
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``world`` command group to the top-level CLI."""
-    from learch.names import SLOPE_SCALE, SLOPE_SCALES, WORLD_KINDS
+    from learch.names import WORLD_KINDS
     from learch.world.geotiff import NODATA_POLICIES
 
     world = subparsers.add_parser("world", help="generate, import and show worlds")
@@ -101,14 +101,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     show = commands.add_parser("show", help="draw a world's aerial image and annotations")
     show.add_argument("world", help="world file (.npz)")
-    show.add_argument("--cell-size", type=float, default=4.0, help="annotation cell, m (4)")
-    show.add_argument(
-        "--slope-scale",
-        choices=SLOPE_SCALES,
-        default=SLOPE_SCALE,
-        help="slope coding: robot, the steepest sample slope in a cell, or cell, its best-fit "
-        f"plane ({SLOPE_SCALE})",
-    )
+    _add_coding_options(show)
     add_output_options(show, required=True, help="PNG file to write", force_help=FORCE_HELP)
     show.set_defaults(func=run_show)
     _register_annotate(commands)
@@ -235,18 +228,25 @@ def run_show(args: argparse.Namespace) -> int:
     return 0
 
 
-def _register_annotate(commands: argparse._SubParsersAction) -> None:
+def _add_coding_options(parser: argparse.ArgumentParser) -> None:
+    """``--cell-size`` and ``--slope-scale``: how a world is coded into annotations."""
     from learch.names import SLOPE_SCALE, SLOPE_SCALES
 
-    ann = commands.add_parser("annotate", help="code a world into per-cell annotations (.npz)")
-    ann.add_argument("world", help="world file (.npz)")
-    ann.add_argument("--cell-size", type=float, default=4.0, help="annotation cell, m (4)")
-    ann.add_argument(
+    parser.add_argument("--cell-size", type=float, default=4.0, help="annotation cell, m (4)")
+    parser.add_argument(
         "--slope-scale",
         choices=SLOPE_SCALES,
         default=SLOPE_SCALE,
-        help=f"slope coding: robot or cell ({SLOPE_SCALE})",
+        help="slope coding: robot, the steepest sample slope in a cell, or cell, its best-fit "
+        f"plane ({SLOPE_SCALE})",
     )
+
+
+def _register_annotate(commands: argparse._SubParsersAction) -> None:
+
+    ann = commands.add_parser("annotate", help="code a world into per-cell annotations (.npz)")
+    ann.add_argument("world", help="world file (.npz)")
+    _add_coding_options(ann)
     add_output_options(
         ann, required=True, help="annotations file to write (.npz)", force_help=FORCE_HELP
     )
