@@ -1,8 +1,9 @@
 """The settings of a rollout: how the robot drives (:class:`DriveConfig`) and how the local
-planner refines a path first (:class:`LocalConfig`).
+planner refines a path first (:class:`LocalConfig`); and the simulated LiDAR's
+(:class:`LidarConfig`, used by :mod:`sim.lidar`).
 
-They import no MuJoCo, so the CLI generates ``roughnav simulate``'s options from them without
-loading the physics.
+They import no MuJoCo, so the CLI generates ``roughnav simulate``'s and ``roughnav scan``'s
+options from them without loading the physics.
 
 >>> DriveConfig().limit_for(10.0)
 60.0
@@ -11,13 +12,13 @@ loading the physics.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 from learch.errors import InputError
 from learch.terrain.vegetation import VegetationDrag
 from sim.control import PursuitConfig
 
-__all__ = ["DriveConfig", "LocalConfig"]
+__all__ = ["DriveConfig", "LidarConfig", "LocalConfig"]
 
 
 @dataclass(frozen=True)
@@ -152,3 +153,71 @@ class DriveConfig:
         if self.time_limit is not None:
             return float(self.time_limit)
         return 30.0 + 3.0 * length / self.control.cruise_speed
+
+
+@dataclass(frozen=True)
+class LidarConfig:
+    """A LiDAR and the way it is flown or carried; the defaults run."""
+
+    density: float = 20.0
+    """Survey: nominal returns per square metre on level ground at the mean height."""
+    altitude: float = 60.0
+    """Survey: flight height above the highest ground, metres."""
+    half_scan_angle: float = math.radians(15.0)
+    """Survey: half the fan's opening across track, rad."""
+    mast_height: float = 1.0
+    """Along a path: height of the sensor above the ground, metres."""
+    channels: int = 16
+    """Along a path: number of beams, evenly spread in elevation."""
+    elevation_min: float = math.radians(-25.0)
+    """Along a path: elevation of the lowest beam, rad (negative: below horizontal)."""
+    elevation_max: float = math.radians(5.0)
+    """Along a path: elevation of the highest beam, rad."""
+    angular_resolution: float = math.radians(1.0)
+    """Along a path: azimuth step of the sweep, rad."""
+    station_spacing: float = 2.0
+    """Along a path: distance between scan stations, metres."""
+    max_range: float = 150.0
+    """Farthest return, metres."""
+    range_noise: float = 0.02
+    """Standard deviation of the range error, metres."""
+    dropout: float = 0.0
+    """Probability that a return is lost, in [0, 1)."""
+    seed: int = 0
+    """Seed of the canopy, grass, noise and dropout draws."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise InputError(f"LidarConfig.{f.name} must be a number, got {value!r}")
+            if not math.isfinite(value):
+                raise InputError(f"LidarConfig.{f.name} must be finite, got {value!r}")
+        positive = ("density", "altitude", "mast_height", "angular_resolution")
+        positive += ("station_spacing", "max_range")
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise InputError(f"LidarConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        if not 0 < self.half_scan_angle < math.radians(60):
+            raise InputError(
+                f"LidarConfig.half_scan_angle must lie in (0, 60) degrees, got "
+                f"{math.degrees(self.half_scan_angle):g}"
+            )
+        if not (isinstance(self.channels, int) and self.channels >= 1):
+            raise InputError(f"LidarConfig.channels must be an integer >= 1, got {self.channels!r}")
+        if not -math.pi / 2 <= self.elevation_min <= self.elevation_max <= math.pi / 2:
+            raise InputError(
+                "LidarConfig needs -90 <= elevation_min <= elevation_max <= 90 degrees, got "
+                f"{math.degrees(self.elevation_min):g} and {math.degrees(self.elevation_max):g}"
+            )
+        if self.range_noise < 0:
+            raise InputError(f"LidarConfig.range_noise must be >= 0 m, got {self.range_noise!r}")
+        if not 0 <= self.dropout < 1:
+            raise InputError(f"LidarConfig.dropout must lie in [0, 1), got {self.dropout!r}")
+        if not (isinstance(self.seed, int) and self.seed >= 0):
+            raise InputError(f"LidarConfig.seed must be an integer >= 0, got {self.seed!r}")
+
+    @property
+    def swath(self) -> float:
+        """Survey: width of ground one flight line covers, metres."""
+        return 2.0 * self.altitude * math.tan(self.half_scan_angle)

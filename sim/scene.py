@@ -91,9 +91,15 @@ def rock_mesh(radius: float, height: float, seed: int, sink: float = 0.0) -> tri
 
 
 def scene_spec(
-    world: World, *, loose_rocks: float = 0.0, seed: int = 0, visuals: bool = True
+    world: World,
+    *,
+    loose_rocks: float = 0.0,
+    seed: int = 0,
+    visuals: bool = True,
+    robot: bool = True,
 ) -> mujoco.MjSpec:
-    """The scene of ``world`` as an uncompiled :class:`mujoco.MjSpec` (see :func:`build_scene`)."""
+    """The scene of ``world`` as an uncompiled :class:`mujoco.MjSpec` (see :func:`build_scene`);
+    without ``robot``, the terrain, rocks and plants alone (what :mod:`sim.lidar` scans)."""
     if not isinstance(world, World):
         raise InputError(f"world must be a learch.world.world.World, got {type(world).__name__}")
     loose_rocks = float(loose_rocks)
@@ -104,7 +110,8 @@ def scene_spec(
     # Sleeping lets MuJoCo compute the poses of static geoms (the rocks) once instead of at
     # every step, and lets resting loose rocks sleep; the robot itself never sleeps.
     spec.option.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
-    attach_robot(spec)
+    if robot:
+        attach_robot(spec)
     _add_terrain(spec, world)
     loose = np.random.default_rng(seed).random(len(world.rock_radius)) < loose_rocks
     _add_rocks(spec, world, loose)

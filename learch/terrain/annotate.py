@@ -238,7 +238,12 @@ def robot_plane(stats: CellStats) -> tuple[np.ndarray, np.ndarray]:
         leans (its downhill azimuth), towards +x where the fitted plane is level.
     """
     slope = np.asarray(stats.slope_max, dtype=np.float64).copy()
-    n = stats.plane_normal
+    return slope, tilted_normal(slope, stats.plane_normal)
+
+
+def tilted_normal(slope: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Unit normals ``(R, C, 3)`` at ``slope`` (R, C) rad from +z, leaning the way the fitted
+    plane's normals ``n`` (R, C, 3) lean, towards +x where they are level (:func:`robot_plane`)."""
     horizontal = np.hypot(n[..., 0], n[..., 1])
     level = horizontal <= LEVEL_GRADIENT * n[..., 2]
     safe = np.where(level, 1.0, horizontal)
@@ -247,8 +252,7 @@ def robot_plane(stats: CellStats) -> tuple[np.ndarray, np.ndarray]:
     east = np.where(level, 1.0, n[..., 0] / safe)
     north = np.where(level, 0.0, n[..., 1] / safe)
     lean = np.sin(slope)
-    normal = np.stack([lean * east, lean * north, np.cos(slope)], axis=-1)
-    return slope, normal
+    return np.stack([lean * east, lean * north, np.cos(slope)], axis=-1)
 
 
 def annotate_stats(

@@ -255,7 +255,7 @@ def _plane_fit(z: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray,
     return normal, np.sqrt(np.mean(residual**2, axis=-1)) * normal[..., 2]
 
 
-def _mass_sphere(
+def mass_sphere(
     column: np.ndarray, height: np.ndarray, ground: np.ndarray, u, v, res: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """The sphere of a cell's rock or foliage mass, from ``(R, C, n)`` per-sample columns (m).
@@ -334,7 +334,7 @@ def cell_stats(world: World, cell_size: float = 4.0, plane_fit: str = "vertical"
     rock_height_max = rock_h.max(axis=-1)
     rock_cover = np.mean(rock_h > 0, axis=-1)
     zrel = zb - center_z[..., None]
-    rubble_center, rubble_radius = _mass_sphere(rock_h, rock_height_max, zrel, u, v, res)
+    rubble_center, rubble_radius = mass_sphere(rock_h, rock_height_max, zrel, u, v, res)
     cell_of = xy_to_cells(world.rock_xy, h, world.origin)
     cell_of = cell_of[inside(cell_of, (rows, cols))]
     rock_count = np.zeros((rows, cols), dtype=np.int64)
@@ -344,7 +344,7 @@ def cell_stats(world: World, cell_size: float = 4.0, plane_fit: str = "vertical"
     mass = dens.sum(axis=-1)
     veg_density = mass / (k * k)
     veg_height = np.where(mass > 0, (dens * vh).sum(axis=-1) / np.where(mass > 0, mass, 1.0), 0.0)
-    veg_center, veg_radius = _mass_sphere(dens * vh, veg_height, zrel, u, v, res)
+    veg_center, veg_radius = mass_sphere(dens * vh, veg_height, zrel, u, v, res)
     return CellStats(
         cell_size=h,
         origin=world.origin,

@@ -30,6 +30,7 @@ from learch.errors import RoughnavError
 
 COMMAND_MODULES = (
     "sim.cli.world",
+    "sim.cli.scan",
     "sim.cli.demos",
     "sim.cli.train",
     "sim.cli.evaluate",

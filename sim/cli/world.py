@@ -10,8 +10,9 @@ worlds, and realise annotated maps.
   world's own when it stores one, else a render) and the
   annotation layers (vegetation density, rubble, slope coded at ``--slope-scale``) side by
   side.
-- ``annotate W.npz --out A.npz [--cell-size 4] [--slope-scale robot]``: the annotations of a
-  world (``learch.terrain.annotate``), as an annotations file.
+- ``annotate W.npz --out A.npz [--cell-size 4] [--slope-scale robot] [--cloud CLOUD.las]``:
+  the annotations of a world (``learch.terrain.annotate``), as an annotations file; with
+  ``--cloud``, sensed from a LiDAR point cloud instead (``learch.terrain.sensed``).
 - ``realize --world BARE.npz (--annotations A.npz|A.geojson | --layer CODE=FILE ...) --seed S
   [--cell-size H] --out W.npz``: rocks, plants and grass placed on a world so that it codes as
   the annotated map (``learch.world.realize``); its own rocks, plants and grass are replaced.
@@ -247,6 +248,12 @@ def _register_annotate(commands: argparse._SubParsersAction) -> None:
         default=SLOPE_SCALE,
         help=f"slope coding: robot or cell ({SLOPE_SCALE})",
     )
+    ann.add_argument(
+        "--cloud",
+        default=None,
+        metavar="CLOUD.las",
+        help="code the cells from this LAS/LAZ point cloud instead of the world's ground truth",
+    )
     add_output_options(
         ann, required=True, help="annotations file to write (.npz)", force_help=FORCE_HELP
     )
@@ -304,17 +311,29 @@ def run_annotate(args: argparse.Namespace) -> int:
     from learch.terrain.annotate import annotate, save_annotations
     from learch.world.world import load_world
 
-    check_output_file(args.out, (args.world,), args.force)
+    inputs = (args.world,) if args.cloud is None else (args.world, args.cloud)
+    check_output_file(args.out, inputs, args.force)
     world = load_world(args.world)
-    try:
-        ann = annotate(world, cell_size=args.cell_size, slope_scale=args.slope_scale)
-    except InputError as exc:
-        raise InputError(f"{args.world}: {exc}") from None
+    sparse = ""
+    if args.cloud is None:
+        try:
+            ann = annotate(world, cell_size=args.cell_size, slope_scale=args.slope_scale)
+        except InputError as exc:
+            raise InputError(f"{args.world}: {exc}") from None
+    else:
+        from learch.terrain.pointcloud import load_las
+        from learch.terrain.sensed import annotate_cloud
+
+        cloud = load_las(args.cloud)
+        ann, report = annotate_cloud(
+            cloud, world, args.cell_size, slope_scale=args.slope_scale, where=args.cloud
+        )
+        sparse = f", {int(report.sparse.sum())} sparse (too few ground returns)"
     save_annotations(ann, args.out)
     rows, cols = ann.shape
     print(
         f"wrote {args.out}: {ann.world_id}, {cols} x {rows} cells of {ann.cell_size:g} m, "
-        f"{int(ann.rubble.sum())} with rubble",
+        f"{int(ann.rubble.sum())} with rubble{sparse}",
         file=sys.stdout,
     )
     return 0
