@@ -23,8 +23,9 @@ extent, CRS and id, which fix the cell grid. The steps, all vectorised over the 
    (ground returns make more than ``veg_pass`` of the returns in its footprint), or its returns
    scatter in depth (median per-pixel spread of their distances from the fitted sphere above
    ``veg_scatter``), or they do not lie
-   on the fitted sphere (RMS residual above ``rock_residual`` of its radius), or its top stands
-   lower than ``min_rock_height`` (ground cover); else **rubble** (a rock is a closed surface
+   on the fitted sphere (RMS residual above ``rock_residual`` of its radius), or its footprint
+   is wider than ``max_rock_area``, or its top stands lower than ``min_rock_height`` (ground
+   cover); else **rubble** (a rock is a closed surface
    that stops every ray). Smaller clusters count as vegetation.
 4. **Codes.** On the ``pixel`` raster, a rock column is the mean height of a pixel's rubble
    returns above the ground, a vegetation column the share of the pixel's returns that are
@@ -99,6 +100,9 @@ class SensedConfig:
     rock_residual: float = 0.15
     """RMS distance of a cluster's returns from its fitted sphere, in radii, above which it
     is vegetation."""
+    max_rock_area: float = 6.0
+    """Largest footprint (m^2) of a rubble cluster: wider ones are sheets of ground cover or
+    canopy, not one rock."""
     min_rock_height: float = 0.3
     """Height above the ground (m) the top of a rubble cluster reaches at least; lower clusters
     are ground cover (vegetation)."""
@@ -280,6 +284,8 @@ class Clusters:
     """Radius of the fitted sphere, m."""
     top: np.ndarray
     """Height of the cluster's highest return above the ground, m."""
+    area: np.ndarray
+    """Footprint of the cluster (its occupied pixels), m^2."""
 
 
 def clusters(xyz, height, above, origin, extent, config: SensedConfig) -> Clusters:
@@ -340,7 +346,8 @@ def clusters(xyz, height, above, origin, extent, config: SensedConfig) -> Cluste
         scatter[by[first]] = sp[first + runs // 2]
     top = np.zeros(n)
     np.maximum.at(top, of, height[above])
-    return Clusters(of, size, passed, scatter, residual, center, radius, top)
+    area = np.bincount(labels, minlength=n) * q * q
+    return Clusters(of, size, passed, scatter, residual, center, radius, top, area)
 
 
 def _classify(xyz, height, above, origin, extent, config: SensedConfig) -> np.ndarray:
@@ -355,6 +362,7 @@ def _classify(xyz, height, above, origin, extent, config: SensedConfig) -> np.nd
         & (c.scatter <= config.veg_scatter)
         & (c.residual <= config.rock_residual)
         & (c.top >= config.min_rock_height)
+        & (c.area <= config.max_rock_area)
     )
     rock[0] = False
     label[np.flatnonzero(above)[rock[c.of]]] = LABEL_RUBBLE

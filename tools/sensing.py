@@ -1,0 +1,159 @@
+"""How well annotations sensed from a simulated LiDAR survey match the ground truth's.
+
+On held-out generated ``mixed`` worlds (seeds from 9001 on, never used for training), each world
+is survey-scanned (:func:`sim.lidar.survey`) at every ``--density`` x ``--noise`` pair, coded by
+:func:`learch.terrain.sensed.annotate_cloud`, and compared with
+:func:`learch.terrain.annotate.annotate` of the same world (both with the ``cell`` slope coding,
+so the planes compared are the fitted ones):
+
+- ``normal_error_deg``: median angle between the sensed and true ground-plane normals over the
+  cells with enough points;
+- ``center_error_m``, ``radius_error``: median distance between the sensed and true rubble
+  sphere centres, and median relative radius error, on the cells both code as rubble that hold
+  the centre of a rock of base radius >= 0.3 m; ``rubble_found`` is the share of such cells
+  sensed as rubble at all;
+- ``class_accuracy``: share of the above-ground returns of rocks and plants (by their hit
+  class, which the fit never reads) labelled rubble and vegetation rightly;
+  ``class_balanced_accuracy``: the mean of the two classes' shares (rocks are far fewer);
+  ``cell_rubble_accuracy``: share of cells whose rubble flag agrees with the truth's;
+- ``vegetation_error``: median absolute error of the cells' vegetation density;
+- ``enough_points``: share of cells that are not sparse;
+- ``scan_s``, ``fit_s``: seconds to scan and to fit.
+
+Run: ``python tools/sensing.py [--seeds 2] [--size 100] [--densities 5 10 20 40]
+[--noises 0.02 0.05] [--out tools/bench/results/sensing.json]``; it prints one row per setting
+and writes JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+from learch.fileio import write_json
+from learch.grid import inside, xy_to_cells
+from learch.terrain.annotate import annotate
+from learch.terrain.pointcloud import HIT_PLANT, HIT_ROCK
+from learch.terrain.sensed import LABEL_GROUND, LABEL_RUBBLE, LABEL_VEGETATION, annotate_cloud
+from learch.world.generate import generate_world
+from sim.configs import LidarConfig
+from sim.lidar import survey
+
+HELD_OUT_SEED = 9001
+BIG_ROCK = 0.3
+"""Base radius (m) from which a rock's cell counts in the sphere errors."""
+
+
+def _commit() -> str:
+    try:
+        done = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True
+        )
+        return done.stdout.strip() or "unknown"
+    except OSError:
+        return "unknown"
+
+
+def measure(world, density: float, noise: float, seed: int, cell_size: float = 4.0) -> dict:
+    """The metrics of the module docstring for one world and one scan setting."""
+    start = time.perf_counter()
+    cloud = survey(world, LidarConfig(density=density, range_noise=noise, seed=seed))
+    scan_s = time.perf_counter() - start
+    start = time.perf_counter()
+    sensed, report = annotate_cloud(cloud, world, cell_size, slope_scale="cell")
+    fit_s = time.perf_counter() - start
+    truth = annotate(world, cell_size, slope_scale="cell")
+
+    ok = ~report.sparse
+    cos = np.clip(np.sum(sensed.plane_normal * truth.plane_normal, axis=-1), -1.0, 1.0)
+    normal_error = np.degrees(np.arccos(cos))[ok]
+
+    cells = xy_to_cells(world.rock_xy[world.rock_radius >= BIG_ROCK], cell_size, world.origin)
+    cells = cells[inside(cells, truth.shape)]
+    big = np.zeros(truth.shape, bool)
+    big[cells[:, 0], cells[:, 1]] = True
+    big &= truth.rubble > 0
+    both = big & (sensed.rubble > 0)
+    centre = np.linalg.norm(sensed.rubble_center - truth.rubble_center, axis=-1)[both]
+    radius = np.abs(sensed.rubble_radius - truth.rubble_radius)[both] / truth.rubble_radius[both]
+
+    hit, label = report.cloud.hit, report.label
+    rock = (hit == HIT_ROCK) & (label != LABEL_GROUND)
+    plant = (hit == HIT_PLANT) & (label != LABEL_GROUND)
+    right = np.sum(label[rock] == LABEL_RUBBLE) + np.sum(label[plant] == LABEL_VEGETATION)
+
+    def median(a):
+        return float(np.median(a)) if a.size else None
+
+    return {
+        "points": len(report.cloud),
+        "normal_error_deg": median(normal_error),
+        "center_error_m": median(centre),
+        "radius_error": median(radius),
+        "rubble_cells_with_big_rock": int(big.sum()),
+        "rubble_found": float(both.sum() / big.sum()) if big.any() else None,
+        "class_accuracy": float(right / max(rock.sum() + plant.sum(), 1)),
+        "class_balanced_accuracy": float(
+            (np.mean(label[rock] == LABEL_RUBBLE) + np.mean(label[plant] == LABEL_VEGETATION)) / 2
+        )
+        if rock.any() and plant.any()
+        else None,
+        "cell_rubble_accuracy": float(np.mean(sensed.rubble == truth.rubble)),
+        "vegetation_error": median(np.abs(sensed.vegetation - truth.vegetation)[ok]),
+        "enough_points": float(ok.mean()),
+        "scan_s": scan_s,
+        "fit_s": fit_s,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=2, help="held-out worlds (2)")
+    parser.add_argument("--size", type=float, default=100.0, help="map edge, m (100)")
+    parser.add_argument("--densities", type=float, nargs="+", default=[5.0, 10.0, 20.0, 40.0])
+    parser.add_argument("--noises", type=float, nargs="+", default=[0.02, 0.05])
+    parser.add_argument("--out", default="tools/bench/results/sensing.json")
+    args = parser.parse_args(argv)
+    worlds = [generate_world(HELD_OUT_SEED + i, args.size, "mixed") for i in range(args.seeds)]
+    rows = []
+    keys = ("normal_error_deg", "center_error_m", "radius_error", "class_accuracy")
+    keys += ("class_balanced_accuracy",)
+    keys += ("cell_rubble_accuracy", "enough_points")
+    for density in args.densities:
+        for noise in args.noises:
+            runs = [measure(w, density, noise, seed=i) for i, w in enumerate(worlds)]
+            row = {"density": density, "noise": noise, "worlds": [w.world_id for w in worlds]}
+            for key in runs[0]:
+                values = [r[key] for r in runs if r[key] is not None]
+                row[key] = float(np.mean(values)) if values else None
+            rows.append(row)
+            shown = "  ".join(f"{k} {row[k]:.3f}" if row[k] is not None else f"{k} -" for k in keys)
+            print(f"density {density:g}/m2 noise {noise:g} m: {shown}", flush=True)
+    write_json(
+        Path(args.out),
+        {
+            "tool": "tools/sensing.py",
+            "commit": _commit(),
+            "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
+            "size_m": args.size,
+            "cell_size_m": 4.0,
+            "rows": rows,
+            "targets": {
+                "normal_error_deg": 2.0,
+                "center_error_m": 0.25,
+                "radius_error": 0.2,
+                "class_accuracy": 0.9,
+            },
+        },
+    )
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
