@@ -21,8 +21,8 @@ so the planes compared are the fitted ones):
 - ``scan_s``, ``fit_s``: seconds to scan and to fit.
 
 Run: ``python tools/sensing.py [--seeds 2] [--size 100] [--densities 5 10 20 40]
-[--noises 0.02 0.05] [--out tools/bench/results/sensing.json]``; it prints one row per setting
-and writes JSON.
+[--noises 0.02 0.05] [--out tools/bench/results/sensing.json] [--figure PNG]``; it prints one
+row per setting and writes JSON (``--plot JSON --figure PNG`` redraws the figure from one).
 """
 
 from __future__ import annotations
@@ -111,6 +111,44 @@ def measure(world, density: float, noise: float, seed: int, cell_size: float = 4
     }
 
 
+PANELS = (
+    ("normal_error_deg", "ground normal error (deg)", 2.0),
+    ("center_error_m", "rubble centre error (m)", 0.25),
+    ("radius_error", "rubble radius error (fraction)", 0.2),
+    ("class_accuracy", "rubble/vegetation accuracy", 0.9),
+)
+
+
+def figure(rows: list[dict], path: str) -> None:
+    """Each metric of :data:`PANELS` against the density, one line per noise; targets dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(PANELS), figsize=(4 * len(PANELS), 3.2))
+    for ax, (key, title, target) in zip(axes, PANELS, strict=True):
+        for noise in sorted({r["noise"] for r in rows}):
+            mine = [r for r in rows if r["noise"] == noise and r[key] is not None]
+            ax.plot(
+                [r["density"] for r in mine],
+                [r[key] for r in mine],
+                "o-",
+                label=f"noise {noise:g} m",
+            )
+        ax.axhline(target, color="grey", linestyle="--", linewidth=1)
+        ax.set_xscale("log")
+        densities = sorted({r["density"] for r in rows})
+        ax.set_xticks(densities, [f"{d:g}" for d in densities])
+        ax.minorticks_off()
+        ax.set_xlabel("survey density (returns/m$^2$)")
+        ax.set_title(title, fontsize=10)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=2, help="held-out worlds (2)")
@@ -118,7 +156,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--densities", type=float, nargs="+", default=[5.0, 10.0, 20.0, 40.0])
     parser.add_argument("--noises", type=float, nargs="+", default=[0.02, 0.05])
     parser.add_argument("--out", default="tools/bench/results/sensing.json")
+    parser.add_argument("--figure", default=None, help="also draw the metrics to this PNG")
+    parser.add_argument(
+        "--plot", default=None, metavar="JSON", help="only draw --figure from a written JSON"
+    )
     args = parser.parse_args(argv)
+    if args.plot is not None:
+        from learch.fileio import read_json
+
+        figure(read_json(args.plot)["rows"], args.figure or "sensing.png")
+        return 0
     worlds = [generate_world(HELD_OUT_SEED + i, args.size, "mixed") for i in range(args.seeds)]
     rows = []
     keys = ("normal_error_deg", "center_error_m", "radius_error", "class_accuracy")
@@ -152,6 +199,8 @@ def main(argv: list[str] | None = None) -> int:
         },
     )
     print(f"wrote {args.out}")
+    if args.figure:
+        figure(rows, args.figure)
     return 0
 
 

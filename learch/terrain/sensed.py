@@ -100,7 +100,7 @@ class SensedConfig:
     rock_residual: float = 0.15
     """RMS distance of a cluster's returns from its fitted sphere, in radii, above which it
     is vegetation."""
-    max_rock_area: float = 6.0
+    max_rock_area: float = 9.0
     """Largest footprint (m^2) of a rubble cluster: wider ones are sheets of ground cover or
     canopy, not one rock."""
     min_rock_height: float = 0.3
@@ -325,6 +325,10 @@ def clusters(xyz, height, above, origin, extent, config: SensedConfig) -> Cluste
     fitted = size >= config.min_cluster_points
     spheres = fit_groups(xyz[above], of, n, cga.fit_sphere, config.min_cluster_points)
     center, radius = cga.sphere_params(np.where(fitted[:, None], spheres, _UNIT_SPHERE))
+    # a planar set fits a plane (s0 = 0): no finite sphere, so no closed surface
+    planar = ~(np.isfinite(center).all(axis=1) & np.isfinite(radius))
+    fitted &= ~planar
+    center[planar], radius[planar] = 0.0, 0.0
     distance = np.abs(np.linalg.norm(xyz[above] - center[of], axis=1) - radius[of])
     rms = np.sqrt(np.bincount(of, weights=distance**2, minlength=n) / np.maximum(size, 1))
     residual = np.where(fitted, rms / np.maximum(radius, 1e-9), np.inf)
