@@ -2,12 +2,21 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+import cga
 from learch.errors import InputError
 from learch.terrain.annotate import Annotations, annotate, load_annotations, save_annotations
 from learch.terrain.features import compute_features
 from learch.terrain.pointcloud import PointCloud
-from learch.terrain.sensed import LABEL_RUBBLE, LABEL_VEGETATION, annotate_cloud
+from learch.terrain.sensed import (
+    LABEL_RUBBLE,
+    LABEL_VEGETATION,
+    _opening,
+    annotate_cloud,
+    fit_groups,
+)
 from learch.world.world import World
 
 RNG = np.random.default_rng(0)
@@ -126,3 +135,33 @@ def test_refusals_name_the_problem():
         annotate_cloud(PointCloud(xyz, crs="EPSG:32714"), world)
     with pytest.raises(InputError, match="does not divide"):
         annotate_cloud(PointCloud(xyz, crs="EPSG:32614"), world, cell_size=3.0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    sizes=st.lists(st.integers(0, 40), min_size=1, max_size=6),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_fit_groups_equals_one_fit_per_group(sizes, seed):
+    rng = np.random.default_rng(seed)
+    group = rng.permutation(np.repeat(np.arange(len(sizes)), sizes))
+    points = rng.normal(size=(len(group), 3))
+    got = fit_groups(points, group, len(sizes), cga.fit_sphere, 4)
+    for g, k in enumerate(sizes):
+        if k >= 4:
+            want = cga.fit_sphere(points[group == g])
+            np.testing.assert_allclose(got[g], want, atol=1e-9)
+        else:
+            assert not got[g].any()
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    gx=st.floats(-1.5, 1.5),
+    gy=st.floats(-1.5, 1.5),
+    size=st.sampled_from([1, 3, 5, 9]),
+)
+def test_the_ground_opening_keeps_a_plane_up_to_the_edges(gx, gy, size):
+    rows, cols = np.mgrid[0:12, 0:15].astype(float)
+    plane = 2.0 + gx * cols + gy * rows
+    np.testing.assert_allclose(_opening(plane, size), plane, atol=1e-9)
