@@ -5,7 +5,8 @@ origin) and, for simulated scans, the class of what each ray hit (:data:`HIT_CLA
 class is kept for evaluation only: :mod:`learch.terrain.sensed` never reads it.
 
 LAS files (:func:`save_las`, :func:`load_las`; laspy, from the ``geo`` extra, imported only
-here) are version 1.4, point format 6, with millimetre scales. Mapping:
+here) are version 1.4, point format 6, with millimetre scales (a coarser power of ten for a
+cloud wider than 2 km, as LAS stores int32 steps). Mapping:
 
 - ``x, y, z``: the points, in the world's CRS (written as a WKT VLR when the world has one);
 - ``classification``: 1 (ASPRS "unclassified") for every simulated point: the scan does not
@@ -43,7 +44,7 @@ HIT_CLASSES = {"unknown": HIT_UNKNOWN, "ground": HIT_GROUND, "rock": HIT_ROCK, "
 LAS_UNCLASSIFIED = 1
 """ASPRS classification written for every simulated point."""
 LAS_SCALE = 0.001
-"""Coordinate quantum of written LAS files, metres."""
+"""Coordinate quantum of written LAS files up to 2 km across, metres."""
 GEO_HINT = "pip install 'roughnav[geo]'"
 
 
@@ -113,8 +114,12 @@ def save_las(cloud: PointCloud, path: str | os.PathLike) -> None:
     laspy = _laspy()
     header = laspy.LasHeader(point_format=6, version="1.4")
     header.add_extra_dim(laspy.ExtraBytesParams(name="hit", type=np.uint8))
-    header.scales = np.full(3, LAS_SCALE)
-    header.offsets = np.floor(cloud.xyz.min(axis=0)) if len(cloud) else np.zeros(3)
+    low = np.floor(cloud.xyz.min(axis=0)) if len(cloud) else np.zeros(3)
+    span = float(np.max(cloud.xyz.max(axis=0) - low)) if len(cloud) else 0.0
+    # LAS stores int32 steps from the offset: millimetres reach 2 km, a coarser step farther
+    scale = LAS_SCALE * 10 ** max(0, int(np.ceil(np.log10(max(span, 1.0) / 2.0e3))))
+    header.scales = np.full(3, scale)
+    header.offsets = low
     if cloud.crs is not None:
         header.add_crs(_pyproj_crs(cloud.crs, str(path)))
     las = laspy.LasData(header)

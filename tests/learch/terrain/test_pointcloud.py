@@ -84,3 +84,10 @@ def test_point_cloud_checks_its_arrays():
         PointCloud(np.full((1, 3), np.nan))
     with pytest.raises(InputError, match="hit must hold"):
         PointCloud(np.zeros((1, 3)), np.array([7]))
+
+
+def test_a_wide_cloud_gets_a_coarser_quantum(tmp_path):
+    xyz = np.array([[0.0, 0.0, 0.0], [5000.0, 1.0, 2.0], [1234.5678, 2.0, 3.0]])
+    save_las(PointCloud(xyz), tmp_path / "wide.las")
+    assert laspy.read(tmp_path / "wide.las").header.scales.tolist() == [0.01] * 3
+    np.testing.assert_allclose(load_las(tmp_path / "wide.las").xyz, xyz, atol=0.005 + 1e-9)
