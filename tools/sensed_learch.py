@@ -77,8 +77,10 @@ def code_worlds(config: ExperimentConfig, worlds: list) -> dict:
         ann, report = annotate_cloud(cloud, w, config.cell_size, slope_scale=config.slope_scale)
         seconds += time.perf_counter() - tic
         out["sensed"][w.world_id] = ann
+        sparse = int(np.count_nonzero(report.sparse))
         print(
-            f"  {w.world_id}: {len(cloud.xyz)} returns, sensed in {time.perf_counter() - tic:.1f} s"
+            f"  {w.world_id}: {len(cloud.xyz)} returns, {sparse} sparse cells, sensed in "
+            f"{time.perf_counter() - tic:.1f} s"
         )
     out["seconds"] = seconds
     return out
