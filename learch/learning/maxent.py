@@ -1,0 +1,329 @@
+"""Deep maximum-entropy IRL on the planning grid (docs/formulation.md §5), beside LEARCH.
+
+The path distribution
+---------------------
+A cost map ``C`` (per metre, ``(R, C)``) on the 8-connected grid of :mod:`learch.planning.planner`
+defines, for a start ``s₀`` and a goal ``g``, the distribution ``P(ζ) ∝ exp(−cost(ζ))`` over every
+walk ``ζ`` from ``s₀`` that ends on reaching ``g`` (cycles included). A step ``a → b`` costs
+``c(a → b) = len(a, b) · (C(a) + C(b)) / 2``, the planner's convention; impassable cells (a cost
+not finite or ``<= 0``) are never entered, and a diagonal step needs both cells it passes between
+to be passable (the planner's corner rule). The goal is absorbing: no step leaves it, so a walk
+ends the first time it reaches ``g``.
+
+Sign convention: the soft value ``V(s) = −log Z(s)`` with ``Z(s) = Σ_{walks s → g} exp(−cost)``
+is a soft *cost to go*, ``V(g) = 0`` and ``V(s) = softmin_b (c(s → b) + V(b))``, where
+``softmin(z) = −log Σ exp(−z)``; it lies below the cheapest path's cost.
+
+How it is computed
+------------------
+``Z`` solves the linear system ``Z = A Z + e_g`` with ``A[s, b] = exp(−c(s → b))`` for ``s ≠ g``;
+the sum over walks converges iff the spectral radius of ``A`` is below 1 (costs too low make it
+diverge, and then ``log Z = +inf``). Rather than iterating the soft Bellman equation to a
+fixed point (whose number of sweeps grows with the grid's diameter), the system is solved
+exactly by one sparse LU factorisation per goal (SuperLU, ``scipy.sparse.linalg.splu``). To
+keep ``exp(−cost)`` of long paths from underflowing it is solved for ``Z̃ = Z · exp(φ)``, with
+``φ`` the exact cheapest cost to the goal (Dijkstra): ``Z̃ = Ã Z̃ + e_g`` with
+``Ã[s, b] = exp(−c(s → b) − φ(b) + φ(s)) <= 1``, and then ``Z̃ >= 1`` on every cell that reaches
+the goal. A solution with ``Z̃ >= 1`` everywhere certifies the convergence (for an irreducible
+nonnegative matrix, a positive ``x`` with ``(I − Ã) x >= 0``, not 0, exists only when its
+spectral radius is below 1); anything else is reported as divergence.
+
+The policy is ``π(b | s) = Ã[s, b] Z̃(b) / Z̃(s)``, and the expected visits ``D`` solve
+``D = e_{s₀} + Πᵀ D``. Since ``I − Πᵀ = diag(Z̃) (I − Ã)ᵀ diag(Z̃)⁻¹``, the same factorisation
+gives them: ``W = (I − Ã)⁻ᵀ e_{s₀}``, ``D = Z̃ ⊙ W / Z̃(s₀)``, and the expected flow of a step
+``s → b`` is ``W(s) Ã[s, b] Z̃(b) / Z̃(s₀)``. Demonstrations that share a goal share the
+factorisation; each start costs one more triangular solve.
+
+The likelihood and its gradient
+-------------------------------
+The negative log-likelihood of a demonstration ``ζ`` is ``NLL = cost(ζ) + log Z(s₀) =
+cost(ζ) − V(s₀) >= 0``. Its derivative with respect to a cell's cost is ``∂NLL/∂C(k) = u_ζ(k) −
+E_P[u(k)]``, where ``u(k)`` is the half-length of a walk's steps that touch ``k``
+(:func:`learch.planning.paths.visitation`, the ``U`` of LEARCH), and its expectation sums the
+expected flows of the steps into and out of ``k`` times half their length. A demonstration that
+reaches its goal early is cut there (the walk ends at the goal); one that enters an impassable
+cell or cuts a forbidden corner has probability 0 (``NLL = inf``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra
+from scipy.sparse.linalg import splu
+
+from learch.errors import InputError
+from learch.grid import check_cell_size, check_cells
+from learch.planning.paths import check_path, path_cost, visitation
+
+__all__ = ["SoftPaths", "grid_steps", "nll_and_gradient", "path_nll", "soft_paths"]
+
+_OFFSETS = ((0, 1), (1, 0), (0, -1), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))
+_CERTIFY = 1e-9
+"""Slack of the convergence certificate ``Z̃ >= 1``: rounding of the LU solve."""
+
+
+def grid_steps(
+    passable: np.ndarray, cell_size: float = 1.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every allowed step of the 8-connected grid between passable cells.
+
+    Parameters
+    ----------
+    passable : (R, C) bool
+    cell_size : float
+        Metres per cell.
+
+    Returns
+    -------
+    src, dst : (E,) int64
+        Flat indices (``row * C + col``) of each step's cells; both directions of a step appear.
+    length : (E,) float64, metres
+
+    Examples
+    --------
+    >>> src, dst, length = grid_steps(np.array([[True, True], [True, False]]))
+    >>> sorted(zip(src.tolist(), dst.tolist()))
+    [(0, 1), (0, 2), (1, 0), (2, 0)]
+    """
+    ok = np.asarray(passable, dtype=bool)
+    rows, cols = ok.shape
+    idx = np.arange(rows * cols).reshape(rows, cols)
+    srcs, dsts, lens = [], [], []
+    for dr, dc in _OFFSETS:
+        r0, r1 = max(0, -dr), rows - max(0, dr)
+        c0, c1 = max(0, -dc), cols - max(0, dc)
+        if r1 <= r0 or c1 <= c0:
+            continue
+        a = (slice(r0, r1), slice(c0, c1))
+        b = (slice(r0 + dr, r1 + dr), slice(c0 + dc, c1 + dc))
+        allowed = ok[a] & ok[b]
+        if dr and dc:  # the corner rule: both cells the diagonal passes between
+            allowed &= ok[r0 + dr : r1 + dr, c0:c1] & ok[r0:r1, c0 + dc : c1 + dc]
+        srcs.append(idx[a][allowed])
+        dsts.append(idx[b][allowed])
+        lens.append(np.full(int(allowed.sum()), np.sqrt(2.0) if dr and dc else 1.0))
+    h = check_cell_size(cell_size)
+    return np.concatenate(srcs), np.concatenate(dsts), np.concatenate(lens) * h
+
+
+@dataclass(frozen=True)
+class SoftPaths:
+    """The MaxEnt path distributions from several starts to one goal (:func:`soft_paths`)."""
+
+    log_z: np.ndarray
+    """(S,) float64 ``log Z(s₀) = −V(s₀)`` per start: ``-inf`` where the goal is unreachable,
+    ``+inf`` for every start when the sum over walks diverges."""
+    visits: np.ndarray
+    """(S, R, C) float64 expected number of visits of each cell (the start and the goal: >= 1
+    and exactly 1); 0 where the goal is unreachable, NaN when the sum diverges."""
+    visitation: np.ndarray
+    """(S, R, C) float64 expected visitation ``E[u(k)]``, metres (half-lengths of the steps that
+    touch each cell); ``−∂ log Z(s₀)/∂C(k)``."""
+    converged: bool
+    """False when the sum over walks diverges (costs too low for it)."""
+
+
+def _passable(cost: np.ndarray) -> np.ndarray:
+    return np.isfinite(cost) & (cost > 0)
+
+
+def _check_cost(cost: np.ndarray) -> np.ndarray:
+    cost = np.asarray(cost, dtype=np.float64)
+    if cost.ndim != 2 or cost.size == 0:
+        raise InputError(f"cost must be a non-empty 2-D (R, C) array, got shape {cost.shape}")
+    if np.isnan(cost).any():
+        raise InputError("cost holds NaN values")
+    return cost
+
+
+def soft_paths(
+    cost: np.ndarray,
+    goal: tuple[int, int] | np.ndarray,
+    starts: np.ndarray,
+    cell_size: float = 1.0,
+) -> SoftPaths:
+    """The MaxEnt path distribution to ``goal`` from each of ``starts`` (module docstring).
+
+    Parameters
+    ----------
+    cost : (R, C) float
+        Cost per metre; not finite or ``<= 0`` is impassable.
+    goal : (row, col) int
+        A passable cell inside the grid.
+    starts : (S, 2) int
+        Start cells inside the grid (one may be given as a pair).
+    cell_size : float
+        Metres per cell.
+
+    Returns
+    -------
+    SoftPaths
+
+    Examples
+    --------
+    Two cells of cost 1 a metre apart: the goal is absorbing, so the one walk is the step
+    itself, of cost 1, and ``Z = e⁻¹``:
+
+    >>> sp_ = soft_paths(np.ones((1, 2)), (0, 1), [(0, 0)])
+    >>> round(float(sp_.log_z[0]), 12), sp_.visits[0].tolist()
+    (-1.0, [[1.0, 1.0]])
+    """
+    cost = _check_cost(cost)
+    h = check_cell_size(cell_size)
+    rows, cols = cost.shape
+    n = rows * cols
+    goal_rc = check_cells(np.asarray(goal)[None], "goal", cost.shape)[0]
+    starts_rc = check_cells(np.atleast_2d(np.asarray(starts)), "starts", cost.shape)
+    passable = _passable(cost)
+    if not passable[goal_rc[0], goal_rc[1]]:
+        raise InputError(f"goal {tuple(goal_rc.tolist())} is on an impassable cell")
+    g = int(goal_rc[0] * cols + goal_rc[1])
+    s0 = starts_rc[:, 0] * cols + starts_rc[:, 1]
+    src, dst, length = grid_steps(passable, h)
+    keep = src != g  # the goal is absorbing
+    src, dst, length = src[keep], dst[keep], length[keep]
+    flat = cost.ravel()
+    w = length * 0.5 * (flat[src] + flat[dst])
+    # φ(s): the cheapest cost from s to g, by Dijkstra from g over the reversed steps.
+    phi = dijkstra(sp.csr_matrix((w, (dst, src)), shape=(n, n)), directed=True, indices=g)
+    reach = np.isfinite(phi)
+    on = reach[src] & reach[dst]
+    src, dst, length, w = src[on], dst[on], length[on], w[on]
+    nodes = np.flatnonzero(reach)
+    pos = np.full(n, -1, dtype=np.int64)
+    pos[nodes] = np.arange(len(nodes))
+    a = np.exp(np.minimum(-(w + phi[dst] - phi[src]), 0.0))  # <= 1, up to rounding
+    m = len(nodes)
+    matrix = sp.identity(m, format="csc") - sp.csc_matrix((a, (pos[src], pos[dst])), (m, m))
+    n_starts = len(s0)
+    log_z = np.full(n_starts, -np.inf)
+    visits = np.zeros((n_starts, n))
+    visit = np.zeros((n_starts, n))
+    try:
+        lu = splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A")
+        e_g = np.zeros(m)
+        e_g[pos[g]] = 1.0
+        z = lu.solve(e_g)
+        converged = bool(np.isfinite(z).all() and z.min() >= 1.0 - _CERTIFY)
+    except RuntimeError:  # an exactly singular I − Ã: the sum diverges
+        converged = False
+    if not converged:
+        shape = (n_starts, rows, cols)
+        return SoftPaths(np.full(n_starts, np.inf), np.full(shape, np.nan),
+                         np.full(shape, np.nan), False)  # fmt: skip
+    live = np.flatnonzero(reach[s0])
+    if live.size:
+        ps = pos[s0[live]]
+        rhs = np.zeros((m, live.size))
+        rhs[ps, np.arange(live.size)] = 1.0
+        wt = np.maximum(lu.solve(rhs, trans="T"), 0.0)  # (m, S'): rounding can dip below 0
+        z0 = z[ps]
+        log_z[live] = -phi[s0[live]] + np.log(z0)
+        visits[np.ix_(live, nodes)] = (z[:, None] * wt / z0).T
+        flow = wt[pos[src]] * (a * z[pos[dst]])[:, None] / z0  # (E, S')
+        half = 0.5 * length[:, None] * flow
+        incidence = sp.csr_matrix(
+            (np.ones(2 * len(src)), (np.concatenate([src, dst]), np.arange(2 * len(src)))),
+            shape=(n, 2 * len(src)),
+        )
+        visit[live] = (incidence @ np.concatenate([half, half])).T
+    return SoftPaths(
+        log_z, visits.reshape(n_starts, rows, cols), visit.reshape(n_starts, rows, cols), True
+    )
+
+
+def _demo_cost(cost: np.ndarray, cells: np.ndarray, h: float) -> tuple[np.ndarray, float]:
+    """The demonstration cut at its first arrival at its goal, and its cost (inf if it enters
+    an impassable cell or cuts a forbidden corner)."""
+    goal = cells[-1]
+    first = int(np.flatnonzero((cells == goal).all(axis=1))[0])
+    cells = cells[: first + 1]
+    total = path_cost(cost, cells, h)
+    if np.isfinite(total) and len(cells) > 1:
+        step = np.diff(cells, axis=0)
+        diag = (step[:, 0] != 0) & (step[:, 1] != 0)
+        a = cells[:-1][diag]
+        s = step[diag]
+        ok = _passable(cost)
+        if not (ok[a[:, 0] + s[:, 0], a[:, 1]] & ok[a[:, 0], a[:, 1] + s[:, 1]]).all():
+            total = float("inf")
+    return cells, total
+
+
+def nll_and_gradient(
+    cost: np.ndarray,
+    paths: Sequence[np.ndarray],
+    cell_size: float = 1.0,
+    gradient: bool = True,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """The NLL of each demonstrated path under the MaxEnt distribution of ``cost``, and the
+    gradient of their sum with respect to the cell costs.
+
+    Paths that share a goal share one factorisation (:func:`soft_paths`).
+
+    Parameters
+    ----------
+    cost : (R, C) float
+        Cost per metre.
+    paths : sequence of (K_i, 2) int
+        Grid paths (:func:`learch.planning.paths.check_path`), each from its start to its goal
+        (its last cell), K_i >= 2.
+    cell_size : float
+        Metres per cell.
+    gradient : bool
+        Compute the gradient too (else None is returned for it).
+
+    Returns
+    -------
+    nll : (N,) float64
+        ``cost(ζ) + log Z(s₀)``, nats; ``inf`` for a path of probability 0 or when the sum over
+        walks diverges.
+    grad : (R, C) float64 or None
+        ``Σ_i (u_i − E[u])``, metres; NaN when a sum diverges.
+
+    Examples
+    --------
+    >>> nll, grad = nll_and_gradient(np.ones((1, 2)), [np.array([[0, 0], [0, 1]])])
+    >>> round(float(nll[0]), 12), grad.round(12).tolist()
+    (0.0, [[0.0, 0.0]])
+    """
+    cost = _check_cost(cost)
+    h = check_cell_size(cell_size)
+    groups: dict[tuple[int, int], list[int]] = {}
+    cut: list[np.ndarray] = []
+    nll = np.zeros(len(paths))
+    for i, cells in enumerate(paths):
+        cells = check_path(cells, cost.shape)
+        if len(cells) < 2 or (cells[0] == cells[-1]).all():
+            raise InputError(f"paths[{i}]: start and goal must be different cells")
+        cells, nll[i] = _demo_cost(cost, cells, h)
+        cut.append(cells)
+        groups.setdefault((int(cells[-1, 0]), int(cells[-1, 1])), []).append(i)
+    grad = np.zeros(cost.shape) if gradient else None
+    for goal, index in groups.items():
+        starts = np.array([cut[i][0] for i in index])
+        soft = soft_paths(cost, goal, starts, h)
+        nll[index] += soft.log_z
+        if grad is not None:
+            grad -= soft.visitation.sum(axis=0)
+            for i in index:
+                grad += visitation(cut[i], cost.shape, h)
+    nll[np.isnan(nll)] = np.inf  # inf − inf: a path of probability 0 under a divergent sum
+    return nll, grad
+
+
+def path_nll(cost: np.ndarray, paths: Sequence[np.ndarray], cell_size: float = 1.0) -> np.ndarray:
+    """The NLL of each path under the MaxEnt distribution of ``cost`` (nats, ``(N,)``), as
+    :func:`nll_and_gradient` without the gradient; any cost map defines it, a LEARCH model's
+    or a baseline's as well as a MaxEnt model's.
+
+    Examples
+    --------
+    >>> path_nll(np.ones((1, 3)), [np.array([[0, 0], [0, 1], [0, 2]])]).round(4).tolist()
+    [0.1454]
+    """
+    return nll_and_gradient(cost, paths, cell_size, gradient=False)[0]
