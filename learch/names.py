@@ -11,6 +11,7 @@ __all__ = [
     "ACTIVATIONS",
     "FEATURE_SPACES",
     "FEEDBACK",
+    "METHODS",
     "REGRESSORS",
     "RULES",
     "SLOPE_SCALE",
@@ -24,6 +25,10 @@ FEATURE_SPACES = ("hybrid", "geometric5", "geometric")
 
 RULES = ("paper", "exponentiated")
 """The LEARCH update rules of :class:`learch.learning.costmodel.CostModel`."""
+
+METHODS = ("learch", "maxent")
+"""Learners of a cost model: LEARCH (docs/formulation.md §2, :mod:`learch.learning.train`) and
+deep maximum-entropy IRL (§5, :mod:`learch.learning.maxent`)."""
 
 REGRESSORS = ("mlp-lm", "mlp-adam", "linear")
 """Regressors of :func:`learch.learning.regressors.make_regressor`."""

@@ -1,5 +1,6 @@
 """The settings of learning: LEARCH (:class:`TrainConfig`), its MLP regressors
-(:class:`MLPConfig`) and their Levenberg–Marquardt fits (:class:`LMConfig`).
+(:class:`MLPConfig`), their Levenberg–Marquardt fits (:class:`LMConfig`) and MaxEnt IRL
+(:class:`MaxEntConfig`, nested in :class:`TrainConfig` and chosen by its ``method``).
 
 This module imports neither torch nor numba, so the CLI generates its options from these
 configs without loading them (``roughnav --help`` stays fast).
@@ -23,9 +24,17 @@ from learch.checks import (
     shown,
 )
 from learch.errors import FormatError, InputError
-from learch.names import ACTIVATIONS, FEATURE_SPACES, REGRESSORS, RULES, SLOPE_SCALE, SLOPE_SCALES
+from learch.names import (
+    ACTIVATIONS,
+    FEATURE_SPACES,
+    METHODS,
+    REGRESSORS,
+    RULES,
+    SLOPE_SCALE,
+    SLOPE_SCALES,
+)
 
-__all__ = ["LMConfig", "MLPConfig", "TrainConfig", "check_hidden"]
+__all__ = ["LMConfig", "MLPConfig", "MaxEntConfig", "TrainConfig", "check_hidden"]
 
 
 def check_hidden(hidden: object) -> tuple[int, ...]:
@@ -146,6 +155,62 @@ class MLPConfig:
 
 
 @dataclass(frozen=True)
+class MaxEntConfig:
+    """Settings of deep MaxEnt IRL (:func:`learch.learning.maxent.train_maxent`): full-batch or
+    minibatch Adam on the mean negative log-likelihood of the training demonstrations, early
+    stopping on that of the validation demonstrations.
+
+    >>> MaxEntConfig().batch
+    16
+    """
+
+    steps: int = 80
+    """Cap on Adam steps, >= 1."""
+    batch: int | None = 16
+    """Training demonstrations per step, >= 1 (a seeded reshuffle every epoch); None: all."""
+    learning_rate: float = 0.05
+    """Adam's learning rate, > 0 (halved, the step undone, when a step makes the sum over walks
+    diverge)."""
+    validate_every: int = 5
+    """Steps between measurements of the mean validation NLL, >= 1."""
+    patience: int = 4
+    """Validations without a new best before training stops, >= 1."""
+    min_improvement: float = 1e-3
+    """Least relative fall of the mean validation NLL that makes a new best, >= 0."""
+
+    def __post_init__(self) -> None:
+        for name, low in (("steps", 1), ("validate_every", 1), ("patience", 1)):
+            value = getattr(self, name)
+            try:
+                ok = check_integer(value, name) >= low
+            except InputError:
+                ok = False
+            if not ok:
+                raise InputError(f"MaxEntConfig.{name} must be an integer >= {low}, got {value!r}")
+            object.__setattr__(self, name, int(value))
+        if self.batch is not None:
+            try:
+                ok = check_integer(self.batch, "batch") >= 1
+            except InputError:
+                ok = False
+            if not ok:
+                raise InputError(
+                    f"MaxEntConfig.batch must be None or an integer >= 1, got {self.batch!r}"
+                )
+            object.__setattr__(self, "batch", int(self.batch))
+        if not check_finite(self.learning_rate, "learning_rate") > 0:
+            raise InputError(
+                "MaxEntConfig.learning_rate must be a finite number > 0, got "
+                f"{self.learning_rate!r}"
+            )
+        if not check_finite(self.min_improvement, "min_improvement") >= 0:
+            raise InputError(
+                "MaxEntConfig.min_improvement must be a finite number >= 0, got "
+                f"{self.min_improvement!r}"
+            )
+
+
+@dataclass(frozen=True)
 class TrainConfig:
     """Settings of :func:`learch.learning.train.train`; the defaults run and follow the paper's
     scale."""
@@ -212,7 +277,19 @@ class TrainConfig:
     slope in a cell) or ``cell`` (its best-fit plane, the coding of earlier results); every map
     trained on must be of it (:data:`learch.names.SLOPE_SCALES`)."""
 
+    method: str = "learch"
+    """Learner, one of :data:`learch.names.METHODS`: ``learch`` (§2) or ``maxent`` (deep MaxEnt
+    IRL, §5, with the settings ``maxent``; it shares ``features``, the MLP's layers,
+    ``validation_fraction``, ``seed``, ``torch_threads`` and ``slope_scale``, and ignores the
+    rest)."""
+    maxent: MaxEntConfig = field(default_factory=MaxEntConfig)
+    """Settings of MaxEnt IRL (``method="maxent"``)."""
+
     def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise InputError(f"method must be one of {METHODS}, got {self.method!r}")
+        if not isinstance(self.maxent, MaxEntConfig):
+            raise InputError(f"maxent must be a MaxEntConfig, got {self.maxent!r}")
         if self.features not in FEATURE_SPACES:
             raise InputError(f"features must be one of {FEATURE_SPACES}, got {self.features!r}")
         if self.rule not in RULES:
@@ -273,7 +350,9 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
         """Rebuild from :meth:`to_dict`; a dict without ``smoothing`` and ``min_terms`` (written
-        before they existed) gets 1 and 0, the early stopping it was trained with."""
-        data = {"smoothing": 1, "min_terms": 0, **data}
+        before they existed) gets 1 and 0, the early stopping it was trained with, and one
+        without ``method`` is LEARCH's."""
+        data = {"smoothing": 1, "min_terms": 0, "method": "learch", **data}
         data["mlp"] = MLPConfig.from_dict(data["mlp"])
+        data["maxent"] = MaxEntConfig(**data.get("maxent", {}))
         return cls(**data)

@@ -47,6 +47,7 @@ cell or cuts a forbidden corner has probability 0 (``NLL = inf``).
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -59,7 +60,19 @@ from learch.errors import InputError
 from learch.grid import check_cell_size, check_cells
 from learch.planning.paths import check_path, path_cost, visitation
 
-__all__ = ["SoftPaths", "grid_steps", "nll_and_gradient", "path_nll", "soft_paths"]
+__all__ = [
+    "STOP_REASONS",
+    "MaxEntLog",
+    "SoftPaths",
+    "base_cost",
+    "grid_steps",
+    "nll_and_gradient",
+    "path_nll",
+    "soft_paths",
+    "train_maxent",
+]
+
+log = logging.getLogger(__name__)
 
 _OFFSETS = ((0, 1), (1, 0), (0, -1), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))
 _CERTIFY = 1e-9
@@ -204,7 +217,9 @@ def soft_paths(
     visits = np.zeros((n_starts, n))
     visit = np.zeros((n_starts, n))
     try:
-        lu = splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A")
+        # I − Ã is an M-matrix when the sum converges: elimination needs no pivoting, and
+        # keeping the diagonal pivots keeps the factors sparse (3x faster than partial pivoting).
+        lu = splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0)
         e_g = np.zeros(m)
         e_g[pos[g]] = 1.0
         z = lu.solve(e_g)
@@ -327,3 +342,248 @@ def path_nll(cost: np.ndarray, paths: Sequence[np.ndarray], cell_size: float = 1
     [0.1454]
     """
     return nll_and_gradient(cost, paths, cell_size, gradient=False)[0]
+
+
+# -- training ----------------------------------------------------------------------------------
+
+STOP_REASONS = ("iterations", "early_stopping", "diverged")
+"""Why :func:`train_maxent` stopped: the step cap, no validation progress, or steps that kept
+making the sum over walks diverge."""
+_MAX_HALVINGS = 12
+_INITIAL_STEP_NATS = 3.0
+"""The initial cost makes a straight step cost at least this many nats (see :func:`base_cost`)."""
+
+
+def base_cost(cell_size: float) -> float:
+    """The cost per metre a fresh MaxEnt model starts from (its ``C₀``): 1, as LEARCH's, or
+    more on small cells, so that a straight step costs at least 3 nats and the sum over walks
+    converges (8 neighbours of step cost ``c`` converge only for ``4 e^{−c} + 4 e^{−√2 c} < 1``,
+    so ``c >= 1.7`` or so at least).
+
+    >>> base_cost(4.0), base_cost(0.5)
+    (1.0, 6.0)
+    """
+    return max(1.0, _INITIAL_STEP_NATS / check_cell_size(cell_size))
+
+
+@dataclass(frozen=True)
+class MaxEntLog:
+    """One Adam step of :func:`train_maxent`, as passed to the progress callback and kept in the
+    history."""
+
+    iteration: int
+    """The step t, from 1."""
+    objective: float
+    """Mean NLL of the step's training demonstrations under the parameters before the step,
+    nats per demonstration."""
+    val_nll: float | None
+    """Mean NLL of the validation demonstrations after the step (nats per demonstration), on
+    the steps that measure it; None on the others or without validation demonstrations."""
+    learning_rate: float
+    """Adam's learning rate of the step."""
+    demos: int
+    """Training demonstrations in the step's batch."""
+    seconds: float
+    """Wall time of the step, s."""
+
+    def to_dict(self) -> dict:
+        """A JSON-able dict."""
+        return dict(self.__dict__)
+
+
+def train_maxent(maps, demos, config=None, *, progress=None):
+    """Learn a cost model by deep MaxEnt IRL (docs/formulation.md §5).
+
+    The cost per metre is ``C(F) = C₀ · exp(R(N(F)))``: one MLP ``R`` (the layers of
+    ``config.mlp``) over the features normalised by the :class:`~learch.terrain.features.Normalizer`
+    fitted on all ``maps``, with ``C₀ =`` :func:`base_cost`. That is a
+    :class:`~learch.learning.costmodel.CostModel` of the exponentiated rule with one term of step
+    1, so it saves, loads, evaluates and plans as a LEARCH model does. Each Adam step (seeded,
+    float64) lowers the mean NLL of a batch of training demonstrations; its gradient with
+    respect to each cell's cost is :func:`nll_and_gradient`'s, backpropagated through ``exp`` and
+    the MLP. A step whose parameters make the sum over walks diverge is undone and the learning
+    rate halved. Every ``config.maxent.validate_every`` steps the mean NLL of the validation
+    demonstrations (the split of :func:`learch.learning.train.train`: ``validation_fraction``,
+    ``seed``) is measured, the starting parameters included; the model keeps the parameters of
+    the best, and training stops after ``patience`` validations without a new best.
+
+    Parameters
+    ----------
+    maps : sequence of learch.learning.train.FeatureMap
+        Raw features of the worlds, all in ``config.features``, one cell size, slope coding
+        ``config.slope_scale``.
+    demos : sequence of learch.demonstrations.tracks.Demo
+    config : TrainConfig, optional
+        Its ``method`` is ignored; the MaxEnt settings are ``config.maxent``.
+    progress : callable, optional
+        Called as ``progress(log, config.maxent.steps)`` with a :class:`MaxEntLog` after every
+        step.
+
+    Returns
+    -------
+    CostModel
+        ``training`` records the configuration, ``method: "maxent"``, the history (one
+        :class:`MaxEntLog` dict per step), ``stop_reason`` (one of :data:`STOP_REASONS`),
+        ``best_iteration`` (0: the starting parameters) and ``iterations_run``.
+    """
+    import copy
+    import time
+
+    import torch
+
+    from learch.learning.config import TrainConfig
+    from learch.learning.costmodel import LOG_COST_CLIP, CostModel
+    from learch.learning.regressors import MLPRegressor
+    from learch.learning.train import _check_maps, _check_slope_scale, _split, _torch_threads
+    from learch.terrain.features import Normalizer
+
+    config = config or TrainConfig(method="maxent")
+    settings = config.maxent
+    by_id = _check_maps(list(maps), config.features)
+    _check_slope_scale(list(by_id.values()), config)
+    if not demos:
+        raise InputError("train needs at least one demonstration")
+    examples = []
+    for i, demo in enumerate(demos):
+        m = by_id.get(demo.world_id)
+        if m is None:
+            raise InputError(
+                f"demonstration {i}: world_id {demo.world_id!r} is not among the given worlds "
+                f"{sorted(by_id)}"
+            )
+        try:
+            cells = demo.cells(m.cell_size, m.origin, m.shape)
+        except InputError as exc:
+            raise InputError(f"demonstration {i} (world {demo.world_id!r}): {exc}") from None
+        if len(cells) < 2 or (cells[0] == cells[-1]).all():
+            raise InputError(f"demonstration {i}: start and goal are the same cell")
+        examples.append((demo.world_id, cells))
+    normalizer = Normalizer.fit([m.features for m in by_id.values()], config.features)
+    h = next(iter(by_id.values())).cell_size
+    c0 = base_cost(h)
+    val_mask = _split(len(examples), config)
+    train_idx = np.flatnonzero(~val_mask)
+    val = [examples[i] for i in np.flatnonzero(val_mask)]
+    width = next(iter(by_id.values())).features.shape[2]
+    seed = int(np.random.SeedSequence([config.seed, 0x3A7E]).generate_state(1)[0])
+    rng = np.random.default_rng([config.seed, 0x3A7E, 1])
+    batch = len(train_idx) if settings.batch is None else min(settings.batch, len(train_idx))
+
+    with _torch_threads(config.torch_threads):
+        mlp = MLPRegressor(width, "linear", "adam", config.mlp, seed)
+        x = {
+            w: torch.from_numpy(normalizer.apply(m.features).reshape(-1, width))
+            for w, m in by_id.items()
+        }
+
+        def cost_map(w: str) -> torch.Tensor:
+            score = mlp.net(x[w]).reshape(by_id[w].shape)
+            return c0 * torch.exp(torch.clamp(score, -LOG_COST_CLIP, LOG_COST_CLIP))
+
+        def mean_nll(items, grad: bool):
+            """Mean NLL of ``items`` and, with ``grad``, its backward pass into the MLP."""
+            groups: dict[str, list[np.ndarray]] = {}
+            for w, cells in items:
+                groups.setdefault(w, []).append(cells)
+            total, pending = 0.0, []
+            for w, paths in groups.items():
+                with torch.set_grad_enabled(grad):
+                    cost = cost_map(w)
+                nll, g = nll_and_gradient(cost.detach().numpy(), paths, h, gradient=grad)
+                total += float(nll.sum())
+                if grad:
+                    pending.append((cost, g))
+            if not np.isfinite(total):
+                return np.inf
+            for cost, g in pending:
+                (torch.from_numpy(g) * cost).sum().div(len(items)).backward()
+            return total / len(items)
+
+        def validate() -> float | None:
+            if not val:
+                return None
+            with torch.no_grad():
+                return mean_nll(val, False)
+
+        lr = settings.learning_rate
+        opt = torch.optim.Adam(mlp.net.parameters(), lr=lr)
+        history: list[dict] = []
+        best_score = validate()
+        best_state, best_t = copy.deepcopy(mlp.state_dict()), 0
+        stale, halvings, stop, order, t = 0, 0, None, [], 0
+        undo = None  # the parameters and Adam's state before the last step
+        while t < settings.steps:
+            tic = time.perf_counter()
+            if len(order) < batch:
+                order = order + list(rng.permutation(train_idx))
+            picked, order = order[:batch], order[batch:]
+            items = [examples[i] for i in picked]
+            before = (copy.deepcopy(mlp.state_dict()), copy.deepcopy(opt.state_dict()))
+            opt.zero_grad()
+            objective = mean_nll(items, True)
+            if not np.isfinite(objective):
+                if undo is None or halvings >= _MAX_HALVINGS:
+                    stop = "diverged"
+                    break
+                # the previous step made the sum diverge: undo it and halve the learning rate
+                mlp.net.load_state_dict(undo[0])
+                opt.load_state_dict(copy.deepcopy(undo[1]))
+                halvings += 1
+                lr /= 2
+                for group in opt.param_groups:
+                    group["lr"] = lr
+                log.info("MaxEnt step %d diverged; learning rate halved to %g", t, lr)
+                continue
+            opt.step()
+            undo = before
+            t += 1
+            score = None
+            if t % settings.validate_every == 0 or t == settings.steps:
+                score = validate()
+            entry = MaxEntLog(t, objective, score, lr, len(items), time.perf_counter() - tic)
+            history.append(entry.to_dict())
+            if progress is not None:
+                progress(entry, settings.steps)
+            if score is None:
+                if not val:
+                    best_state, best_t = copy.deepcopy(mlp.state_dict()), t
+                continue
+            if not np.isfinite(score):
+                continue  # validated on a divergent sum: the next training step undoes it
+            if (
+                best_score is None
+                or not np.isfinite(best_score)
+                or (score < best_score - settings.min_improvement * abs(best_score))
+            ):
+                best_score, best_state, best_t, stale = score, copy.deepcopy(mlp.state_dict()), t, 0
+            else:
+                stale += 1
+                if stale >= settings.patience:
+                    stop = "early_stopping"
+                    break
+        if not val and undo is not None:
+            # the last step was never scored: keep it only if its sum over walks converges
+            with torch.no_grad():
+                if not np.isfinite(mean_nll([examples[i] for i in train_idx], False)):
+                    best_state, best_t = undo[0], best_t - 1
+        mlp.load_state_dict(best_state)
+    training = {
+        "config": config.to_dict(),
+        "method": "maxent",
+        "history": history,
+        "stop_reason": stop or "iterations",
+        "best_iteration": best_t,
+        "iterations_run": t,
+        "best_val_nll": best_score if best_score is not None and np.isfinite(best_score) else None,
+    }
+    return CostModel(
+        config.features,
+        normalizer,
+        "exponentiated",
+        c0,
+        [1.0],
+        [mlp],
+        h,
+        training,
+        slope_scale=config.slope_scale,
+    )
