@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from learch.errors import InputError
+from learch.evaluation.evaluate import NLL
 from learch.evaluation.metrics import METRICS, summarize, wilson_interval
 from learch.fileio import write_text
 from sim.outcomes import FAILURE_CLASSES, VERDICTS
@@ -45,6 +46,7 @@ METRIC_TITLES = {
     "relative_mismatch": "relative mismatch",
     "modified_hausdorff_m": "modified Hausdorff (m)",
     "cost_ratio": "cost ratio",
+    "nll": "NLL of the demonstrations (nats)",
 }
 """Row titles of the learning metrics of :data:`learch.evaluation.metrics.METRICS`; others keep
 their key."""
@@ -221,7 +223,7 @@ def learning_lines(metrics: Mapping[str, Any]) -> list[str]:
     if not learning:
         return ["No learning metrics in this run."]
     models = list(learning)
-    names: list[str] = [m for m in METRICS if any(m in learning[k] for k in models)]
+    names: list[str] = [m for m in (*METRICS, NLL) if any(m in learning[k] for k in models)]
     names += sorted({m for k in models for m in learning[k]} - set(names))
     rows = [["n (trajectories)"] + [format_number(_first_n(learning[k])) for k in models]]
     for m in names:

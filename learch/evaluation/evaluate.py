@@ -17,10 +17,18 @@ import numpy as np
 
 from learch.checks import MAX_BOOTSTRAP, check_count, check_seed, check_unique_ids
 from learch.errors import InputError
-from learch.evaluation.metrics import evaluate_paths, wilson_interval
+from learch.evaluation.metrics import evaluate_paths, summarize, wilson_interval
 from learch.grid import check_cell_size
 
 log = logging.getLogger(__name__)
+
+NLL = "nll"
+"""The metric of the cost map itself, beside the path metrics of
+:data:`learch.evaluation.metrics.METRICS`: the negative log-likelihood of a held-out
+demonstration under the maximum-entropy path distribution the cost map defines
+(:func:`learch.learning.maxent.path_nll`, docs/formulation.md §5), nats; ``None`` (infinite)
+where the demonstration enters a cell the map makes impassable, or where the map's costs are so
+low that the sum over walks diverges."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -29,7 +37,8 @@ class ModelEvaluation:
 
     metrics: dict
     """The JSON-safe table of :func:`evaluate_paths` over the demonstrations that got a path,
-    with a ``"world_id"`` and a ``"demo_index"`` list added to ``per_trajectory``."""
+    with a ``"world_id"`` and a ``"demo_index"`` list added to ``per_trajectory``, and, unless
+    turned off, the ``"nll"`` of each (:data:`NLL`) in ``per_trajectory`` and ``summary``."""
     examples: list[np.ndarray]
     """One ``(M_i, 2)`` int64 example path per demonstration, in input order."""
     planned: list[np.ndarray | None]
@@ -68,6 +77,7 @@ def evaluate_model(
     n_boot: int = 2000,
     workers: int | None = None,
     truth=None,
+    nll: bool = True,
 ) -> ModelEvaluation:
     """Plan every held-out demonstration with a cost model and score the paths.
 
@@ -93,12 +103,16 @@ def evaluate_model(
     truth : str, TrueCostConfig or CalibratedTruth, optional
         The true cost the paths are scored against (:func:`learch.terrain.truecost.true_cost`);
         None for the calibrated one.
+    nll : bool
+        Also score each demonstration's :data:`NLL` under the cost map (one sparse
+        factorisation per goal: about 10 ms on a 50 x 50 grid).
 
     Raises
     ------
     InputError
         A demonstration of a world not given, or one that leaves its world's grid.
     """
+    from learch.learning.maxent import path_nll
     from learch.planning.planner import plan_many, polyline_to_cells
     from learch.terrain.truecost import true_cost
 
@@ -118,6 +132,7 @@ def evaluate_model(
     planned: list[np.ndarray | None] = [None] * len(demos)
     cost_maps: dict[str, np.ndarray] = {}
     true_costs: dict[str, np.ndarray] = {}
+    nlls = np.full(len(demos), np.inf)
     for wid, world in by_id.items():
         index = [i for i, d in enumerate(demos) if d.world_id == wid]
         if not index:
@@ -139,6 +154,9 @@ def evaluate_model(
         results = plan_many(cost, ends[:, 0], ends[:, 1], h, workers=workers, on_no_path="none")
         for i, result in zip(index, results, strict=True):
             planned[i] = None if result is None else result[0]
+        scored = [i for i in index if (examples[i][0] != examples[i][-1]).any()]
+        if nll and scored:  # a one-cell demonstration is no walk: its NLL is left out
+            nlls[scored] = path_nll(cost, [examples[i] for i in scored], h)
     got = [i for i, p in enumerate(planned) if p is not None]
     metrics = evaluate_paths(
         [planned[i] for i in got],
@@ -150,6 +168,10 @@ def evaluate_model(
     )
     metrics["per_trajectory"]["world_id"] = [demos[i].world_id for i in got]
     metrics["per_trajectory"]["demo_index"] = got
+    if nll:
+        values = [float(nlls[i]) for i in got]
+        metrics["per_trajectory"][NLL] = [v if np.isfinite(v) else None for v in values]
+        metrics["summary"][NLL] = summarize(values, seed=seed, n_boot=n_boot)
     metrics["no_path"] = len(demos) - len(got)
     return ModelEvaluation(metrics, examples, planned, cost_maps, true_costs)
 

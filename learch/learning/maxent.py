@@ -322,7 +322,8 @@ def nll_and_gradient(
     for goal, index in groups.items():
         starts = np.array([cut[i][0] for i in index])
         soft = soft_paths(cost, goal, starts, h)
-        nll[index] += soft.log_z
+        with np.errstate(invalid="ignore"):  # inf + -inf: no walk, and a path of probability 0
+            nll[index] += soft.log_z
         if grad is not None:
             grad -= soft.visitation.sum(axis=0)
             for i in index:

@@ -14,6 +14,7 @@ from learch.errors import InputError
 from learch.evaluation.evaluate import aligned_table, evaluate_model, write_evaluation_figures
 from learch.evaluation.metrics import METRICS
 from learch.learning.costmodel import CostModel
+from learch.learning.maxent import path_nll
 from learch.learning.regressors import LinearRegressor
 from learch.learning.train import FeatureMap, TrainConfig, train
 from learch.planning.paths import polyline_to_cells
@@ -109,7 +110,7 @@ def test_the_true_cost_reproduces_every_demonstration_exactly(held_out, true_eva
 def test_per_trajectory_lists_line_up_with_the_demonstrations(held_out, true_eval):
     _, demos = held_out
     table = true_eval.metrics["per_trajectory"]
-    assert set(table) == {*METRICS, "world_id", "demo_index"}
+    assert set(table) == {*METRICS, "nll", "world_id", "demo_index"}
     assert all(len(v) == len(demos) for v in table.values())
     assert table["demo_index"] == list(range(len(demos)))
     assert table["world_id"] == [d.world_id for d in demos]
@@ -129,6 +130,37 @@ def test_a_shortest_path_never_beats_the_optimal_examples(held_out):
     # the same seed gives the same table, bootstrap intervals included
     again = evaluate_model(ConstantCost(H), worlds, demos, n_boot=N_BOOT, workers=2)
     assert again.metrics == ev.metrics
+
+
+class ScaledTrueCost(TrueCost):
+    """The true cost times ``scale``: the same optimal paths, a sharper MaxEnt distribution."""
+
+    def __init__(self, cell_size: float, scale: float) -> None:
+        super().__init__(cell_size)
+        self.scale = scale
+
+    def world_cost(self, world) -> np.ndarray:
+        return self.scale * super().world_cost(world)
+
+
+def test_the_nll_of_each_demonstration_is_that_of_its_example_under_the_cost_map(
+    held_out, true_eval
+):
+    worlds, demos = held_out
+    table, summary = true_eval.metrics["per_trajectory"], true_eval.metrics["summary"]
+    by_id = {w.world_id: w for w in worlds}
+    for i, demo in enumerate(demos):
+        cost = true_cost(by_id[demo.world_id], H)
+        assert table["nll"][i] == pytest.approx(path_nll(cost, [true_eval.examples[i]], H)[0])
+    assert all(v > 0 for v in table["nll"]) and summary["nll"]["n"] == len(demos)
+    # the examples are optima of the true cost: scaling it up concentrates the distribution on
+    # them, so every NLL falls (d NLL(tC)/dt = cost(example) - E_t[cost] <= 0)
+    sharp = evaluate_model(ScaledTrueCost(H, 5.0), worlds, demos, n_boot=N_BOOT, workers=1)
+    assert all(
+        a < b for a, b in zip(sharp.metrics["per_trajectory"]["nll"], table["nll"], strict=True)
+    )
+    plain = evaluate_model(TrueCost(H), worlds, demos, n_boot=N_BOOT, workers=1, nll=False)
+    assert "nll" not in plain.metrics["per_trajectory"] and "nll" not in plain.metrics["summary"]
 
 
 @pytest.fixture(scope="module")
