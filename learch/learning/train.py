@@ -484,6 +484,19 @@ class _Trainer:
         return len(chosen), failures, time.perf_counter() - tic
 
 
+def _train_maxent(maps, demos, config, checkpoint, resume, progress, drive) -> CostModel:
+    from learch.learning.maxent import train_maxent
+
+    if config.feedback_every or drive is not None:
+        raise InputError(
+            "physics feedback (feedback_every) trains LEARCH models; method 'maxent' takes none"
+        )
+    if resume:
+        raise InputError("resume continues a LEARCH checkpoint; method 'maxent' writes none")
+    del checkpoint  # MaxEnt trains in one go (seconds to minutes) and writes no checkpoint
+    return train_maxent(maps, demos, config, progress=progress)
+
+
 def validation_score(history: Sequence[dict[str, Any]], smoothing: int) -> float | None:
     """The early-stopping score after the last iteration of ``history``: the mean validation
     precision within one cell of its last ``smoothing`` iterations (fewer at the start).
@@ -576,6 +589,10 @@ def train(
         Drives stretches for physics feedback (:data:`learch.learning.feedback.Drive`), called
         every ``config.feedback_every`` iterations; needed when that is not 0.
 
+    With ``config.method == "maxent"`` it trains by deep MaxEnt IRL instead
+    (:func:`learch.learning.maxent.train_maxent`): no checkpoint, no resume, no physics feedback,
+    and ``progress`` gets :class:`learch.learning.maxent.MaxEntLog` records.
+
     Returns
     -------
     CostModel
@@ -591,6 +608,8 @@ def train(
         A corrupt checkpoint.
     """
     config = config or TrainConfig()
+    if config.method == "maxent":
+        return _train_maxent(maps, demos, config, checkpoint, resume, progress, drive)
     if config.feedback_every and drive is None:
         raise InputError("feedback_every needs a drive function (physics feedback)")
     by_id = _check_maps(list(maps), config.features)

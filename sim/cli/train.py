@@ -23,7 +23,7 @@ from pathlib import Path
 
 from learch.errors import InputError
 from learch.learning.config import TrainConfig
-from learch.names import ACTIVATIONS, FEATURE_SPACES, REGRESSORS, RULES, SLOPE_SCALES
+from learch.names import ACTIVATIONS, FEATURE_SPACES, METHODS, REGRESSORS, RULES, SLOPE_SCALES
 from sim.cli._options import add_config_options, config_from_args
 from sim.cli._outputs import check_run_folder, hold_output
 
@@ -39,6 +39,7 @@ TRAIN_CHOICES = {
     "loss": ("gaussian", "binary"),
     "step_schedule": ("inv_sqrt", "constant"),
     "slope_scale": SLOPE_SCALES,
+    "method": METHODS,
 }
 """The allowed values of TrainConfig's string fields, for the CLI's choices."""
 
@@ -51,6 +52,13 @@ their demonstrations are driven in MuJoCo on the training worlds, and failed dri
 cost around where they failed (physics feedback, section 6). The folder --out gets a checkpoint
 after every iteration and the final model (model.safetensors + config.json). --resume continues
 an interrupted run exactly.
+
+--method maxent learns by deep maximum-entropy IRL instead (section 5 of docs/formulation.md):
+one MLP cost exp(R(features)) trained by Adam on the demonstrations' negative log-likelihood
+(the --maxent-* settings; the feature space, the MLP's layers, the validation split, the seed
+and the slope coding are shared; --rule is recorded but a MaxEnt model's rule is always
+exponentiated). It writes no checkpoint (so no --resume) and takes no physics feedback; its
+model folder loads in evaluate, plan and demo like a LEARCH model.
 """
 
 
@@ -95,7 +103,12 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _config(args: argparse.Namespace) -> TrainConfig:
-    return config_from_args(args, TrainConfig)
+    config = config_from_args(args, TrainConfig)
+    if config.method == "maxent" and args.resume:
+        raise InputError("--resume continues a LEARCH checkpoint; --method maxent writes none")
+    if config.method == "maxent" and config.feedback_every:
+        raise InputError("--feedback-every trains LEARCH models; --method maxent takes none")
+    return config
 
 
 def _check_out(args: argparse.Namespace) -> Path:
@@ -146,11 +159,13 @@ def _train(args: argparse.Namespace, config: TrainConfig, out: Path):
     if args.force and not args.resume and ckpt.exists():
         ckpt.unlink()
     log.info("training on %d demonstrations over %d worlds", len(demos), len(worlds))
-    with tqdm(total=config.iterations, desc="train", file=sys.stderr, leave=False) as bar:
+    maxent = config.method == "maxent"
+    total = config.maxent.steps if maxent else config.iterations
+    with tqdm(total=total, desc="train", file=sys.stderr, leave=False) as bar:
 
         def progress(entry, total: int) -> None:
             bar.n = entry.iteration
-            val = entry.val_precision_within_one
+            val = entry.val_nll if maxent else entry.val_precision_within_one
             bar.set_postfix(
                 objective=f"{entry.objective:.4g}",
                 val=f"{val:.3f}" if val is not None else "-",
@@ -191,6 +206,14 @@ def _feedback_drive(config: TrainConfig, worlds, cell_size: float):
 
 def _report(out: Path, model) -> None:
     info = model.training
+    if info.get("method") == "maxent":
+        nll = info.get("best_val_nll")
+        nll_text = f", validation NLL {nll:.4g} nats per demonstration" if nll is not None else ""
+        print(
+            f"{out}: MaxEnt cost after {info['iterations_run']} steps ({info['stop_reason']}), "
+            f"kept step {info['best_iteration']}{nll_text}"
+        )
+        return
     best = info["best_iteration"]
     hist = info["history"]
     val = hist[best - 1]["val_precision_within_one"] if best and hist else None

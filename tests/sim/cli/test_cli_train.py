@@ -119,3 +119,36 @@ def test_bad_inputs_are_one_line_errors(setup, capsys):
     _bad(capsys, _args(root, root / "new2", "--hidden", "5,x"), ["--hidden"])
     _bad(capsys, _args(root, root / "new3", "--margin", "-1"), ["TrainConfig.margin"])
     assert not (root / "new").exists()
+
+
+def test_maxent_writes_a_model_that_evaluate_loads(setup, tmp_path, capsys):
+    root, worlds = setup
+    out = root / "maxent"
+    argv = _args(root, out, "--method", "maxent", "--maxent-steps", "4", "--maxent-batch", "3")
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    done = subprocess.run(
+        [sys.executable, "-m", "sim.cli", *argv], capture_output=True, text=True, env=env,
+        timeout=180,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "MaxEnt" in done.stdout and "4 steps" in done.stdout
+    assert sorted(p.name for p in out.iterdir()) == ["config.json", "model.safetensors"]
+    model = CostModel.load(out, feature_space="hybrid")
+    config = json.loads((out / "config.json").read_text())
+    assert config["training"]["method"] == "maxent" and config["training"]["iterations_run"] == 4
+    assert config["training"]["config"]["maxent"]["batch"] == 3
+    assert model.n_terms == 1 and np.isfinite(model.world_cost(worlds[0])).all()
+    report = tmp_path / "E"
+    argv = ["evaluate", "--model", str(out), "--world", str(root / "w0.npz"), "--world",
+            str(root / "w1.npz"), "--demos", str(root / "d.geojson"), "--out", str(report),
+            "--n-boot", "20"]  # fmt: skip
+    assert main(argv) == 0
+    metrics = json.loads((report / "metrics.json").read_text())
+    (name,) = metrics["learning"]
+    assert metrics["learning"][name]["nll"]["n"] == 10
+    capsys.readouterr()
+    # MaxEnt has no checkpoint to resume and takes no physics feedback
+    _bad(capsys, [*_args(root, out, "--method", "maxent"), "--resume"], ["resume", "maxent"])
+    _bad(capsys, _args(root, root / "fb", "--method", "maxent", "--feedback-every", "2"),
+         ["feedback", "maxent"])  # fmt: skip
+    _bad(capsys, _args(root, root / "m2", "--method", "bayes"), ["--method", "maxent"])
