@@ -10,8 +10,10 @@ frozen :class:`ExperimentConfig`:
 2. demonstrations (:func:`make_demos`): ``train_demos`` and ``test_demos`` expert
    demonstrations, shared over each split's worlds (:func:`spread`);
 3. training (:func:`train_model`): one LEARCH cost model per feature space and rule, named by
-   :meth:`ExperimentConfig.model_name`; then the baselines named in the config, from the
-   registry :data:`BASELINES` (:func:`make_baselines`), fitted on the training worlds;
+   :meth:`ExperimentConfig.model_name`, and with ``methods`` holding ``maxent`` one deep MaxEnt
+   IRL model per feature space (:func:`train_maxent_model`, ``<space>-maxent``); then the
+   baselines named in the config, from the registry :data:`BASELINES`
+   (:func:`make_baselines`), fitted on the training worlds;
 4. evaluation (:func:`evaluate_all`): every model and every baseline re-plans the held-out
    demonstrations through :func:`learch.evaluation.evaluate.evaluate_model`, one name each.
 
@@ -53,6 +55,7 @@ from learch.experiment.run import (
     evaluate_all,
     feature_maps,
     run_experiment,
+    train_maxent_model,
     train_model,
 )
 from learch.experiment.timing import CLOCKS, StageClock
@@ -80,6 +83,7 @@ __all__ = [
     "register_baseline",
     "run_experiment",
     "spread",
+    "train_maxent_model",
     "train_model",
     "world_seeds",
 ]

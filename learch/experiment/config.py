@@ -18,6 +18,7 @@ from learch.learning.config import check_hidden
 from learch.names import (
     FEATURE_SPACES,
     FEEDBACK,
+    METHODS,
     REGRESSORS,
     RULES,
     SLOPE_SCALE,
@@ -110,6 +111,12 @@ class ExperimentConfig:
     """Stretches driven per physics-feedback round."""
     iterations: int = 30
     """Most LEARCH iterations per model (early stopping may end sooner)."""
+    methods: tuple[str, ...] = ("learch",)
+    """Learners (see :data:`learch.names.METHODS`): ``learch`` trains the models of ``rules`` and
+    ``feedback``; ``maxent`` adds one deep MaxEnt IRL model per feature space, named
+    ``<space>-maxent`` (docs/formulation.md §5)."""
+    maxent_steps: int = 80
+    """Most Adam steps per MaxEnt model (early stopping may end sooner)."""
     regressor: str = "mlp-lm"
     """LEARCH's regressor (see :data:`learch.names.REGRESSORS`)."""
     hidden: tuple[int, ...] = (5,)
@@ -127,6 +134,7 @@ class ExperimentConfig:
             ("train_demos", 1, None),
             ("test_demos", 1, None),
             ("iterations", 1, None),
+            ("maxent_steps", 1, None),
             ("feedback_every", 1, None),
             ("feedback_drives", 1, None),
         ):
@@ -180,8 +188,10 @@ class ExperimentConfig:
         _names(self, "features", FEATURE_SPACES)
         _names(self, "rules", RULES)
         _names(self, "feedback", FEEDBACK)
+        _names(self, "methods", METHODS)
         _names(self, "baselines", tuple(BASELINES))
-        taken = sorted({m[0] for m in self.models()} & set(self.baselines))
+        names = [m[0] for m in self.models()] + [m[0] for m in self.maxent_models()]
+        taken = sorted(set(names) & set(self.baselines))
         if taken:
             raise InputError(f"baselines {taken} have the names of models; rename the baseline")
 
@@ -210,14 +220,27 @@ class ExperimentConfig:
         return f"{name}+physics" if feedback else name
 
     def models(self) -> list[tuple[str, str, str, bool]]:
-        """``(name, feature space, rule, physics feedback)`` of every model to train: rule by
-        rule, without feedback first."""
+        """``(name, feature space, rule, physics feedback)`` of every LEARCH model to train: rule
+        by rule, without feedback first (none unless ``methods`` has ``learch``)."""
+        if "learch" not in self.methods:
+            return []
         return [
             (self.model_name(s, r, f == "on"), s, r, f == "on")
             for r in self.rules
             for f in self.feedback
             for s in self.features
         ]
+
+    def maxent_models(self) -> list[tuple[str, str]]:
+        """``(name, feature space)`` of every MaxEnt model to train (none unless ``methods`` has
+        ``maxent``).
+
+        >>> ExperimentConfig(methods=("learch", "maxent")).maxent_models()
+        [('hybrid-maxent', 'hybrid'), ('geometric-maxent', 'geometric')]
+        """
+        if "maxent" not in self.methods:
+            return []
+        return [(f"{s}-maxent", s) for s in self.features]
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe settings (tuples as lists)."""

@@ -86,6 +86,44 @@ def train_model(
     return model
 
 
+def train_maxent_model(
+    config: ExperimentConfig,
+    space: str,
+    maps: Sequence,
+    demos: Sequence,
+    folder: Path | None = None,
+):
+    """One deep MaxEnt IRL cost model of ``space`` (:func:`learch.learning.maxent.train_maxent`)
+    on the training ``maps`` and ``demos``.
+
+    The MLP's hidden layers, the step cap (``config.maxent_steps``), the seed and the slope
+    coding come from ``config``; every other setting is the default of
+    :class:`learch.learning.config.TrainConfig` and :class:`~learch.learning.config.MaxEntConfig`
+    (the validation split is LEARCH's). With ``folder`` the model is saved there.
+
+    Returns
+    -------
+    learch.learning.costmodel.CostModel
+    """
+    from learch.learning.config import MaxEntConfig, MLPConfig, TrainConfig
+    from learch.learning.maxent import train_maxent
+
+    settings = TrainConfig(
+        method="maxent",
+        features=space,
+        mlp=MLPConfig(hidden=config.hidden),
+        seed=config.seed,
+        workers=config.workers,
+        slope_scale=config.slope_scale,
+        maxent=MaxEntConfig(steps=config.maxent_steps),
+    )
+    model = train_maxent(maps, demos, settings)
+    if folder is not None:
+        folder.mkdir(parents=True, exist_ok=True)
+        model.save(folder)
+    return model
+
+
 def evaluate_all(
     config: ExperimentConfig,
     cost_functions: Mapping[str, Any],
@@ -182,7 +220,8 @@ def run_experiment(
     clock: StageClock | None = None,
     drive_factory: Callable[[Sequence], Any] | None = None,
 ) -> ExperimentResult:
-    """Make the worlds and demonstrations, train every model, make the baselines, evaluate all.
+    """Make the worlds and demonstrations, train every model (LEARCH's, then MaxEnt's), make the
+    baselines, evaluate all.
 
     Parameters
     ----------
@@ -226,6 +265,14 @@ def run_experiment(
         )
         seconds[name] = time.perf_counter() - started
         log.info("%s: %d iterations in %.1f s", name, len(models[name].history), seconds[name])
+    for name, space in progress(config.maxent_models(), "train maxent"):
+        if space not in maps:
+            maps[space] = feature_maps(config, train_worlds, space)
+        folder = None if models_folder is None else Path(models_folder) / name
+        started = time.perf_counter()
+        models[name] = train_maxent_model(config, space, maps[space], train_demos, folder)
+        seconds[name] = time.perf_counter() - started
+        log.info("%s: %d steps in %.1f s", name, len(models[name].history), seconds[name])
     baselines = make_baselines(config, train_worlds, train_demos)
     clock.lap("train")
 

@@ -278,3 +278,20 @@ def test_stage_clock_times_wall_own_and_children_cpu():
     total = times["total"]
     assert total["wall_s"] >= times["busy"]["wall_s"] + times["child"]["wall_s"] - 0.002
     assert total["children_cpu_s"] == pytest.approx(times["child"]["children_cpu_s"], abs=0.01)
+
+
+def test_maxent_models_train_beside_learch_and_are_scored_alike(tmp_path):
+    config = ExperimentConfig(**{**TINY, "methods": ("learch", "maxent"), "maxent_steps": 3})
+    assert config.maxent_models() == [("hybrid-maxent", "hybrid")]
+    done = run_experiment(config, models_folder=tmp_path)
+    assert list(done.models) == ["hybrid", "hybrid-maxent"]
+    maxent = done.models["hybrid-maxent"]
+    assert maxent.training["method"] == "maxent" and len(maxent.history) <= 3
+    assert (tmp_path / "hybrid-maxent" / "model.safetensors").is_file()
+    learning = done.learning()
+    assert learning["hybrid-maxent"]["nll"]["n"] == learning["hybrid"]["nll"]["n"] == 4
+    assert done.training()["hybrid-maxent"]["stop_reason"] in ("iterations", "early_stopping")
+    only = ExperimentConfig(**{**TINY, "methods": ("maxent",)})
+    assert only.models() == [] and [m[0] for m in only.maxent_models()] == ["hybrid-maxent"]
+    with pytest.raises(InputError, match="methods"):
+        ExperimentConfig(**{**TINY, "methods": ("bayes",)})
