@@ -20,7 +20,9 @@ How it is computed
 the sum over walks converges iff the spectral radius of ``A`` is below 1 (costs too low make it
 diverge, and then ``log Z = +inf``). Rather than iterating the soft Bellman equation to a
 fixed point (whose number of sweeps grows with the grid's diameter), the system is solved
-exactly by one sparse LU factorisation per goal (SuperLU, ``scipy.sparse.linalg.splu``). To
+exactly by one sparse LU factorisation per goal (a band LU, LAPACK's ``dgbtrf``, on grids up
+to :data:`BAND_LIMIT` cells on their shorter side; SuperLU, ``scipy.sparse.linalg.splu``,
+beyond). To
 keep ``exp(−cost)`` of long paths from underflowing it is solved for ``Z̃ = Z · exp(φ)``, with
 ``φ`` the exact cheapest cost to the goal (Dijkstra): ``Z̃ = Ã Z̃ + e_g`` with
 ``Ã[s, b] = exp(−c(s → b) − φ(b) + φ(s)) <= 1``, and then ``Z̃ >= 1`` on every cell that reaches
@@ -53,6 +55,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg.lapack import dgbtrf, dgbtrs
 from scipy.sparse.csgraph import dijkstra
 from scipy.sparse.linalg import splu
 
@@ -75,6 +78,9 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 _OFFSETS = ((0, 1), (1, 0), (0, -1), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))
+BAND_LIMIT = 100
+"""Grids whose shorter side has at most this many cells are factorised as band matrices (LAPACK,
+2-3x faster than SuperLU on a 50 x 50 grid); larger ones by SuperLU, whose fill grows slower."""
 _CERTIFY = 1e-9
 """Slack of the convergence certificate ``Z̃ >= 1``: rounding of the LU solve."""
 
@@ -138,6 +144,51 @@ class SoftPaths:
     touch each cell); ``−∂ log Z(s₀)/∂C(k)``."""
     converged: bool
     """False when the sum over walks diverges (costs too low for it)."""
+
+
+def _node_order(rows: int, cols: int) -> tuple[np.ndarray, int | None]:
+    """The unknowns' order (flat cell index to node index) and the half-bandwidth of ``I − Ã``
+    in it: row by row when rows are the shorter side's, else column by column, so the band is
+    ``min(rows, cols) + 1`` wide; ``None`` (SuperLU) beyond :data:`BAND_LIMIT`."""
+    flat = np.arange(rows * cols)
+    if cols <= rows:
+        order, band = flat, cols + 1
+    else:
+        r, c = np.divmod(flat, cols)
+        order, band = c * rows + r, rows + 1
+    return order, (band if band - 1 <= BAND_LIMIT else None)
+
+
+class _Factor:
+    """An LU factorisation of ``I − Ã`` (``Ã[i, j] = a`` for the given steps, nodes not on any
+    step an identity row): LAPACK's band LU (``dgbtrf``) when ``band`` is given, else SuperLU
+    with diagonal pivots. ``ok`` is False when it is exactly singular (a divergent sum)."""
+
+    def __init__(self, i: np.ndarray, j: np.ndarray, a: np.ndarray, n: int, band: int | None):
+        self.band = band
+        if band is not None:
+            kl = ku = band
+            ab = np.zeros((2 * kl + ku + 1, n), order="F")
+            ab[kl + ku] = 1.0
+            ab[kl + ku + i - j, j] = -a
+            self.lu, self.piv, info = dgbtrf(ab, kl, ku, overwrite_ab=1)
+            self.ok = info == 0
+            return
+        matrix = sp.identity(n, format="csc") - sp.csc_matrix((a, (i, j)), (n, n))
+        try:
+            # I − Ã is an M-matrix when the sum converges: elimination needs no pivoting, and
+            # diagonal pivots keep the factors sparse (3x faster than partial pivoting).
+            self.lu = splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0)
+            self.ok = True
+        except RuntimeError:  # exactly singular
+            self.ok = False
+
+    def solve(self, rhs: np.ndarray, transposed: bool = False) -> np.ndarray:
+        """``(I − Ã)⁻¹ rhs``, or ``(I − Ã)⁻ᵀ rhs``; ``rhs`` (n,) or (n, k)."""
+        if self.band is None:
+            return self.lu.solve(rhs, trans="T" if transposed else "N")
+        out, _ = dgbtrs(self.lu, self.band, self.band, rhs, self.piv, trans=int(transposed))
+        return out
 
 
 def _passable(cost: np.ndarray) -> np.ndarray:
@@ -206,40 +257,33 @@ def soft_paths(
     reach = np.isfinite(phi)
     on = reach[src] & reach[dst]
     src, dst, length, w = src[on], dst[on], length[on], w[on]
-    nodes = np.flatnonzero(reach)
-    pos = np.full(n, -1, dtype=np.int64)
-    pos[nodes] = np.arange(len(nodes))
     a = np.exp(np.minimum(-(w + phi[dst] - phi[src]), 0.0))  # <= 1, up to rounding
-    m = len(nodes)
-    matrix = sp.identity(m, format="csc") - sp.csc_matrix((a, (pos[src], pos[dst])), (m, m))
+    order, band = _node_order(rows, cols)
     n_starts = len(s0)
     log_z = np.full(n_starts, -np.inf)
     visits = np.zeros((n_starts, n))
     visit = np.zeros((n_starts, n))
-    try:
-        # I − Ã is an M-matrix when the sum converges: elimination needs no pivoting, and
-        # keeping the diagonal pivots keeps the factors sparse (3x faster than partial pivoting).
-        lu = splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0)
-        e_g = np.zeros(m)
-        e_g[pos[g]] = 1.0
-        z = lu.solve(e_g)
-        converged = bool(np.isfinite(z).all() and z.min() >= 1.0 - _CERTIFY)
-    except RuntimeError:  # an exactly singular I − Ã: the sum diverges
-        converged = False
+    factor = _Factor(order[src], order[dst], a, n, band)
+    converged = factor.ok
+    if converged:
+        e_g = np.zeros(n)
+        e_g[order[g]] = 1.0
+        z = factor.solve(e_g)[order]  # back to flat cell order; 0 where the goal is unreachable
+        converged = bool(np.isfinite(z).all() and z[reach].min() >= 1.0 - _CERTIFY)
     if not converged:
         shape = (n_starts, rows, cols)
         return SoftPaths(np.full(n_starts, np.inf), np.full(shape, np.nan),
                          np.full(shape, np.nan), False)  # fmt: skip
     live = np.flatnonzero(reach[s0])
     if live.size:
-        ps = pos[s0[live]]
-        rhs = np.zeros((m, live.size))
-        rhs[ps, np.arange(live.size)] = 1.0
-        wt = np.maximum(lu.solve(rhs, trans="T"), 0.0)  # (m, S'): rounding can dip below 0
-        z0 = z[ps]
+        rhs = np.zeros((n, live.size))
+        rhs[order[s0[live]], np.arange(live.size)] = 1.0
+        # (n, S'), flat order; rounding can dip below 0
+        wt = np.maximum(factor.solve(rhs, transposed=True)[order], 0.0)
+        z0 = z[s0[live]]
         log_z[live] = -phi[s0[live]] + np.log(z0)
-        visits[np.ix_(live, nodes)] = (z[:, None] * wt / z0).T
-        flow = wt[pos[src]] * (a * z[pos[dst]])[:, None] / z0  # (E, S')
+        visits[live] = (z[:, None] * wt / z0).T
+        flow = wt[src] * (a * z[dst])[:, None] / z0  # (E, S')
         half = 0.5 * length[:, None] * flow
         incidence = sp.csr_matrix(
             (np.ones(2 * len(src)), (np.concatenate([src, dst]), np.arange(2 * len(src)))),

@@ -14,6 +14,11 @@ Workloads:
   with early stopping), without and with physics feedback (``feedback_every`` 5,
   ``feedback_drives`` 12, MuJoCo drives on a pool of 2 processes), side by side; the ratio
   of their wall times. Target: at most 2 (feedback at most doubles training).
+- **MaxEnt beside LEARCH**: the full demo's training data (as above), hybrid features; the
+  demo's LEARCH model (:func:`learch.experiment.run.train_model`) and its deep MaxEnt IRL
+  model (:func:`learch.experiment.run.train_maxent_model`, default settings, early stopping on
+  the validation NLL), each timed, then both scored on the demo's held-out demonstrations
+  (median precision and NLL). Target: MaxEnt's training at most 2x LEARCH's.
 - **LM against scipy**: one weighted fit of the size LEARCH makes at the paper's scale
   (3000 cells, 3 features, 5 hidden units, sign targets) by :func:`learch.learning.lm.fit_module`
   (with the training default of 50 iterations, and with 500) and by
@@ -54,7 +59,7 @@ from learch.learning.train import FeatureMap, TrainConfig, train  # noqa: E402
 from learch.world.generate import generate_world  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-WORKLOADS = ("lm_vs_scipy", "paper_scale", "grid_512", "physics_feedback")
+WORKLOADS = ("lm_vs_scipy", "paper_scale", "grid_512", "physics_feedback", "maxent")
 
 
 def _data(size_m: float, cell: float, n_demos: int, seeds: tuple[int, ...], min_sep: float):
@@ -152,6 +157,50 @@ def physics_feedback() -> dict:
     return out
 
 
+def maxent() -> dict:
+    from learch.experiment import ExperimentConfig
+    from learch.experiment.data import make_demos, make_worlds
+    from learch.experiment.run import (
+        evaluate_all,
+        feature_maps,
+        train_maxent_model,
+        train_model,
+    )
+
+    config = ExperimentConfig(seed=0, features=("hybrid",))
+    worlds, tests = make_worlds(config, "train"), make_worlds(config, "test")
+    demos, held_out = make_demos(config, "train", worlds), make_demos(config, "test", tests)
+    maps = feature_maps(config, worlds, "hybrid")
+    out: dict = {"grid": list(maps[0].shape), "demos": len(demos), "held_out": len(held_out)}
+    models = {}
+    for name, fit in (
+        ("learch", lambda: train_model(config, "hybrid", "exponentiated", maps, demos)),
+        ("maxent", lambda: train_maxent_model(config, "hybrid", maps, demos)),
+    ):
+        t0 = time.perf_counter()
+        models[name] = fit()
+        out[name] = {
+            "seconds": time.perf_counter() - t0,
+            "iterations_run": models[name].training["iterations_run"],
+            "stop_reason": models[name].training["stop_reason"],
+            "best_iteration": models[name].training["best_iteration"],
+        }
+    out["ratio"] = out["maxent"]["seconds"] / out["learch"]["seconds"]
+    evaluations = evaluate_all(config, models, tests, held_out)
+    for name, ev in evaluations.items():
+        summary = ev.metrics["summary"]
+        out[name]["held_out"] = {
+            m: summary[m]["median"] for m in ("precision", "precision_within_one", "nll")
+        }
+    for name in models:
+        row, held = out[name], out[name]["held_out"]
+        print(f"{name}: {row['iterations_run']} iterations in {row['seconds']:.1f} s "
+              f"({row['stop_reason']}); held-out median precision {held['precision']:.3f}, "
+              f"within one {held['precision_within_one']:.3f}, NLL {held['nll']:.1f}")  # fmt: skip
+    print(f"MaxEnt / LEARCH training time: {out['ratio']:.2f} (target <= 2)")
+    return out
+
+
 def lm_vs_scipy() -> dict:
     rng = np.random.default_rng(0)
     x = rng.standard_normal((3000, 3))
@@ -203,6 +252,7 @@ def main(argv: list[str] | None = None) -> int:
         "paper_scale": lambda: paper_scale(10 if args.quick else 50),
         "grid_512": lambda: grid_512(2 if args.quick else 6),
         "physics_feedback": physics_feedback,
+        "maxent": maxent,
     }
     results = {
         "machine": {

@@ -212,3 +212,22 @@ def test_bad_input_is_refused():
         path_nll(np.ones((2, 2)), [np.array([[0, 0], [0, 1], [0, 0]])])
     with pytest.raises(InputError, match="NaN"):
         path_nll(np.full((2, 2), np.nan), [np.array([[0, 0], [0, 1]])])
+
+
+@pytest.mark.parametrize("shape", [(4, 7), (7, 4)])
+def test_band_and_sparse_factorisations_agree(shape, monkeypatch):
+    """Both orders of the band LU (rows or columns the shorter side) and SuperLU give one
+    answer, walls (unreachable cells) included."""
+    import learch.learning.maxent as maxent
+
+    cost = _costs(9, shape)
+    cost[1, 1:3] = np.inf
+    cost[2, 0] = cost[0, 2] = np.inf  # (0, 0), (0, 1), (1, 0) walled in by the corner rule
+    goal, starts = (shape[0] - 1, shape[1] - 1), np.array([(0, 0), (0, 1), (3, 3)])
+    band = maxent.soft_paths(cost, goal, starts, 2.0)
+    monkeypatch.setattr(maxent, "BAND_LIMIT", 0)
+    sparse = maxent.soft_paths(cost, goal, starts, 2.0)
+    np.testing.assert_allclose(band.log_z, sparse.log_z, rtol=1e-12)
+    np.testing.assert_allclose(band.visitation, sparse.visitation, rtol=1e-9, atol=1e-12)
+    assert band.log_z[:2].tolist() == [-np.inf, -np.inf] and np.isfinite(band.log_z[2])
+    assert not band.visits[:2].any() and band.visits[2][goal] == pytest.approx(1.0)
