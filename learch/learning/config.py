@@ -164,16 +164,16 @@ class MaxEntConfig:
     16
     """
 
-    steps: int = 80
+    steps: int = 50
     """Cap on Adam steps, >= 1."""
     batch: int | None = 16
     """Training demonstrations per step, >= 1 (a seeded reshuffle every epoch); None: all."""
-    learning_rate: float = 0.05
+    learning_rate: float = 0.1
     """Adam's learning rate, > 0 (halved, the step undone, when a step makes the sum over walks
     diverge)."""
-    validate_every: int = 5
+    validate_every: int = 10
     """Steps between measurements of the mean validation NLL, >= 1."""
-    patience: int = 4
+    patience: int = 3
     """Validations without a new best before training stops, >= 1."""
     min_improvement: float = 1e-3
     """Least relative fall of the mean validation NLL that makes a new best, >= 0."""

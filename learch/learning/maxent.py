@@ -20,9 +20,9 @@ How it is computed
 the sum over walks converges iff the spectral radius of ``A`` is below 1 (costs too low make it
 diverge, and then ``log Z = +inf``). Rather than iterating the soft Bellman equation to a
 fixed point (whose number of sweeps grows with the grid's diameter), the system is solved
-exactly by one sparse LU factorisation per goal (a band LU, LAPACK's ``dgbtrf``, on grids up
-to :data:`BAND_LIMIT` cells on their shorter side; SuperLU, ``scipy.sparse.linalg.splu``,
-beyond). To
+exactly by one LU factorisation per goal without pivoting (a compiled band LU,
+:mod:`learch.learning._band`, on grids up to :data:`BAND_LIMIT` cells on their shorter side;
+SuperLU with diagonal pivots, ``scipy.sparse.linalg.splu``, beyond). To
 keep ``exp(−cost)`` of long paths from underflowing it is solved for ``Z̃ = Z · exp(φ)``, with
 ``φ`` the exact cheapest cost to the goal (Dijkstra): ``Z̃ = Ã Z̃ + e_g`` with
 ``Ã[s, b] = exp(−c(s → b) − φ(b) + φ(s)) <= 1``, and then ``Z̃ >= 1`` on every cell that reaches
@@ -55,12 +55,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg.lapack import dgbtrf, dgbtrs
 from scipy.sparse.csgraph import dijkstra
 from scipy.sparse.linalg import splu
 
 from learch.errors import InputError
 from learch.grid import check_cell_size, check_cells
+from learch.learning._band import band_lu, band_solve
 from learch.planning.paths import check_path, path_cost, visitation
 
 __all__ = [
@@ -79,8 +79,8 @@ log = logging.getLogger(__name__)
 
 _OFFSETS = ((0, 1), (1, 0), (0, -1), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))
 BAND_LIMIT = 100
-"""Grids whose shorter side has at most this many cells are factorised as band matrices (LAPACK,
-2-3x faster than SuperLU on a 50 x 50 grid); larger ones by SuperLU, whose fill grows slower."""
+"""Grids whose shorter side has at most this many cells are factorised as band matrices (faster
+than SuperLU on a 50 x 50 grid); larger ones by SuperLU, whose fill grows slower."""
 _CERTIFY = 1e-9
 """Slack of the convergence certificate ``Z̃ >= 1``: rounding of the LU solve."""
 
@@ -160,24 +160,23 @@ def _node_order(rows: int, cols: int) -> tuple[np.ndarray, int | None]:
 
 
 class _Factor:
-    """An LU factorisation of ``I − Ã`` (``Ã[i, j] = a`` for the given steps, nodes not on any
-    step an identity row): LAPACK's band LU (``dgbtrf``) when ``band`` is given, else SuperLU
-    with diagonal pivots. ``ok`` is False when it is exactly singular (a divergent sum)."""
+    """An LU factorisation of ``I − Ã`` (``Ã[i, j] = a`` for the given steps; nodes on no step
+    are identity rows) without pivoting: a band LU (:mod:`learch.learning._band`) when ``band``
+    is given, else SuperLU with diagonal pivots. ``ok`` is False when a pivot is not > 0, which
+    for this Z-matrix means the sum over walks diverges."""
 
     def __init__(self, i: np.ndarray, j: np.ndarray, a: np.ndarray, n: int, band: int | None):
         self.band = band
         if band is not None:
-            kl = ku = band
-            ab = np.zeros((2 * kl + ku + 1, n), order="F")
-            ab[kl + ku] = 1.0
-            ab[kl + ku + i - j, j] = -a
-            self.lu, self.piv, info = dgbtrf(ab, kl, ku, overwrite_ab=1)
-            self.ok = info == 0
+            self.lu = np.zeros((n, 2 * band + 1))
+            self.lu[:, band] = 1.0
+            self.lu[i, band + j - i] = -a
+            self.ok = bool(band_lu(self.lu, band))
             return
         matrix = sp.identity(n, format="csc") - sp.csc_matrix((a, (i, j)), (n, n))
         try:
-            # I − Ã is an M-matrix when the sum converges: elimination needs no pivoting, and
-            # diagonal pivots keep the factors sparse (3x faster than partial pivoting).
+            # Diagonal pivots keep the factors sparse (3x faster than partial pivoting) and the
+            # elimination of an M-matrix free of cancellation.
             self.lu = splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0)
             self.ok = True
         except RuntimeError:  # exactly singular
@@ -187,8 +186,8 @@ class _Factor:
         """``(I − Ã)⁻¹ rhs``, or ``(I − Ã)⁻ᵀ rhs``; ``rhs`` (n,) or (n, k)."""
         if self.band is None:
             return self.lu.solve(rhs, trans="T" if transposed else "N")
-        out, _ = dgbtrs(self.lu, self.band, self.band, rhs, self.piv, trans=int(transposed))
-        return out
+        flat = np.ascontiguousarray(rhs, dtype=np.float64).reshape(rhs.shape[0], -1)
+        return band_solve(self.lu, self.band, flat, transposed).reshape(rhs.shape)
 
 
 def _passable(cost: np.ndarray) -> np.ndarray:
@@ -238,61 +237,82 @@ def soft_paths(
     """
     cost = _check_cost(cost)
     h = check_cell_size(cell_size)
-    rows, cols = cost.shape
-    n = rows * cols
+    cols = cost.shape[1]
     goal_rc = check_cells(np.asarray(goal)[None], "goal", cost.shape)[0]
     starts_rc = check_cells(np.atleast_2d(np.asarray(starts)), "starts", cost.shape)
-    passable = _passable(cost)
-    if not passable[goal_rc[0], goal_rc[1]]:
-        raise InputError(f"goal {tuple(goal_rc.tolist())} is on an impassable cell")
-    g = int(goal_rc[0] * cols + goal_rc[1])
-    s0 = starts_rc[:, 0] * cols + starts_rc[:, 1]
-    src, dst, length = grid_steps(passable, h)
-    keep = src != g  # the goal is absorbing
-    src, dst, length = src[keep], dst[keep], length[keep]
-    flat = cost.ravel()
-    w = length * 0.5 * (flat[src] + flat[dst])
-    # φ(s): the cheapest cost from s to g, by Dijkstra from g over the reversed steps.
-    phi = dijkstra(sp.csr_matrix((w, (dst, src)), shape=(n, n)), directed=True, indices=g)
-    reach = np.isfinite(phi)
-    on = reach[src] & reach[dst]
-    src, dst, length, w = src[on], dst[on], length[on], w[on]
-    a = np.exp(np.minimum(-(w + phi[dst] - phi[src]), 0.0))  # <= 1, up to rounding
-    order, band = _node_order(rows, cols)
-    n_starts = len(s0)
-    log_z = np.full(n_starts, -np.inf)
-    visits = np.zeros((n_starts, n))
-    visit = np.zeros((n_starts, n))
-    factor = _Factor(order[src], order[dst], a, n, band)
-    converged = factor.ok
-    if converged:
-        e_g = np.zeros(n)
-        e_g[order[g]] = 1.0
-        z = factor.solve(e_g)[order]  # back to flat cell order; 0 where the goal is unreachable
-        converged = bool(np.isfinite(z).all() and z[reach].min() >= 1.0 - _CERTIFY)
-    if not converged:
-        shape = (n_starts, rows, cols)
-        return SoftPaths(np.full(n_starts, np.inf), np.full(shape, np.nan),
-                         np.full(shape, np.nan), False)  # fmt: skip
-    live = np.flatnonzero(reach[s0])
-    if live.size:
-        rhs = np.zeros((n, live.size))
-        rhs[order[s0[live]], np.arange(live.size)] = 1.0
-        # (n, S'), flat order; rounding can dip below 0
-        wt = np.maximum(factor.solve(rhs, transposed=True)[order], 0.0)
-        z0 = z[s0[live]]
-        log_z[live] = -phi[s0[live]] + np.log(z0)
-        visits[live] = (z[:, None] * wt / z0).T
-        flow = wt[src] * (a * z[dst])[:, None] / z0  # (E, S')
-        half = 0.5 * length[:, None] * flow
-        incidence = sp.csr_matrix(
-            (np.ones(2 * len(src)), (np.concatenate([src, dst]), np.arange(2 * len(src)))),
-            shape=(n, 2 * len(src)),
+    grid = _Grid(cost, h)
+    return grid.soft(grid.goal_index(goal_rc), starts_rc[:, 0] * cols + starts_rc[:, 1])
+
+
+class _Grid:
+    """One cost map's steps, their costs, the Dijkstra graph and the band layout, shared by the
+    goals :func:`nll_and_gradient` solves for."""
+
+    def __init__(self, cost: np.ndarray, h: float) -> None:
+        self.shape = cost.shape
+        rows, cols = cost.shape
+        self.n = n = rows * cols
+        self.passable = _passable(cost)
+        self.src, self.dst, self.length = grid_steps(self.passable, h)
+        flat = cost.ravel()
+        self.w = self.length * 0.5 * (flat[self.src] + flat[self.dst])
+        # Steps are symmetric, so Dijkstra from the goal over them gives the cost *to* the goal;
+        # the goal's own out-steps cannot shorten a path to it.
+        self.graph = sp.csr_matrix((self.w, (self.dst, self.src)), shape=(n, n))
+        self.order, self.band = _node_order(rows, cols)
+        self.i, self.j = self.order[self.src], self.order[self.dst]
+        self.incidence = sp.csr_matrix(
+            (
+                np.ones(2 * len(self.src)),
+                (np.concatenate([self.src, self.dst]), np.arange(2 * len(self.src))),
+            ),
+            shape=(n, 2 * len(self.src)),
         )
-        visit[live] = (incidence @ np.concatenate([half, half])).T
-    return SoftPaths(
-        log_z, visits.reshape(n_starts, rows, cols), visit.reshape(n_starts, rows, cols), True
-    )
+
+    def goal_index(self, goal_rc: np.ndarray) -> int:
+        if not self.passable[goal_rc[0], goal_rc[1]]:
+            raise InputError(f"goal {tuple(goal_rc.tolist())} is on an impassable cell")
+        return int(goal_rc[0] * self.shape[1] + goal_rc[1])
+
+    def soft(self, g: int, s0: np.ndarray) -> SoftPaths:
+        """The distributions to flat goal ``g`` from flat starts ``s0`` (module docstring)."""
+        n, (rows, cols), src, dst, order = self.n, self.shape, self.src, self.dst, self.order
+        # φ(s): the cheapest cost from s to g.
+        phi = dijkstra(self.graph, directed=True, indices=g)
+        reach = np.isfinite(phi)
+        on = reach[src] & reach[dst] & (src != g)  # the goal is absorbing
+        a = np.zeros(len(src))
+        a[on] = np.exp(np.minimum(-(self.w[on] + phi[dst[on]] - phi[src[on]]), 0.0))  # <= 1
+        n_starts = len(s0)
+        log_z = np.full(n_starts, -np.inf)
+        visits = np.zeros((n_starts, n))
+        visit = np.zeros((n_starts, n))
+        factor = _Factor(self.i, self.j, a, n, self.band)
+        converged = factor.ok
+        if converged:
+            e_g = np.zeros(n)
+            e_g[order[g]] = 1.0
+            z = factor.solve(e_g)[order]  # in flat cell order; 0 where the goal is unreachable
+            converged = bool(np.isfinite(z).all() and z[reach].min() >= 1.0 - _CERTIFY)
+        if not converged:
+            shape = (n_starts, rows, cols)
+            return SoftPaths(np.full(n_starts, np.inf), np.full(shape, np.nan),
+                             np.full(shape, np.nan), False)  # fmt: skip
+        live = np.flatnonzero(reach[s0])
+        if live.size:
+            rhs = np.zeros((n, live.size))
+            rhs[order[s0[live]], np.arange(live.size)] = 1.0
+            # (n, S') in flat order; rounding can dip below 0
+            wt = np.maximum(factor.solve(rhs, transposed=True)[order], 0.0)
+            z0 = z[s0[live]]
+            log_z[live] = -phi[s0[live]] + np.log(z0)
+            visits[live] = (z[:, None] * wt / z0).T
+            flow = wt[src] * (a * z[dst])[:, None] / z0  # (E, S')
+            half = 0.5 * self.length[:, None] * flow
+            visit[live] = (self.incidence @ np.concatenate([half, half])).T
+        return SoftPaths(
+            log_z, visits.reshape(n_starts, rows, cols), visit.reshape(n_starts, rows, cols), True
+        )
 
 
 def _demo_cost(cost: np.ndarray, cells: np.ndarray, h: float) -> tuple[np.ndarray, float]:
@@ -363,9 +383,11 @@ def nll_and_gradient(
         cut.append(cells)
         groups.setdefault((int(cells[-1, 0]), int(cells[-1, 1])), []).append(i)
     grad = np.zeros(cost.shape) if gradient else None
+    grid = _Grid(cost, h)
     for goal, index in groups.items():
         starts = np.array([cut[i][0] for i in index])
-        soft = soft_paths(cost, goal, starts, h)
+        g = grid.goal_index(np.array(goal))
+        soft = grid.soft(g, starts[:, 0] * cost.shape[1] + starts[:, 1])
         with np.errstate(invalid="ignore"):  # inf + -inf: no walk, and a path of probability 0
             nll[index] += soft.log_z
         if grad is not None:
