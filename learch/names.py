@@ -28,7 +28,7 @@ RULES = ("paper", "exponentiated")
 
 METHODS = ("learch", "maxent")
 """Learners of a cost model: LEARCH (docs/formulation.md §2, :mod:`learch.learning.train`) and
-deep maximum-entropy IRL (§5, :mod:`learch.learning.maxent`)."""
+deep maximum-entropy IRL (§8, :mod:`learch.learning.maxent`)."""
 
 REGRESSORS = ("mlp-lm", "mlp-adam", "linear")
 """Regressors of :func:`learch.learning.regressors.make_regressor`."""

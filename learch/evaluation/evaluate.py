@@ -26,7 +26,7 @@ NLL = "nll"
 """The metric of the cost map itself, beside the path metrics of
 :data:`learch.evaluation.metrics.METRICS`: the negative log-likelihood of a held-out
 demonstration under the maximum-entropy path distribution the cost map defines
-(:func:`learch.learning.maxent.path_nll`, docs/formulation.md §5), nats; ``None`` (infinite)
+(:func:`learch.learning.maxent.path_nll`, docs/formulation.md §8), nats; ``None`` (infinite)
 where the demonstration enters a cell the map makes impassable, or where the map's costs are so
 low that the sum over walks diverges."""
 

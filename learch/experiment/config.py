@@ -114,7 +114,7 @@ class ExperimentConfig:
     methods: tuple[str, ...] = ("learch",)
     """Learners (see :data:`learch.names.METHODS`): ``learch`` trains the models of ``rules`` and
     ``feedback``; ``maxent`` adds one deep MaxEnt IRL model per feature space, named
-    ``<space>-maxent`` (docs/formulation.md §5)."""
+    ``<space>-maxent`` (docs/formulation.md §8)."""
     maxent_steps: int = 50
     """Most Adam steps per MaxEnt model (early stopping may end sooner)."""
     regressor: str = "mlp-lm"

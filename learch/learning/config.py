@@ -279,7 +279,7 @@ class TrainConfig:
 
     method: str = "learch"
     """Learner, one of :data:`learch.names.METHODS`: ``learch`` (§2) or ``maxent`` (deep MaxEnt
-    IRL, §5, with the settings ``maxent``; it shares ``features``, the MLP's layers,
+    IRL, §8, with the settings ``maxent``; it shares ``features``, the MLP's layers,
     ``validation_fraction``, ``seed``, ``torch_threads`` and ``slope_scale``, and ignores the
     rest)."""
     maxent: MaxEntConfig = field(default_factory=MaxEntConfig)

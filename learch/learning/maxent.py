@@ -1,4 +1,4 @@
-"""Deep maximum-entropy IRL on the planning grid (docs/formulation.md §5), beside LEARCH.
+"""Deep maximum-entropy IRL on the planning grid (docs/formulation.md §8), beside LEARCH.
 
 The path distribution
 ---------------------
@@ -459,7 +459,7 @@ class MaxEntLog:
 
 
 def train_maxent(maps, demos, config=None, *, progress=None):
-    """Learn a cost model by deep MaxEnt IRL (docs/formulation.md §5).
+    """Learn a cost model by deep MaxEnt IRL (docs/formulation.md §8).
 
     The cost per metre is ``C(F) = C₀ · exp(R(N(F)))``: one MLP ``R`` (the layers of
     ``config.mlp``) over the features normalised by the :class:`~learch.terrain.features.Normalizer`

@@ -53,7 +53,7 @@ cost around where they failed (physics feedback, section 6). The folder --out ge
 after every iteration and the final model (model.safetensors + config.json). --resume continues
 an interrupted run exactly.
 
---method maxent learns by deep maximum-entropy IRL instead (section 5 of docs/formulation.md):
+--method maxent learns by deep maximum-entropy IRL instead (section 8 of docs/formulation.md):
 one MLP cost exp(R(features)) trained by Adam on the demonstrations' negative log-likelihood
 (the --maxent-* settings; the feature space, the MLP's layers, the validation split, the seed
 and the slope coding are shared; --rule is recorded but a MaxEnt model's rule is always

@@ -17,8 +17,10 @@ Workloads:
 - **MaxEnt beside LEARCH**: the full demo's training data (as above), hybrid features; the
   demo's LEARCH model (:func:`learch.experiment.run.train_model`) and its deep MaxEnt IRL
   model (:func:`learch.experiment.run.train_maxent_model`, default settings, early stopping on
-  the validation NLL), each timed, then both scored on the demo's held-out demonstrations
-  (median precision and NLL). Target: MaxEnt's training at most 2x LEARCH's.
+  the validation NLL), each trained twice in the order LEARCH, MaxEnt, MaxEnt, LEARCH (so a
+  drifting load weighs on both) and timed (wall and process CPU), then both scored on the
+  demo's held-out demonstrations (median precision and NLL). Target: MaxEnt's training at
+  most 2x LEARCH's.
 - **LM against scipy**: one weighted fit of the size LEARCH makes at the paper's scale
   (3000 cells, 3 features, 5 hidden units, sign targets) by :func:`learch.learning.lm.fit_module`
   (with the training default of 50 iterations, and with 500) and by
@@ -172,20 +174,28 @@ def maxent() -> dict:
     demos, held_out = make_demos(config, "train", worlds), make_demos(config, "test", tests)
     maps = feature_maps(config, worlds, "hybrid")
     out: dict = {"grid": list(maps[0].shape), "demos": len(demos), "held_out": len(held_out)}
-    models = {}
-    for name, fit in (
-        ("learch", lambda: train_model(config, "hybrid", "exponentiated", maps, demos)),
-        ("maxent", lambda: train_maxent_model(config, "hybrid", maps, demos)),
-    ):
-        t0 = time.perf_counter()
-        models[name] = fit()
+    fits = {
+        "learch": lambda: train_model(config, "hybrid", "exponentiated", maps, demos),
+        "maxent": lambda: train_maxent_model(config, "hybrid", maps, demos),
+    }
+    models, wall, cpu = {}, {"learch": [], "maxent": []}, {"learch": [], "maxent": []}
+    # L, M, M, L: a load that drifts during the run weighs on both alike
+    for name in ("learch", "maxent", "maxent", "learch"):
+        t0, c0 = time.perf_counter(), time.process_time()
+        models[name] = fits[name]()
+        wall[name].append(time.perf_counter() - t0)
+        cpu[name].append(time.process_time() - c0)
+    for name, model in models.items():
         out[name] = {
-            "seconds": time.perf_counter() - t0,
-            "iterations_run": models[name].training["iterations_run"],
-            "stop_reason": models[name].training["stop_reason"],
-            "best_iteration": models[name].training["best_iteration"],
+            "seconds": float(np.mean(wall[name])),
+            "seconds_runs": wall[name],
+            "cpu_seconds": float(np.mean(cpu[name])),
+            "iterations_run": model.training["iterations_run"],
+            "stop_reason": model.training["stop_reason"],
+            "best_iteration": model.training["best_iteration"],
         }
     out["ratio"] = out["maxent"]["seconds"] / out["learch"]["seconds"]
+    out["cpu_ratio"] = out["maxent"]["cpu_seconds"] / out["learch"]["cpu_seconds"]
     evaluations = evaluate_all(config, models, tests, held_out)
     for name, ev in evaluations.items():
         summary = ev.metrics["summary"]
@@ -197,7 +207,8 @@ def maxent() -> dict:
         print(f"{name}: {row['iterations_run']} iterations in {row['seconds']:.1f} s "
               f"({row['stop_reason']}); held-out median precision {held['precision']:.3f}, "
               f"within one {held['precision_within_one']:.3f}, NLL {held['nll']:.1f}")  # fmt: skip
-    print(f"MaxEnt / LEARCH training time: {out['ratio']:.2f} (target <= 2)")
+    print(f"MaxEnt / LEARCH training time: {out['ratio']:.2f} wall, {out['cpu_ratio']:.2f} CPU "
+          "(target <= 2; two runs each, in the order L, M, M, L)")  # fmt: skip
     return out
 
 

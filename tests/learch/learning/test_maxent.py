@@ -160,7 +160,7 @@ def test_visitation_properties(seed, rows, cols, h):
 
 def test_large_cost_scale_concentrates_on_the_optimal_path():
     """With the costs scaled by t → ∞ the MaxEnt distribution collapses onto the optimal path
-    of the planner (§5's limit), and the NLL of that path goes to 0."""
+    of the planner (§8's limit), and the NLL of that path goes to 0."""
     cost = _costs(11, (5, 6), 1.0, 3.0)
     cells, _ = plan(cost, (0, 0), (4, 5), 1.0, heuristic=False)
     for t in (1.0, 30.0):
