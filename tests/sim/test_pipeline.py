@@ -106,3 +106,14 @@ def test_run_demo_matches_the_experiment_it_runs(demo_run):
     result = run_experiment(config)
     assert json.loads(json.dumps(result.learning())) == metrics["learning"]
     assert result.no_path() == metrics["no_path"]
+
+
+def test_run_demo_adds_maxent_models_beside_learch(tmp_path):
+    config = DemoConfig(**{**TINY, "methods": ("learch", "maxent"), "maxent_steps": 2})
+    metrics = run_demo(config, tmp_path / "demo")
+    assert list(metrics["learning"])[:2] == ["hybrid", "hybrid-maxent"]
+    assert metrics["learning"]["hybrid-maxent"]["nll"]["n"] == 3
+    assert "hybrid-maxent" in metrics["traversal"]
+    assert metrics["training"]["hybrid-maxent"]["terms"] == 1
+    assert (tmp_path / "demo" / "models" / "hybrid-maxent" / "config.json").is_file()
+    assert "hybrid-maxent" in (tmp_path / "demo" / "report.md").read_text()
