@@ -11,6 +11,7 @@ checkpoint or the new one, never a mixture, and loses at most the iteration in p
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
@@ -24,6 +25,7 @@ from safetensors.torch import save as save_tensors
 from learch.checks import check_finite, check_history, check_integer
 from learch.errors import FormatError, InputError
 from learch.fileio import atomic_write
+from learch.learning.config import MaxEntConfig
 from learch.learning.costmodel import pack_weights, unpack_weights
 from learch.learning.feedback import check_negatives
 from learch.terrain.features import Normalizer
@@ -32,6 +34,8 @@ CHECKPOINT_FORMAT = "roughnav.checkpoint"
 CHECKPOINT_VERSION = 1
 FREE_SETTINGS = ("iterations", "workers")
 """Settings a resumed run may change: a larger cap continues; plans do not depend on threads."""
+_LATER_SETTINGS = {"method": "learch", "maxent": dataclasses.asdict(MaxEntConfig())}
+"""Settings added after checkpoints were first written, with the values those checkpoints ran."""
 
 
 @dataclass
@@ -121,6 +125,7 @@ def read_checkpoint(
         raise FormatError(
             f"{path}: checkpoint's config must be an object, got {type(saved).__name__}"
         )
+    saved = {**_LATER_SETTINGS, **saved}  # a checkpoint from before they existed ran LEARCH
     differ = sorted(k for k in config if k not in FREE_SETTINGS and saved.get(k) != config[k])
     if differ:
         raise InputError(f"{path}: checkpoint was made with other settings: {', '.join(differ)}")

@@ -340,3 +340,16 @@ def test_missing_output_folder_is_an_input_error(tmp_path):
     path = tmp_path / "nowhere" / "c.safetensors"
     with pytest.raises(InputError, match="does not exist"):
         write_checkpoint(path, _state(), CONFIG, DIGEST, NORM)
+
+
+def test_a_checkpoint_from_before_the_method_setting_resumes_as_learch(written, tmp_path):
+    path, _ = written
+    body, tensors = _body(path)
+    for key in ("method", "maxent"):
+        del body["config"][key]
+    old = tmp_path / "old.safetensors"
+    _raw_checkpoint(old, body, tensors)
+    read_checkpoint(old, CONFIG, body["digest"])  # no error: it ran LEARCH
+    other = {**CONFIG, "maxent": {**CONFIG["maxent"], "steps": 7}}
+    with pytest.raises(InputError, match="maxent"):
+        read_checkpoint(old, other, body["digest"])

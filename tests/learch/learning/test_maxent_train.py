@@ -144,3 +144,16 @@ def test_bad_input_is_refused(problem):
         MaxEntConfig(batch=0)
     with pytest.raises(InputError, match="method"):
         TrainConfig(method="bayes")
+
+
+def test_train_runs_maxent_for_its_method(problem, trained):
+    from learch.learning.train import train
+
+    maps, demos, _ = problem
+    model = train(maps, demos, CONFIG)
+    a, b = pack_weights(trained.regressors), pack_weights(model.regressors)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    with pytest.raises(InputError, match="resume"):
+        train(maps, demos, CONFIG, resume=True)
+    with pytest.raises(InputError, match="feedback"):
+        train(maps, demos, dataclasses.replace(CONFIG, feedback_every=2), drive=lambda s: [])
