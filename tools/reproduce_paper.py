@@ -20,6 +20,11 @@ Usage::
     python tools/reproduce_paper.py            # the paper's scale; writes docs/results.md
     python tools/reproduce_paper.py --quick    # a small smoke run into runs/reproduce-quick/
     python tools/reproduce_paper.py --slope-scale cell   # slope coded as in earlier tables
+    python tools/reproduce_paper.py --methods learch maxent --out runs/maxent   # MaxEnt rows too
+
+Every cost function's held-out NLL under its MaxEnt path distribution (docs/formulation.md §8)
+is a column of the table; with ``--methods`` holding ``maxent`` a deep MaxEnt IRL model per
+feature space is trained and compared with the LEARCH model of the first rule.
 
 The full run writes its models and ``metrics.json`` to ``runs/reproduce/`` and its figures to
 ``docs/figures/``; it replaces only the generated block of ``docs/results.md`` (between the
@@ -62,7 +67,7 @@ from learch.experiment import (
     run_experiment,
 )
 from learch.fileio import write_json, write_text
-from learch.names import FEATURE_SPACES, RULES, SLOPE_SCALES, TRUTHS
+from learch.names import FEATURE_SPACES, METHODS, RULES, SLOPE_SCALES, TRUTHS
 from learch.planning.planner import cells_to_polyline
 from learch.world.aerial import aerial_image
 
@@ -186,6 +191,13 @@ def run(config: ExperimentConfig, out: Path, figures: Path) -> dict:
             "iterations": len(m.history), "terms": m.n_terms,
             "stop_reason": m.training.get("stop_reason"),
         }  # fmt: skip
+    for name, space in config.maxent_models():
+        m = result.models[name]
+        rows[name] = {
+            "feature_space": space, "rule": "maxent", "train_seconds": result.train_seconds[name],
+            "iterations": len(m.history), "terms": m.n_terms,
+            "stop_reason": m.training.get("stop_reason"),
+        }  # fmt: skip
     rows.update({name: {"feature_space": "-", "rule": "-"} for name in result.baselines})
     for name, ev in evaluations.items():
         rows[name]["spearman"] = rank_correlation(ev.cost_maps, truth)
@@ -198,6 +210,8 @@ def run(config: ExperimentConfig, out: Path, figures: Path) -> dict:
         for rule in config.rules
         for space in config.features
     ] + [(f"{space}-supervised", "hybrid-supervised") for space in config.features]
+    versus += [(name, config.model_name(space, config.rules[0])) for name, space in
+               config.maxent_models()]  # fmt: skip
     comparisons = {
         f"{a} vs {b}": paired(evaluations[a], evaluations[b], len(result.test_demos))
         for a, b in versus
@@ -304,9 +318,9 @@ def table(result: dict) -> str:
     """The results table in Markdown."""
     head = (
         "| model | rule | iterations (kept) | train s | precision | within one | mismatch "
-        "| mismatch / \\|example\\| | MHD (m) | cost ratio | no path | exact paths | ρ(C, C*) "
-        "| AUC impassable | impassable / passable cost |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "| mismatch / \\|example\\| | MHD (m) | cost ratio | NLL (nats) | no path | exact paths "
+        "| ρ(C, C*) | AUC impassable | impassable / passable cost |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
     for name, row in result["models"].items():
@@ -318,7 +332,8 @@ def table(result: dict) -> str:
             f"| {label} | {row['rule']} | {it} | {secs} | {_ci(s['precision'])} "
             f"| {_ci(s['precision_within_one'])} | {_ci(s['mismatch'], 0)} "
             f"| {_ci(s['relative_mismatch'])} | {_ci(s['modified_hausdorff_m'], 1)} "
-            f"| {_ci(s['cost_ratio'], 3)} | {result['no_path'][name]} "
+            f"| {_ci(s['cost_ratio'], 3)} | {_ci(s['nll'], 1) if 'nll' in s else '-'} "
+            f"| {result['no_path'][name]} "
             f"| {row['exact']} | {_num(row['spearman'])} | {_num(row['impassable_auc'])} "
             f"| {_num(row['impassable_contrast'])} |"
         )
@@ -387,6 +402,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--spaces", nargs="+", choices=FEATURE_SPACES, default=FEATURE_SPACES)
     parser.add_argument("--rules", nargs="+", choices=RULES, default=RULES)
     parser.add_argument(
+        "--methods", nargs="+", choices=METHODS, default=("learch",),
+        help="learners: maxent adds a deep MaxEnt IRL model per feature space",
+    )  # fmt: skip
+    parser.add_argument(
         "--truth",
         choices=TRUTHS,
         default="calibrated",
@@ -406,7 +425,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = paper_config(
             args.quick, seed=args.seed, workers=args.workers, features=tuple(args.spaces),
-            rules=tuple(args.rules), truth=args.truth, slope_scale=args.slope_scale, **changes,
+            rules=tuple(args.rules), truth=args.truth, slope_scale=args.slope_scale,
+            methods=tuple(args.methods), **changes,
         )  # fmt: skip
     except InputError as exc:
         parser.error(str(exc))
