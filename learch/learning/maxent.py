@@ -20,9 +20,8 @@ How it is computed
 the sum over walks converges iff the spectral radius of ``A`` is below 1 (costs too low make it
 diverge, and then ``log Z = +inf``). Rather than iterating the soft Bellman equation to a
 fixed point (whose number of sweeps grows with the grid's diameter), the system is solved
-exactly by one LU factorisation per goal without pivoting (a compiled band LU,
-:mod:`learch.learning._band`, on grids up to :data:`BAND_LIMIT` cells on their shorter side;
-SuperLU with diagonal pivots, ``scipy.sparse.linalg.splu``, beyond). To
+exactly by one sparse LU factorisation per goal (SuperLU, ``scipy.sparse.linalg.splu``, with
+diagonal pivots: see :func:`_factorise`). To
 keep ``exp(−cost)`` of long paths from underflowing it is solved for ``Z̃ = Z · exp(φ)``, with
 ``φ`` the exact cheapest cost to the goal (Dijkstra): ``Z̃ = Ã Z̃ + e_g`` with
 ``Ã[s, b] = exp(−c(s → b) − φ(b) + φ(s)) <= 1``, and then ``Z̃ >= 1`` on every cell that reaches
@@ -60,7 +59,6 @@ from scipy.sparse.linalg import splu
 
 from learch.errors import InputError
 from learch.grid import check_cell_size, check_cells
-from learch.learning._band import band_lu, band_solve
 from learch.planning.paths import check_path, path_cost, visitation
 
 __all__ = [
@@ -78,9 +76,6 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 _OFFSETS = ((0, 1), (1, 0), (0, -1), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))
-BAND_LIMIT = 100
-"""Grids whose shorter side has at most this many cells are factorised as band matrices (faster
-than SuperLU on a 50 x 50 grid); larger ones by SuperLU, whose fill grows slower."""
 _CERTIFY = 1e-9
 """Slack of the convergence certificate ``Z̃ >= 1``: rounding of the LU solve."""
 
@@ -146,48 +141,21 @@ class SoftPaths:
     """False when the sum over walks diverges (costs too low for it)."""
 
 
-def _node_order(rows: int, cols: int) -> tuple[np.ndarray, int | None]:
-    """The unknowns' order (flat cell index to node index) and the half-bandwidth of ``I − Ã``
-    in it: row by row when rows are the shorter side's, else column by column, so the band is
-    ``min(rows, cols) + 1`` wide; ``None`` (SuperLU) beyond :data:`BAND_LIMIT`."""
-    flat = np.arange(rows * cols)
-    if cols <= rows:
-        order, band = flat, cols + 1
-    else:
-        r, c = np.divmod(flat, cols)
-        order, band = c * rows + r, rows + 1
-    return order, (band if band - 1 <= BAND_LIMIT else None)
+def _factorise(i: np.ndarray, j: np.ndarray, a: np.ndarray, n: int):
+    """SuperLU of ``I − Ã`` (``Ã[i, j] = a``; cells on no step are identity rows) with diagonal
+    pivots, or None when it is exactly singular (a divergent sum).
 
-
-class _Factor:
-    """An LU factorisation of ``I − Ã`` (``Ã[i, j] = a`` for the given steps; nodes on no step
-    are identity rows) without pivoting: a band LU (:mod:`learch.learning._band`) when ``band``
-    is given, else SuperLU with diagonal pivots. ``ok`` is False when a pivot is not > 0, which
-    for this Z-matrix means the sum over walks diverges."""
-
-    def __init__(self, i: np.ndarray, j: np.ndarray, a: np.ndarray, n: int, band: int | None):
-        self.band = band
-        if band is not None:
-            self.lu = np.zeros((n, 2 * band + 1))
-            self.lu[:, band] = 1.0
-            self.lu[i, band + j - i] = -a
-            self.ok = bool(band_lu(self.lu, band))
-            return
-        matrix = sp.identity(n, format="csc") - sp.csc_matrix((a, (i, j)), (n, n))
-        try:
-            # Diagonal pivots keep the factors sparse (3x faster than partial pivoting) and the
-            # elimination of an M-matrix free of cancellation.
-            self.lu = splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0)
-            self.ok = True
-        except RuntimeError:  # exactly singular
-            self.ok = False
-
-    def solve(self, rhs: np.ndarray, transposed: bool = False) -> np.ndarray:
-        """``(I − Ã)⁻¹ rhs``, or ``(I − Ã)⁻ᵀ rhs``; ``rhs`` (n,) or (n, k)."""
-        if self.band is None:
-            return self.lu.solve(rhs, trans="T" if transposed else "N")
-        flat = np.ascontiguousarray(rhs, dtype=np.float64).reshape(rhs.shape[0], -1)
-        return band_solve(self.lu, self.band, flat, transposed).reshape(rhs.shape)
+    ``I − Ã`` is a Z-matrix, and when the sum over walks converges an M-matrix: elimination
+    without pivoting keeps every entry's sign (no cancellation), where partial pivoting, which
+    swaps in the off-diagonal entries of magnitude 1 that ``Ã`` holds along the cheapest paths,
+    loses accuracy on costs with many tied cheapest paths; diagonal pivots also keep the factors
+    sparse (3x faster here than partial pivoting).
+    """
+    matrix = sp.identity(n, format="csc") - sp.csc_matrix((a, (i, j)), (n, n))
+    try:
+        return splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0)
+    except RuntimeError:
+        return None
 
 
 def _passable(cost: np.ndarray) -> np.ndarray:
@@ -245,7 +213,7 @@ def soft_paths(
 
 
 class _Grid:
-    """One cost map's steps, their costs, the Dijkstra graph and the band layout, shared by the
+    """One cost map's steps, their costs, the Dijkstra graph and the step incidence, shared by the
     goals :func:`nll_and_gradient` solves for."""
 
     def __init__(self, cost: np.ndarray, h: float) -> None:
@@ -259,8 +227,6 @@ class _Grid:
         # Steps are symmetric, so Dijkstra from the goal over them gives the cost *to* the goal;
         # the goal's own out-steps cannot shorten a path to it.
         self.graph = sp.csr_matrix((self.w, (self.dst, self.src)), shape=(n, n))
-        self.order, self.band = _node_order(rows, cols)
-        self.i, self.j = self.order[self.src], self.order[self.dst]
         self.incidence = sp.csr_matrix(
             (
                 np.ones(2 * len(self.src)),
@@ -276,7 +242,7 @@ class _Grid:
 
     def soft(self, g: int, s0: np.ndarray) -> SoftPaths:
         """The distributions to flat goal ``g`` from flat starts ``s0`` (module docstring)."""
-        n, (rows, cols), src, dst, order = self.n, self.shape, self.src, self.dst, self.order
+        n, (rows, cols), src, dst = self.n, self.shape, self.src, self.dst
         # φ(s): the cheapest cost from s to g.
         phi = dijkstra(self.graph, directed=True, indices=g)
         reach = np.isfinite(phi)
@@ -287,12 +253,12 @@ class _Grid:
         log_z = np.full(n_starts, -np.inf)
         visits = np.zeros((n_starts, n))
         visit = np.zeros((n_starts, n))
-        factor = _Factor(self.i, self.j, a, n, self.band)
-        converged = factor.ok
+        lu = _factorise(src, dst, a, n)
+        converged = lu is not None
         if converged:
             e_g = np.zeros(n)
-            e_g[order[g]] = 1.0
-            z = factor.solve(e_g)[order]  # in flat cell order; 0 where the goal is unreachable
+            e_g[g] = 1.0
+            z = lu.solve(e_g)  # 0 where the goal is unreachable
             converged = bool(np.isfinite(z).all() and z[reach].min() >= 1.0 - _CERTIFY)
         if not converged:
             shape = (n_starts, rows, cols)
@@ -301,9 +267,8 @@ class _Grid:
         live = np.flatnonzero(reach[s0])
         if live.size:
             rhs = np.zeros((n, live.size))
-            rhs[order[s0[live]], np.arange(live.size)] = 1.0
-            # (n, S') in flat order; rounding can dip below 0
-            wt = np.maximum(factor.solve(rhs, transposed=True)[order], 0.0)
+            rhs[s0[live], np.arange(live.size)] = 1.0
+            wt = np.maximum(lu.solve(rhs, trans="T"), 0.0)  # (n, S'); rounding can dip below 0
             z0 = z[s0[live]]
             log_z[live] = -phi[s0[live]] + np.log(z0)
             visits[live] = (z[:, None] * wt / z0).T

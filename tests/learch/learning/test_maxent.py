@@ -215,19 +215,30 @@ def test_bad_input_is_refused():
 
 
 @pytest.mark.parametrize("shape", [(4, 7), (7, 4)])
-def test_band_and_sparse_factorisations_agree(shape, monkeypatch):
-    """Both orders of the band LU (rows or columns the shorter side) and SuperLU give one
-    answer, walls (unreachable cells) included."""
-    import learch.learning.maxent as maxent
-
+def test_cells_walled_in_by_the_corner_rule_reach_nothing(shape):
     cost = _costs(9, shape)
     cost[1, 1:3] = np.inf
     cost[2, 0] = cost[0, 2] = np.inf  # (0, 0), (0, 1), (1, 0) walled in by the corner rule
     goal, starts = (shape[0] - 1, shape[1] - 1), np.array([(0, 0), (0, 1), (3, 3)])
-    band = maxent.soft_paths(cost, goal, starts, 2.0)
-    monkeypatch.setattr(maxent, "BAND_LIMIT", 0)
-    sparse = maxent.soft_paths(cost, goal, starts, 2.0)
-    np.testing.assert_allclose(band.log_z, sparse.log_z, rtol=1e-12)
-    np.testing.assert_allclose(band.visitation, sparse.visitation, rtol=1e-9, atol=1e-12)
-    assert band.log_z[:2].tolist() == [-np.inf, -np.inf] and np.isfinite(band.log_z[2])
-    assert not band.visits[:2].any() and band.visits[2][goal] == pytest.approx(1.0)
+    soft = soft_paths(cost, goal, starts, 2.0)
+    assert soft.converged
+    assert soft.log_z[:2].tolist() == [-np.inf, -np.inf] and np.isfinite(soft.log_z[2])
+    assert not soft.visits[:2].any() and soft.visits[2][goal] == pytest.approx(1.0)
+
+
+def test_many_tied_cheapest_paths_keep_their_accuracy():
+    """Uniform costs: the scaled system holds many entries of 1 off the diagonal (every tied
+    cheapest step; on the demo's 50 x 50 grids a band LU with partial pivoting lost digits
+    there); the NLL still matches the dense solve."""
+    cost, h, goal = np.full((24, 24), 1.0), 4.0, (23, 20)
+    cells = np.array([[k, k] for k in range(21)] + [[21, 20], [22, 20], [23, 20]])
+    dense = _dense_log_z(torch.from_numpy(cost), goal, h)[0, 0].item()
+    want = path_cost_of(cost, cells, h) + dense
+    assert path_nll(cost, [cells], h)[0] == pytest.approx(want, rel=1e-12)
+
+
+def path_cost_of(cost, cells, h):
+    steps = np.abs(np.diff(cells, axis=0)).sum(axis=1)
+    lens = np.where(steps == 2, 2**0.5, 1.0) * h
+    values = cost[cells[:, 0], cells[:, 1]]
+    return float(np.sum(lens * (values[:-1] + values[1:]) / 2))
