@@ -29,6 +29,10 @@ demonstration under the maximum-entropy path distribution the cost map defines
 (:func:`learch.learning.maxent.path_nll`, docs/formulation.md §8), nats; ``None`` (infinite)
 where the demonstration enters a cell the map makes impassable, or where the map's costs are so
 low that the sum over walks diverges."""
+NLL_MAX_CELLS = 40_000
+"""The largest grid (cells) :func:`evaluate_model` scores the :data:`NLL` on (200 x 200): one
+sparse LU per demonstration's goal costs about 10 ms on the demo's 50 x 50 grids and 0.5 s on
+200 x 200, and grows faster than the cell count."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,7 +109,8 @@ def evaluate_model(
         None for the calibrated one.
     nll : bool
         Also score each demonstration's :data:`NLL` under the cost map (one sparse
-        factorisation per goal: about 10 ms on a 50 x 50 grid).
+        factorisation per goal: about 10 ms on a 50 x 50 grid); left out (with a log message)
+        when a grid has more than :data:`NLL_MAX_CELLS` cells.
 
     Raises
     ------
@@ -154,8 +159,18 @@ def evaluate_model(
         results = plan_many(cost, ends[:, 0], ends[:, 1], h, workers=workers, on_no_path="none")
         for i, result in zip(index, results, strict=True):
             planned[i] = None if result is None else result[0]
-        scored = [i for i in index if (examples[i][0] != examples[i][-1]).any()]
-        if nll and scored:  # a one-cell demonstration is no walk: its NLL is left out
+    largest = max(c.size for c in cost_maps.values()) if cost_maps else 0
+    if nll and largest > NLL_MAX_CELLS:
+        log.info("NLL left out: a grid of %d cells is above NLL_MAX_CELLS", largest)
+        nll = False
+    for wid, cost in cost_maps.items() if nll else ():
+        # a one-cell demonstration is no walk: its NLL is left out
+        scored = [
+            i
+            for i, d in enumerate(demos)
+            if d.world_id == wid and (examples[i][0] != examples[i][-1]).any()
+        ]
+        if scored:
             nlls[scored] = path_nll(cost, [examples[i] for i in scored], h)
     got = [i for i, p in enumerate(planned) if p is not None]
     metrics = evaluate_paths(

@@ -303,3 +303,12 @@ def test_impassable_paths_count_every_non_finite_cost_ratio():
         "share": 0.5,
         "ci95": wilson_interval(2, 4),
     }
+
+
+def test_the_nll_is_left_out_above_its_grid_limit(held_out, monkeypatch):
+    import learch.evaluation.evaluate as evaluate
+
+    worlds, demos = held_out
+    monkeypatch.setattr(evaluate, "NLL_MAX_CELLS", 143)  # the 12 x 12 grids have 144 cells
+    ev = evaluate.evaluate_model(TrueCost(H), worlds, demos, n_boot=N_BOOT, workers=1)
+    assert "nll" not in ev.metrics["per_trajectory"] and ev.metrics["n"] == len(demos)
