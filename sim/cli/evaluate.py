@@ -228,7 +228,9 @@ def run_evaluate(args: argparse.Namespace) -> int:
         print(
             f"{name}: precision {_fmt(s['precision']['median'])}, within one "
             f"{_fmt(s['precision_within_one']['median'])}, cost ratio "
-            f"{_fmt(s['cost_ratio']['median'])} (medians over {s['precision']['n']})"
+            f"{_fmt(s['cost_ratio']['median'])}"
+            + (f", NLL {_fmt(s['nll']['median'])}" if "nll" in s else "")
+            + f" (medians over {s['precision']['n']})"
         )
     print(f"wrote {args.out}")
     return 0

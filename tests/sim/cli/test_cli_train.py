@@ -146,7 +146,7 @@ def test_maxent_writes_a_model_that_evaluate_loads(setup, tmp_path, capsys):
     metrics = json.loads((report / "metrics.json").read_text())
     (name,) = metrics["learning"]
     assert metrics["learning"][name]["nll"]["n"] == 10
-    capsys.readouterr()
+    assert ", NLL " in capsys.readouterr().out
     # MaxEnt has no checkpoint to resume and takes no physics feedback
     _bad(capsys, [*_args(root, out, "--method", "maxent"), "--resume"], ["resume", "maxent"])
     _bad(capsys, _args(root, root / "fb", "--method", "maxent", "--feedback-every", "2"),
