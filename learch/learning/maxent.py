@@ -21,9 +21,9 @@ the sum over walks converges iff the spectral radius of ``A`` is below 1 (costs 
 diverge, and then ``log Z = +inf``). Rather than iterating the soft Bellman equation to a
 fixed point (whose number of sweeps grows with the grid's diameter), the system is solved
 exactly by one sparse LU factorisation per goal (SuperLU, ``scipy.sparse.linalg.splu``, with
-diagonal pivots: see :func:`_factorise`). To
-keep ``exp(−cost)`` of long paths from underflowing it is solved for ``Z̃ = Z · exp(φ)``, with
-``φ`` the exact cheapest cost to the goal (Dijkstra): ``Z̃ = Ã Z̃ + e_g`` with
+diagonal pivots: see :func:`_factorise`). To keep ``exp(−cost)`` of long paths from
+underflowing it is solved for ``Z̃ = Z · exp(φ)``, with ``φ`` the exact cheapest cost to the
+goal (Dijkstra): ``Z̃ = Ã Z̃ + e_g`` with
 ``Ã[s, b] = exp(−c(s → b) − φ(b) + φ(s)) <= 1``, and then ``Z̃ >= 1`` on every cell that reaches
 the goal. A solution with ``Z̃ >= 1`` everywhere certifies the convergence (for an irreducible
 nonnegative matrix, a positive ``x`` with ``(I − Ã) x >= 0``, not 0, exists only when its
