@@ -17,10 +17,22 @@ import numpy as np
 
 from learch.checks import MAX_BOOTSTRAP, check_count, check_seed, check_unique_ids
 from learch.errors import InputError
-from learch.evaluation.metrics import evaluate_paths, wilson_interval
+from learch.evaluation.metrics import evaluate_paths, summarize, wilson_interval
 from learch.grid import check_cell_size
 
 log = logging.getLogger(__name__)
+
+NLL = "nll"
+"""The metric of the cost map itself, beside the path metrics of
+:data:`learch.evaluation.metrics.METRICS`: the negative log-likelihood of a held-out
+demonstration under the maximum-entropy path distribution the cost map defines
+(:func:`learch.learning.maxent.path_nll`, docs/formulation.md §8), nats; ``None`` (infinite)
+where the demonstration enters a cell the map makes impassable, or where the map's costs are so
+low that the sum over walks diverges."""
+NLL_MAX_CELLS = 40_000
+"""The largest grid (cells) :func:`evaluate_model` scores the :data:`NLL` on (200 x 200): one
+sparse LU per demonstration's goal costs about 10 ms on the demo's 50 x 50 grids and 0.5 s on
+200 x 200, and grows faster than the cell count."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -29,7 +41,8 @@ class ModelEvaluation:
 
     metrics: dict
     """The JSON-safe table of :func:`evaluate_paths` over the demonstrations that got a path,
-    with a ``"world_id"`` and a ``"demo_index"`` list added to ``per_trajectory``."""
+    with a ``"world_id"`` and a ``"demo_index"`` list added to ``per_trajectory``, and, unless
+    turned off, the ``"nll"`` of each (:data:`NLL`) in ``per_trajectory`` and ``summary``."""
     examples: list[np.ndarray]
     """One ``(M_i, 2)`` int64 example path per demonstration, in input order."""
     planned: list[np.ndarray | None]
@@ -68,6 +81,7 @@ def evaluate_model(
     n_boot: int = 2000,
     workers: int | None = None,
     truth=None,
+    nll: bool = True,
 ) -> ModelEvaluation:
     """Plan every held-out demonstration with a cost model and score the paths.
 
@@ -93,12 +107,17 @@ def evaluate_model(
     truth : str, TrueCostConfig or CalibratedTruth, optional
         The true cost the paths are scored against (:func:`learch.terrain.truecost.true_cost`);
         None for the calibrated one.
+    nll : bool
+        Also score each demonstration's :data:`NLL` under the cost map (one sparse
+        factorisation per goal: about 10 ms on a 50 x 50 grid); left out (with a log message)
+        when a grid has more than :data:`NLL_MAX_CELLS` cells.
 
     Raises
     ------
     InputError
         A demonstration of a world not given, or one that leaves its world's grid.
     """
+    from learch.learning.maxent import path_nll
     from learch.planning.planner import plan_many, polyline_to_cells
     from learch.terrain.truecost import true_cost
 
@@ -118,6 +137,7 @@ def evaluate_model(
     planned: list[np.ndarray | None] = [None] * len(demos)
     cost_maps: dict[str, np.ndarray] = {}
     true_costs: dict[str, np.ndarray] = {}
+    nlls = np.full(len(demos), np.inf)
     for wid, world in by_id.items():
         index = [i for i, d in enumerate(demos) if d.world_id == wid]
         if not index:
@@ -139,6 +159,19 @@ def evaluate_model(
         results = plan_many(cost, ends[:, 0], ends[:, 1], h, workers=workers, on_no_path="none")
         for i, result in zip(index, results, strict=True):
             planned[i] = None if result is None else result[0]
+    largest = max(c.size for c in cost_maps.values()) if cost_maps else 0
+    if nll and largest > NLL_MAX_CELLS:
+        log.info("NLL left out: a grid of %d cells is above NLL_MAX_CELLS", largest)
+        nll = False
+    for wid, cost in cost_maps.items() if nll else ():
+        # a one-cell demonstration is no walk: its NLL is left out
+        scored = [
+            i
+            for i, d in enumerate(demos)
+            if d.world_id == wid and (examples[i][0] != examples[i][-1]).any()
+        ]
+        if scored:
+            nlls[scored] = path_nll(cost, [examples[i] for i in scored], h)
     got = [i for i, p in enumerate(planned) if p is not None]
     metrics = evaluate_paths(
         [planned[i] for i in got],
@@ -150,6 +183,10 @@ def evaluate_model(
     )
     metrics["per_trajectory"]["world_id"] = [demos[i].world_id for i in got]
     metrics["per_trajectory"]["demo_index"] = got
+    if nll:
+        values = [float(nlls[i]) for i in got]
+        metrics["per_trajectory"][NLL] = [v if np.isfinite(v) else None for v in values]
+        metrics["summary"][NLL] = summarize(values, seed=seed, n_boot=n_boot)
     metrics["no_path"] = len(demos) - len(got)
     return ModelEvaluation(metrics, examples, planned, cost_maps, true_costs)
 
