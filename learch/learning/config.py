@@ -61,6 +61,20 @@ def check_hidden(hidden: object) -> tuple[int, ...]:
     return widths
 
 
+def _set_integers(obj: Any, owner: str, lows: tuple[tuple[str, int], ...]) -> None:
+    """Check that each named field of the frozen dataclass ``obj`` is an integer of at least its
+    low bound, and store it as an ``int``; the message names ``owner.field``."""
+    for name, low in lows:
+        value = getattr(obj, name)
+        try:
+            ok = check_integer(value, name) >= low
+        except InputError:
+            ok = False
+        if not ok:
+            raise InputError(f"{owner}.{name} must be an integer >= {low}, got {value!r}")
+        object.__setattr__(obj, name, int(value))
+
+
 @dataclass(frozen=True)
 class LMConfig:
     """Settings of :func:`learch.learning.lm.levenberg_marquardt`; the defaults suit small MLPs
@@ -179,15 +193,7 @@ class MaxEntConfig:
     """Least relative fall of the mean validation NLL that makes a new best, >= 0."""
 
     def __post_init__(self) -> None:
-        for name, low in (("steps", 1), ("validate_every", 1), ("patience", 1)):
-            value = getattr(self, name)
-            try:
-                ok = check_integer(value, name) >= low
-            except InputError:
-                ok = False
-            if not ok:
-                raise InputError(f"MaxEntConfig.{name} must be an integer >= {low}, got {value!r}")
-            object.__setattr__(self, name, int(value))
+        _set_integers(self, "MaxEntConfig", (("steps", 1), ("validate_every", 1), ("patience", 1)))
         if self.batch is not None:
             try:
                 ok = check_integer(self.batch, "batch") >= 1
@@ -327,15 +333,7 @@ class TrainConfig:
             raise InputError(
                 f"TrainConfig.slope_scale must be one of {SLOPE_SCALES}, got {self.slope_scale!r}"
             )
-        for name, low in (("smoothing", 1), ("min_terms", 0)):
-            value = getattr(self, name)
-            try:
-                ok = check_integer(value, name) >= low
-            except InputError:
-                ok = False
-            if not ok:
-                raise InputError(f"TrainConfig.{name} must be an integer >= {low}, got {value!r}")
-            object.__setattr__(self, name, int(value))
+        _set_integers(self, "TrainConfig", (("smoothing", 1), ("min_terms", 0)))
 
     def eta(self, t: int) -> float:
         """The step size η_t of iteration ``t >= 1``."""

@@ -466,28 +466,22 @@ def train_maxent(maps, demos, config=None, *, progress=None):
     from learch.learning.config import TrainConfig
     from learch.learning.costmodel import LOG_COST_CLIP, CostModel
     from learch.learning.regressors import MLPRegressor
-    from learch.learning.train import _check_maps, _check_slope_scale, _split, _torch_threads
+    from learch.learning.train import (
+        _check_maps,
+        _check_slope_scale,
+        _split,
+        _torch_threads,
+        demo_cells,
+    )
     from learch.terrain.features import Normalizer
 
     config = config or TrainConfig(method="maxent")
     settings = config.maxent
     by_id = _check_maps(list(maps), config.features)
     _check_slope_scale(list(by_id.values()), config)
-    if not demos:
-        raise InputError("train needs at least one demonstration")
     examples = []
-    for i, demo in enumerate(demos):
-        m = by_id.get(demo.world_id)
-        if m is None:
-            raise InputError(
-                f"demonstration {i}: world_id {demo.world_id!r} is not among the given worlds "
-                f"{sorted(by_id)}"
-            )
-        try:
-            cells = demo.cells(m.cell_size, m.origin, m.shape)
-        except InputError as exc:
-            raise InputError(f"demonstration {i} (world {demo.world_id!r}): {exc}") from None
-        if len(cells) < 2 or (cells[0] == cells[-1]).all():
+    for i, (demo, cells) in enumerate(zip(demos, demo_cells(by_id, demos), strict=True)):
+        if (cells[0] == cells[-1]).all():
             raise InputError(f"demonstration {i}: start and goal are the same cell")
         examples.append((demo.world_id, cells))
     normalizer = Normalizer.fit([m.features for m in by_id.values()], config.features)

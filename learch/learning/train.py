@@ -262,9 +262,10 @@ def _loss_field(cells: np.ndarray, shape: tuple[int, int], config: TrainConfig) 
     return (1.0 - np.exp(-0.5 * (dist / config.loss_sigma) ** 2)).astype(np.float32)
 
 
-def _examples(
-    maps: dict[str, FeatureMap], demos: Sequence[Demo], config: TrainConfig
-) -> list[_Example]:
+def demo_cells(maps: dict[str, FeatureMap], demos: Sequence[Demo]) -> list[np.ndarray]:
+    """The ``(K, 2)`` cells of every demonstration on its world's map, in order; refused (naming
+    the demonstration) without demonstrations, for a world not in ``maps``, a track that leaves
+    its grid or one of a single cell."""
     if not demos:
         raise InputError("train needs at least one demonstration")
     out = []
@@ -281,6 +282,16 @@ def _examples(
             raise InputError(f"demonstration {i} (world {demo.world_id!r}): {exc}") from None
         if len(cells) < 2:
             raise InputError(f"demonstration {i}: start and goal are the same cell")
+        out.append(cells)
+    return out
+
+
+def _examples(
+    maps: dict[str, FeatureMap], demos: Sequence[Demo], config: TrainConfig
+) -> list[_Example]:
+    out = []
+    for demo, cells in zip(demos, demo_cells(maps, demos), strict=True):
+        m = maps[demo.world_id]
         u_plus = visitation(cells, m.shape, m.cell_size).ravel()
         visited = np.flatnonzero(u_plus)
         loss = _loss_field(cells, m.shape, config)
