@@ -122,8 +122,7 @@ def main(argv: list[str] | None = None) -> int:
                 ev = evaluate_model(
                     _Coded(model, coded[coding]), test_worlds, test_demos, workers=args.workers
                 )
-                ratios = ev.metrics["per_trajectory"]["cost_ratio"]
-                crossing = sum(1 for r in ratios if r is None or not np.isfinite(r))
+                crossing = ev.impassable_paths()
                 paths: dict = {}
                 for demo, cells in list(zip(test_demos, ev.planned, strict=True))[: args.rollouts]:
                     if cells is not None:
@@ -142,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
                     "within_one": summary["precision_within_one"]["mean"],
                     "terms": model.n_terms,
                     "train_s": train_s,
-                    "impassable_paths": [crossing, len(ratios)],
+                    "impassable_paths": [crossing["count"], crossing["n"]],
                     "verdicts": verdicts,
                     "reached_ci95": wilson_interval(verdicts.get("reached", 0), driven),
                     "flipped_ci95": wilson_interval(verdicts.get("flipped", 0), driven),
