@@ -21,10 +21,20 @@ Usage::
     python tools/reproduce_paper.py --quick    # a small smoke run into runs/reproduce-quick/
     python tools/reproduce_paper.py --slope-scale cell   # slope coded as in earlier tables
     python tools/reproduce_paper.py --methods learch maxent --out runs/maxent   # MaxEnt rows too
+    python tools/reproduce_paper.py --seeds 5 --methods learch maxent   # over seeds 0-4
 
 Every cost function's held-out NLL under its MaxEnt path distribution (docs/formulation.md §8)
 is a column of the table; with ``--methods`` holding ``maxent`` a deep MaxEnt IRL model per
 feature space is trained and compared with the LEARCH model of the first rule.
+
+``--seeds N`` repeats the whole experiment for the seeds ``--seed`` to ``--seed + N - 1``: new
+worlds, demonstrations and training each time, one folder ``seed-S/`` per seed (a seed whose
+folder already holds the metrics of the same settings is reused, so an interrupted sweep
+resumes). It then reports each model's numbers as their mean over the seeds with a Student-t
+95 % interval, and the paired comparisons (geometric against hybrid under each rule, MaxEnt
+against LEARCH per feature space and rule) as sign tests across seeds and across every held-out
+demonstration of every seed (:mod:`learch.evaluation.seeds`), into ``seeds.json`` and
+``results.md`` of ``--out`` (default ``runs/reproduce-seeds``).
 
 The full run writes its models and ``metrics.json`` to ``runs/reproduce/`` and its figures to
 ``docs/figures/``; it replaces only the generated block of ``docs/results.md`` (between the
@@ -35,6 +45,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import logging
 import subprocess
 import sys
@@ -57,6 +68,7 @@ from learch.evaluation.figures import (
     precision_figure,
     training_curves_figure,
 )
+from learch.evaluation.seeds import across_seeds, compare_demos, compare_seeds, seed_values
 from learch.experiment import (
     SHORTEST,
     TRUE_COST,
@@ -224,6 +236,7 @@ def run(config: ExperimentConfig, out: Path, figures: Path) -> dict:
         "config": config.to_dict(),
         "models": rows,
         "learning": result.learning(),
+        "impassable_paths": result.impassable_paths(),
         "no_path": result.no_path(),
         "per_trajectory": {n: ev.metrics["per_trajectory"] for n, ev in evaluations.items()},
         "supervised_r2": diagnostic,
@@ -235,6 +248,146 @@ def run(config: ExperimentConfig, out: Path, figures: Path) -> dict:
     }
     write_json(out / "metrics.json", summary)
     return summary
+
+
+def seed_pairs(config: ExperimentConfig) -> list[tuple[str, str]]:
+    """The paired comparisons of a sweep over seeds: every feature space against hybrid under
+    each rule, every MaxEnt model against the LEARCH model of its space under each rule, and
+    geometric MaxEnt against hybrid MaxEnt."""
+    pairs = [
+        (config.model_name(space, rule), config.model_name("hybrid", rule))
+        for rule in config.rules
+        for space in config.features
+        if space != "hybrid" and "hybrid" in config.features
+    ]
+    maxent = dict((space, name) for name, space in config.maxent_models())
+    pairs += [
+        (name, config.model_name(space, rule))
+        for space, name in maxent.items()
+        for rule in config.rules
+        if "learch" in config.methods
+    ]
+    if "hybrid" in maxent and "geometric" in maxent:
+        pairs.append((maxent["geometric"], maxent["hybrid"]))
+    return pairs
+
+
+def run_seeds(config: ExperimentConfig, n: int, out: Path) -> dict:
+    """:func:`run` for ``n`` seeds from ``config.seed``, each into ``out/seed-S/``; then the
+    statistics across seeds (written to ``out/seeds.json``)."""
+    if n < 1:
+        raise InputError(f"--seeds must be at least 1, got {n}")
+    runs = []
+    for seed in range(config.seed, config.seed + n):
+        seeded = dataclasses.replace(config, seed=seed)
+        folder = out / f"seed-{seed}"
+        runs.append(_reuse(seeded, folder) or run(seeded, folder, folder / "figures"))
+        log.info("seed %d done (%d of %d)", seed, len(runs), n)
+    per_seed = [seed_values(r) for r in runs]
+    pairs = [(a, b) for a, b in seed_pairs(config) if a in per_seed[0] and b in per_seed[0]]
+    summary = {
+        "config": {**config.to_dict(), "seed": None},
+        "seeds": [r["config"]["seed"] for r in runs],
+        "code": sorted({r["code"] for r in runs}),
+        "seconds": sum(r["seconds"] for r in runs),
+        "models": {name: runs[0]["models"][name] for name in per_seed[0]},
+        "across_seeds": across_seeds(per_seed),
+        "paired": {
+            f"{a} vs {b}": {
+                "seeds": compare_seeds(per_seed, a, b),
+                "demonstrations": compare_demos([r["per_trajectory"] for r in runs], a, b),
+            }
+            for a, b in pairs
+        },
+    }
+    write_json(out / "seeds.json", summary)
+    return summary
+
+
+def _reuse(config: ExperimentConfig, folder: Path) -> dict | None:
+    """The metrics already in ``folder`` if they are of exactly ``config``, else None."""
+    try:
+        metrics = json.loads((folder / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return None
+    wanted = json.loads(json.dumps(config.to_dict()))
+    if metrics.get("config") != wanted or "impassable_paths" not in metrics:
+        return None
+    log.info("seed %d: reusing %s", config.seed, folder / "metrics.json")
+    return metrics
+
+
+def _mean_ci(entry: dict | None, digits: int = 3) -> str:
+    if entry is None or entry["mean"] is None:
+        return "inf" if entry else "-"
+    lo, hi = entry["ci95"]
+    interval = "" if lo is None else f" [{lo:.{digits}f}, {hi:.{digits}f}]"
+    return f"{entry['mean']:.{digits}f}{interval}"
+
+
+def _per_seed(entry: dict | None, digits: int = 3) -> str:
+    if entry is None:
+        return "-"
+    values = " / ".join("inf" if v is None else f"{v:.{digits}f}" for v in entry["values"])
+    median = entry.get("median")
+    return f"{'inf' if median is None else f'{median:.{digits}f}'} ({values})"
+
+
+def _wtl(c: dict | None) -> str:
+    if c is None:
+        return "-"
+    return f"{c['wins']} / {c['ties']} / {c['losses']} (p {c['p']:.3g})"
+
+
+def seeds_table(summary: dict) -> str:
+    """The Markdown tables of :func:`run_seeds`: numbers across seeds, then the comparisons."""
+    n = len(summary["seeds"])
+    lines = [
+        f"| model | rule | precision | within one | cost ratio: median of {n} seeds (each) "
+        f"| NLL (nats): median (each) | paths through impassable cells |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, row in summary["across_seeds"].items():
+        model = summary["models"][name]
+        label = model["feature_space"] if model["feature_space"] != "-" else name
+        lines.append(
+            f"| {label} | {model['rule']} | {_mean_ci(row.get('precision'))} "
+            f"| {_mean_ci(row.get('within_one'))} | {_per_seed(row.get('cost_ratio'))} "
+            f"| {_per_seed(row.get('nll'), 1)} | {_mean_ci(row.get('impassable'), 2)} |"
+        )
+    pairs = [
+        "| comparison | seeds: within one | seeds: cost ratio | seeds: NLL "
+        "| seeds: impassable | demos: within one | demos: mismatch | demos: cost ratio |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for label, c in summary["paired"].items():
+        s, d = c["seeds"], c["demonstrations"]
+        pairs.append(
+            f"| {label} | {_wtl(s.get('within_one'))} | {_wtl(s.get('cost_ratio'))} "
+            f"| {_wtl(s.get('nll'))} | {_wtl(s.get('impassable'))} "
+            f"| {_wtl(d['precision_within_one'])} | {_wtl(d['mismatch'])} "
+            f"| {_wtl(d['cost_ratio'])} |"
+        )
+    return "\n".join(lines) + "\n\n" + "\n".join(pairs) + "\n"
+
+
+def seeds_block(summary: dict, command: str) -> str:
+    """``results.md`` of a sweep: what was run, then :func:`seeds_table`."""
+    s = summary["config"]
+    seeds = summary["seeds"]
+    return (
+        f"Measured with `{command}` in {summary['seconds']:.0f} s at commit "
+        f"`{', '.join(summary['code'])}`: seeds {seeds[0]}-{seeds[-1]}, each with its own "
+        f"{s['train_worlds']} training and {s['test_worlds']} held-out `{s['kind']}` worlds of "
+        f"{s['size_m']:g} m, {s['train_demos']} training and {s['test_demos']} held-out "
+        f"demonstrations, slope coded at the `{s['slope_scale']}` scale. Precision, within one "
+        f"and the share of planned paths through truly impassable cells: mean over the seeds "
+        f"of each seed's mean (share) over its held-out demonstrations, Student-t 95 % "
+        f"interval across seeds. Comparisons *a vs b*: wins / ties / losses of *a* (a win: "
+        f"*a* better) and the exact two-sided sign test's p, seed by seed on each seed's "
+        f"number, and over every held-out demonstration of every seed pooled.\n\n"
+        f"{seeds_table(summary)}"
+    )
 
 
 def draw(config: ExperimentConfig, figures: Path, result: ExperimentResult) -> list[str]:
@@ -397,6 +550,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=None, help="run folder (models, metrics)")
     parser.add_argument("--workers", type=int, default=None, help="planner threads")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--seeds", type=int, default=None, metavar="N",
+        help="repeat the experiment over N seeds from --seed and report across seeds",
+    )  # fmt: skip
     parser.add_argument("--train-demos", type=int, default=None, help="override the setup")
     parser.add_argument("--iterations", type=int, default=None, help="override the setup")
     parser.add_argument("--spaces", nargs="+", choices=FEATURE_SPACES, default=FEATURE_SPACES)
@@ -430,9 +587,18 @@ def main(argv: list[str] | None = None) -> int:
         )  # fmt: skip
     except InputError as exc:
         parser.error(str(exc))
+    if args.seeds is not None and args.seeds < 1:
+        parser.error(f"--seeds must be at least 1, got {args.seeds}")
     command = "python tools/reproduce_paper.py" + "".join(
         f" {a}" for a in (argv if argv is not None else sys.argv[1:])
     )
+    if args.seeds is not None:
+        out = args.out or ROOT / "runs" / "reproduce-seeds"
+        summary = run_seeds(config, args.seeds, out)
+        write_text(out / "results.md", "# Results over seeds\n\n" + seeds_block(summary, command))
+        print(seeds_table(summary))
+        print(f"wrote {out / 'results.md'} and {out / 'seeds.json'}, one folder per seed in {out}")
+        return 0
     # Only the paper-scale run with every space and rule writes into docs/.
     default = paper_config(seed=config.seed) == dataclasses.replace(config, workers=None)
     if args.quick or args.out is not None or not default:

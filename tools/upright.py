@@ -25,7 +25,6 @@ rollouts beside them. Everything goes to ``OUT/upright.json`` and, as a table, `
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import subprocess
 import sys
@@ -34,6 +33,7 @@ from pathlib import Path
 
 import sim  # noqa: F401  (pins the numeric kernels first)
 from learch.evaluation.metrics import wilson_interval
+from learch.evaluation.seeds import t_interval
 from learch.fileio import write_json, write_text
 from sim.pipeline import EXPERT, DemoConfig, run_demo
 
@@ -49,24 +49,6 @@ GROUPS = {
     },
 }
 """The demo runs of one seed: name to the :class:`DemoConfig` settings that differ."""
-
-T95 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262}
-"""Two-sided 95 % quantiles of Student's t by degrees of freedom (10 and more: 2.228 and less)."""
-
-
-def t_interval(values: list[float]) -> dict:
-    """Mean of ``values`` with its Student-t 95 % interval (None for a single value).
-
-    >>> t_interval([0.5, 0.7, 0.6])["ci95"]
-    [0.3516, 0.8484]
-    """
-    n = len(values)
-    mean = sum(values) / n
-    if n < 2:
-        return {"mean": mean, "ci95": [None, None], "n": n}
-    sd = math.sqrt(sum((v - mean) ** 2 for v in values) / (n - 1))
-    half = T95.get(n - 1, 2.228) * sd / math.sqrt(n)
-    return {"mean": mean, "ci95": [round(mean - half, 4), round(mean + half, 4)], "n": n}
 
 
 def pooled(count: int, n: int) -> dict:
