@@ -68,7 +68,15 @@ from learch.evaluation.figures import (
     precision_figure,
     training_curves_figure,
 )
-from learch.evaluation.seeds import across_seeds, compare_demos, compare_seeds, seed_values
+from learch.evaluation.seeds import (
+    across_seeds,
+    compare_demos,
+    compare_seeds,
+    format_mean,
+    format_paired,
+    format_per_seed,
+    seed_values,
+)
 from learch.experiment import (
     SHORTEST,
     TRUE_COST,
@@ -317,28 +325,6 @@ def _reuse(config: ExperimentConfig, folder: Path) -> dict | None:
     return metrics
 
 
-def _mean_ci(entry: dict | None, digits: int = 3) -> str:
-    if entry is None or entry["mean"] is None:
-        return "inf" if entry else "-"
-    lo, hi = entry["ci95"]
-    interval = "" if lo is None else f" [{lo:.{digits}f}, {hi:.{digits}f}]"
-    return f"{entry['mean']:.{digits}f}{interval}"
-
-
-def _per_seed(entry: dict | None, digits: int = 3) -> str:
-    if entry is None:
-        return "-"
-    values = " / ".join("inf" if v is None else f"{v:.{digits}f}" for v in entry["values"])
-    median = entry.get("median")
-    return f"{'inf' if median is None else f'{median:.{digits}f}'} ({values})"
-
-
-def _wtl(c: dict | None) -> str:
-    if c is None:
-        return "-"
-    return f"{c['wins']} / {c['ties']} / {c['losses']} (p {c['p']:.3g})"
-
-
 def seeds_table(summary: dict) -> str:
     """The Markdown tables of :func:`run_seeds`: numbers across seeds, then the comparisons."""
     n = len(summary["seeds"])
@@ -351,9 +337,9 @@ def seeds_table(summary: dict) -> str:
         model = summary["models"][name]
         label = model["feature_space"] if model["feature_space"] != "-" else name
         lines.append(
-            f"| {label} | {model['rule']} | {_mean_ci(row.get('precision'))} "
-            f"| {_mean_ci(row.get('within_one'))} | {_per_seed(row.get('cost_ratio'))} "
-            f"| {_per_seed(row.get('nll'), 1)} | {_mean_ci(row.get('impassable'), 2)} |"
+            f"| {label} | {model['rule']} | {format_mean(row.get('precision'))} "
+            f"| {format_mean(row.get('within_one'))} | {format_per_seed(row.get('cost_ratio'))} "
+            f"| {format_per_seed(row.get('nll'), 1)} | {format_mean(row.get('impassable'), 2)} |"
         )
     pairs = [
         "| comparison | seeds: within one | seeds: cost ratio | seeds: NLL "
@@ -363,10 +349,11 @@ def seeds_table(summary: dict) -> str:
     for label, c in summary["paired"].items():
         s, d = c["seeds"], c["demonstrations"]
         pairs.append(
-            f"| {label} | {_wtl(s.get('within_one'))} | {_wtl(s.get('cost_ratio'))} "
-            f"| {_wtl(s.get('nll'))} | {_wtl(s.get('impassable'))} "
-            f"| {_wtl(d['precision_within_one'])} | {_wtl(d['mismatch'])} "
-            f"| {_wtl(d['cost_ratio'])} |"
+            f"| {label} | {format_paired(s.get('within_one'))} "
+            f"| {format_paired(s.get('cost_ratio'))} "
+            f"| {format_paired(s.get('nll'))} | {format_paired(s.get('impassable'))} "
+            f"| {format_paired(d['precision_within_one'])} | {format_paired(d['mismatch'])} "
+            f"| {format_paired(d['cost_ratio'])} |"
         )
     return "\n".join(lines) + "\n\n" + "\n".join(pairs) + "\n"
 

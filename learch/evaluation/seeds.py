@@ -213,3 +213,43 @@ def across_seeds(per_seed: Sequence[Mapping[str, Mapping[str, float]]]) -> dict:
             row[number] = entry
         out[name] = row
     return out
+
+
+def format_mean(entry: Mapping | None, digits: int = 3) -> str:
+    """``mean [low, high]`` of a :func:`t_interval` entry (``inf`` for an infinite mean).
+
+    >>> format_mean(t_interval([0.5, 0.7, 0.6]))
+    '0.600 [0.352, 0.848]'
+    """
+    if entry is None:
+        return "-"
+    if entry["mean"] is None:
+        return "inf"
+    lo, hi = entry["ci95"]
+    interval = "" if lo is None else f" [{lo:.{digits}f}, {hi:.{digits}f}]"
+    return f"{entry['mean']:.{digits}f}{interval}"
+
+
+def format_per_seed(entry: Mapping | None, digits: int = 3) -> str:
+    """``median (value / value / ...)`` of an :func:`across_seeds` entry of a ratio.
+
+    >>> entry = across_seeds([{"a": {"nll": 2.0}}, {"a": {"nll": math.inf}}])["a"]["nll"]
+    >>> format_per_seed(entry, 1)
+    'inf (2.0 / inf)'
+    """
+    if entry is None:
+        return "-"
+    values = " / ".join("inf" if v is None else f"{v:.{digits}f}" for v in entry["values"])
+    median = entry.get("median")
+    return f"{'inf' if median is None else f'{median:.{digits}f}'} ({values})"
+
+
+def format_paired(c: Mapping | None) -> str:
+    """``wins / ties / losses (p ...)`` of a comparison.
+
+    >>> format_paired({"wins": 5, "ties": 0, "losses": 0, "p": 0.0625})
+    '5 / 0 / 0 (p 0.0625)'
+    """
+    if c is None:
+        return "-"
+    return f"{c['wins']} / {c['ties']} / {c['losses']} (p {c['p']:.3g})"

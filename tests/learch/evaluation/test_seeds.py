@@ -209,3 +209,66 @@ def test_a_sweep_of_no_seeds_is_refused(capsys):
         _tool().main(["--quick", "--seeds", "0"])
     assert exit_info.value.code == 2
     assert "--seeds must be at least 1, got 0" in capsys.readouterr().err
+
+
+# -- tools/demo_seeds.py on stand-in demo runs --------------------------------------------------
+
+
+def _demo_run(folder: Path, seed: int, reached: dict[str, list[bool]]) -> Path:
+    learning, traversal, rollouts, impassable = {}, {}, {}, {}
+    for k, (name, outcomes) in enumerate(reached.items()):
+        w = 0.7 + 0.05 * k
+        learning[name] = {
+            "precision": _summary(w / 2, w / 2),
+            "precision_within_one": _summary(w, w),
+            "cost_ratio": _summary(None, 1.1 - 0.02 * k),
+        }
+        verdicts = ["reached" if r else "stuck" for r in outcomes]
+        rollouts[name] = [{"demo": i, "verdict": v} for i, v in enumerate(verdicts)]
+        traversal[name] = {"n": len(verdicts), "verdicts": {"reached": sum(outcomes)}}
+        impassable[name] = {"count": k, "n": 4}
+    metrics = {
+        "config": {"seed": seed},
+        "learning": learning,
+        "traversal": traversal,
+        "rollouts": rollouts,
+        "impassable_paths": impassable,
+    }
+    folder.mkdir()
+    (folder / "metrics.json").write_text(json.dumps(metrics))
+    return folder
+
+
+def _demo_tool():
+    spec = importlib.util.spec_from_file_location("demo_seeds", ROOT / "tools/demo_seeds.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_demo_seeds_pools_verdicts_and_pairs_rollouts_by_held_out_pair(tmp_path, capsys):
+    outcomes = {"hybrid": [True, False, True], "geometric": [True, True, False]}
+    runs = [
+        _demo_run(tmp_path / f"s{s}", s, {**outcomes, "hybrid": [True, False, s == 0]})
+        for s in (0, 1)
+    ]
+    tool = _demo_tool()
+    assert tool.main([*map(str, runs), "--json", str(tmp_path / "out.json")]) == 0
+    summary = json.loads((tmp_path / "out.json").read_text())
+    assert summary["seeds"] == [0, 1]
+    assert summary["verdicts"]["geometric"]["reached"] == 4
+    assert summary["verdicts"]["hybrid"]["reached"] == 3
+    pair = summary["paired"]["geometric vs hybrid"]
+    # pair 1: geometric reached, hybrid not (both seeds); pair 2 of seed 0: the other way
+    assert pair["rollouts_reached"] == {"wins": 2, "ties": 3, "losses": 1, "p": 1.0}
+    assert pair["seeds"]["within_one"]["wins"] == 2  # geometric is listed second: higher
+    assert summary["impassable"]["geometric"] == [2, 8]
+    assert "| geometric vs hybrid |" in capsys.readouterr().out
+
+
+def test_demo_seeds_refuses_two_runs_of_one_seed_in_one_line(tmp_path, capsys):
+    runs = [_demo_run(tmp_path / f"s{k}", 0, {"hybrid": [True]}) for k in (0, 1)]
+    assert _demo_tool().main([*map(str, runs), "--json", str(tmp_path / "out.json")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "different seeds, got [0, 0]" in err
+    assert not (tmp_path / "out.json").exists()
