@@ -9,6 +9,7 @@ True
 
 __all__ = [
     "ACTIVATIONS",
+    "FEATURE_SOURCES",
     "FEATURE_SPACES",
     "FEEDBACK",
     "METHODS",
@@ -22,6 +23,11 @@ __all__ = [
 
 FEATURE_SPACES = ("hybrid", "geometric5", "geometric")
 """Feature spaces of :func:`learch.terrain.features.compute_features`."""
+
+FEATURE_SOURCES = ("annotated", "sensed")
+"""Where an experiment's per-cell entities come from: the annotator reading the ground truth
+(:func:`learch.terrain.annotate.annotate`), or a sensor's returns coded by
+:func:`learch.terrain.sensed.annotate_cloud` (in the demo: an aerial LiDAR survey in MuJoCo)."""
 
 RULES = ("paper", "exponentiated")
 """The LEARCH update rules of :class:`learch.learning.costmodel.CostModel`."""

@@ -132,6 +132,28 @@ def drive_all(
     return out
 
 
+def survey_annotator(cell_size: float, slope_scale: str) -> Any:
+    """The ``annotator`` of :func:`learch.experiment.run_experiment` for sensed features: an
+    aerial LiDAR survey of the world in MuJoCo (:func:`sim.lidar.survey`, the default
+    :class:`sim.configs.LidarConfig`) coded by :func:`learch.terrain.sensed.annotate_cloud`.
+    Logs each world's returns and sparse cells."""
+    from learch.terrain.sensed import annotate_cloud
+    from sim.lidar import survey
+
+    def annotate(world: Any) -> Any:
+        cloud = survey(world)
+        annotations, report = annotate_cloud(cloud, world, cell_size, slope_scale=slope_scale)
+        log.info(
+            "%s: sensed %d returns, %d sparse cells",
+            world.world_id,
+            len(cloud.xyz),
+            int(report.sparse.sum()),
+        )
+        return annotations
+
+    return annotate
+
+
 def run_demo(
     config: DemoConfig,
     out: Path,
@@ -181,7 +203,12 @@ def _run_demo(
     def drive_factory(worlds: Sequence) -> Any:
         return physics_drive(worlds, config.cell_size, executor)
 
-    result = run_experiment(config, out / "models", progress, clock, drive_factory)
+    annotator = (
+        survey_annotator(config.cell_size, config.slope_scale)
+        if config.features_from == "sensed"
+        else None
+    )
+    result = run_experiment(config, out / "models", progress, clock, drive_factory, annotator)
     test_worlds, test_demos = result.test_worlds, result.test_demos
 
     worlds_by_id = {w.world_id: w for w in test_worlds}

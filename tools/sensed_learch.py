@@ -37,14 +37,12 @@ import numpy as np
 import sim  # noqa: F401  (pins the numeric kernels first)
 from learch.evaluation.evaluate import evaluate_model
 from learch.evaluation.metrics import wilson_interval
-from learch.experiment import ExperimentConfig
+from learch.experiment import CodedCost, ExperimentConfig, feature_maps
 from learch.experiment.data import make_demos, make_worlds
 from learch.experiment.run import train_model
 from learch.fileio import write_json
-from learch.learning.train import FeatureMap
 from learch.planning.planner import cells_to_polyline
 from learch.terrain.annotate import annotate
-from learch.terrain.features import compute_features
 from learch.terrain.sensed import annotate_cloud
 from sim.batch import drive_batch
 from sim.lidar import survey
@@ -52,18 +50,6 @@ from sim.workers import process_pool
 
 CODINGS = ("annotated", "sensed")
 SPACES = ("hybrid", "geometric")
-
-
-class _Coded:
-    """A cost model seen through one coding: ``world_cost`` prices the annotations of that
-    coding made beforehand (all :func:`evaluate_model` asks of a model)."""
-
-    def __init__(self, model, annotations: dict):
-        self.model, self.annotations = model, annotations
-        self.cell_size = model.cell_size
-
-    def world_cost(self, world) -> np.ndarray:
-        return self.model.annotations_cost(self.annotations[world.world_id])
 
 
 def code_worlds(config: ExperimentConfig, worlds: list) -> dict:
@@ -106,21 +92,12 @@ def main(argv: list[str] | None = None) -> int:
         for space in SPACES:
             for coding in CODINGS:
                 name = f"{space} [{coding}]"
-                maps = [
-                    FeatureMap(
-                        w.world_id,
-                        compute_features(coded[coding][w.world_id], space),
-                        config.cell_size,
-                        w.origin,
-                        config.slope_scale,
-                    )
-                    for w in train_worlds
-                ]
+                maps = feature_maps(config, train_worlds, space, coded[coding])
                 tic = time.perf_counter()
                 model = train_model(config, space, "exponentiated", maps, train_demos)
                 train_s = time.perf_counter() - tic
                 ev = evaluate_model(
-                    _Coded(model, coded[coding]), test_worlds, test_demos, workers=args.workers
+                    CodedCost(model, coded[coding]), test_worlds, test_demos, workers=args.workers
                 )
                 crossing = ev.impassable_paths()
                 paths: dict = {}

@@ -51,6 +51,7 @@ from learch.experiment.config import MAX_WORLDS, ExperimentConfig, spread
 from learch.experiment.data import SPLITS, demo_seeds, make_demos, make_worlds, world_seeds
 from learch.experiment.run import (
     STAGES,
+    CodedCost,
     ExperimentResult,
     evaluate_all,
     feature_maps,
@@ -69,6 +70,7 @@ __all__ = [
     "STAGES",
     "TRUE_COST",
     "Baseline",
+    "CodedCost",
     "CostFunction",
     "ExperimentConfig",
     "ExperimentResult",

@@ -16,6 +16,7 @@ from learch.checks import MAX_DEMOS, MAX_SAMPLES_PER_SIDE, check_length
 from learch.errors import InputError
 from learch.learning.config import check_hidden
 from learch.names import (
+    FEATURE_SOURCES,
     FEATURE_SPACES,
     FEEDBACK,
     METHODS,
@@ -101,6 +102,11 @@ class ExperimentConfig:
     """How the annotator codes slope for every feature space, models and supervised baselines
     alike (see :data:`learch.names.SLOPE_SCALES`): ``robot``, the steepest sample slope in a
     cell, or ``cell``, its best-fit plane (the coding of earlier results)."""
+    features_from: str = "annotated"
+    """Where every world's per-cell entities come from (see :data:`learch.names.FEATURE_SOURCES`):
+    ``annotated`` from the ground truth, or ``sensed``, coded from a sensor's returns by the
+    ``annotator`` given to :func:`learch.experiment.run_experiment`. The demonstrations and the
+    hidden true cost they are scored against stay the same either way."""
     rules: tuple[str, ...] = ("exponentiated",)
     """LEARCH update rules to train with, among ``paper`` and ``exponentiated``."""
     feedback: tuple[str, ...] = ("off",)
@@ -173,6 +179,17 @@ class ExperimentConfig:
             isinstance(self.calibration, str) and self.calibration
         ):
             raise InputError(f"calibration must be a file name or None, got {self.calibration!r}")
+        if self.features_from not in FEATURE_SOURCES:
+            raise InputError(
+                f"features_from must be one of {FEATURE_SOURCES}, got {self.features_from!r}"
+            )
+        if self.features_from == "sensed" and any(
+            b.endswith("-supervised") for b in self.baselines
+        ):
+            raise InputError(
+                "the supervised baselines fit annotated features; leave them out with "
+                "features_from='sensed'"
+            )
         if self.slope_scale not in SLOPE_SCALES:
             raise InputError(f"slope_scale must be one of {SLOPE_SCALES}, got {self.slope_scale!r}")
         if self.kind not in WORLD_KINDS:

@@ -29,15 +29,56 @@ def no_progress(items: Sequence[Any], desc: str) -> Sequence[Any]:
     return items
 
 
-def feature_maps(config: ExperimentConfig, worlds: Sequence, space: str) -> list:
+def feature_maps(
+    config: ExperimentConfig, worlds: Sequence, space: str, coded: Mapping | None = None
+) -> list:
     """The :class:`learch.learning.train.FeatureMap` of each of ``worlds`` on ``space``, slope
-    coded at ``config.slope_scale``."""
+    coded at ``config.slope_scale``: annotated from the ground truth, or from ``coded`` (world
+    id to its :class:`learch.terrain.annotate.Annotations`) where given."""
     from learch.learning.train import FeatureMap
+    from learch.terrain.features import compute_features
 
+    if coded is None:
+        return [
+            FeatureMap.from_world(w, space, config.cell_size, slope_scale=config.slope_scale)
+            for w in worlds
+        ]
     return [
-        FeatureMap.from_world(w, space, config.cell_size, slope_scale=config.slope_scale)
+        FeatureMap(
+            w.world_id,
+            compute_features(coded[w.world_id], space),
+            config.cell_size,
+            w.origin,
+            config.slope_scale,
+        )
         for w in worlds
     ]
+
+
+class CodedCost:
+    """A cost model seen through annotations made beforehand (sensed ones, say):
+    ``world_cost(world)`` prices ``coded[world.world_id]`` with the model, which is all
+    :func:`learch.evaluation.evaluate.evaluate_model` asks of a cost function.
+
+    Parameters
+    ----------
+    model : learch.learning.costmodel.CostModel
+    coded : mapping
+        World id to its :class:`learch.terrain.annotate.Annotations` (the model's cell size and
+        slope coding).
+    """
+
+    def __init__(self, model: Any, coded: Mapping):
+        self.model, self.coded = model, coded
+        self.cell_size = model.cell_size
+
+    def world_cost(self, world: Any) -> Any:
+        """The ``(R, C)`` cost map of ``world``'s annotations in ``coded``."""
+        try:
+            annotations = self.coded[world.world_id]
+        except KeyError:
+            raise InputError(f"no coded annotations for world {world.world_id!r}") from None
+        return self.model.annotations_cost(annotations)
 
 
 def train_model(
@@ -219,6 +260,7 @@ def run_experiment(
     progress: Progress | None = None,
     clock: StageClock | None = None,
     drive_factory: Callable[[Sequence], Any] | None = None,
+    annotator: Callable[[Any], Any] | None = None,
 ) -> ExperimentResult:
     """Make the worlds and demonstrations, train every model (LEARCH's, then MaxEnt's), make the
     baselines, evaluate all.
@@ -236,6 +278,12 @@ def run_experiment(
     drive_factory : callable, optional
         ``drive_factory(train_worlds)`` gives the drive function of physics feedback
         (``sim.feedback.physics_drive``); needed when ``config.feedback`` has ``on``.
+    annotator : callable, optional
+        ``annotator(world)`` gives the world's :class:`learch.terrain.annotate.Annotations` on
+        ``config.cell_size`` and ``config.slope_scale`` (``sim.lidar.sensed_annotations``: an
+        aerial survey, coded); needed when ``config.features_from`` is ``sensed``. Every
+        training and held-out world is coded once, in the ``worlds`` stage, and models are
+        trained and evaluated on those codes.
 
     Returns
     -------
@@ -245,8 +293,13 @@ def run_experiment(
     clock = clock or StageClock()
     if "on" in config.feedback and drive_factory is None:
         raise InputError("physics feedback needs a drive function (it drives in MuJoCo)")
+    if config.features_from == "sensed" and annotator is None:
+        raise InputError("sensed features need a sensing function (a LiDAR survey in MuJoCo)")
     config.truth_model()  # a bad calibration file is refused before any work
     train_worlds, test_worlds = make_worlds(config, "train"), make_worlds(config, "test")
+    coded = None
+    if config.features_from == "sensed":
+        coded = {w.world_id: annotator(w) for w in progress([*train_worlds, *test_worlds], "sense")}
     clock.lap("worlds")
     train_demos = make_demos(config, "train", train_worlds)
     test_demos = make_demos(config, "test", test_worlds)
@@ -257,7 +310,7 @@ def run_experiment(
     drive = drive_factory(train_worlds) if "on" in config.feedback else None
     for name, space, rule, feedback in progress(config.models(), "train"):
         if space not in maps:
-            maps[space] = feature_maps(config, train_worlds, space)
+            maps[space] = feature_maps(config, train_worlds, space, coded)
         folder = None if models_folder is None else Path(models_folder) / name
         started = time.perf_counter()
         models[name] = train_model(
@@ -267,7 +320,7 @@ def run_experiment(
         log.info("%s: %d iterations in %.1f s", name, len(models[name].history), seconds[name])
     for name, space in progress(config.maxent_models(), "train maxent"):
         if space not in maps:
-            maps[space] = feature_maps(config, train_worlds, space)
+            maps[space] = feature_maps(config, train_worlds, space, coded)
         folder = None if models_folder is None else Path(models_folder) / name
         started = time.perf_counter()
         models[name] = train_maxent_model(config, space, maps[space], train_demos, folder)
@@ -276,7 +329,8 @@ def run_experiment(
     baselines = make_baselines(config, train_worlds, train_demos)
     clock.lap("train")
 
-    evaluations = evaluate_all(config, {**models, **baselines}, test_worlds, test_demos, progress)
+    scored = models if coded is None else {n: CodedCost(m, coded) for n, m in models.items()}
+    evaluations = evaluate_all(config, {**scored, **baselines}, test_worlds, test_demos, progress)
     clock.lap("evaluate")
     return ExperimentResult(
         config,

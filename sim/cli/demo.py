@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from learch.names import REGRESSORS, SLOPE_SCALES, TRUTHS, WORLD_KINDS
+from learch.names import FEATURE_SOURCES, REGRESSORS, SLOPE_SCALES, TRUTHS, WORLD_KINDS
 from sim.cli._checks import progress
 from sim.cli._options import add_config_options, config_from_args
 from sim.cli._outputs import add_output_options, staged_run_folder
@@ -49,6 +49,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "regressor": REGRESSORS,
             "truth": TRUTHS,
             "slope_scale": SLOPE_SCALES,
+            "features_from": FEATURE_SOURCES,
         },
     )
     p.set_defaults(func=run)

@@ -67,6 +67,23 @@ def test_same_seed_gives_identical_metrics_apart_from_timings(runs):
     assert a == b  # floats survive JSON exactly, so the files agree byte for byte but timings
 
 
+def test_demo_learns_and_drives_on_sensed_features(runs, tmp_path):
+    root, _ = runs
+    done = _demo(tmp_path / "sensed", "--features-from", "sensed")
+    assert done.returncode == 0, done.stderr[-3000:]
+    sensed = json.loads((tmp_path / "sensed" / "metrics.json").read_text())
+    annotated = json.loads((root / "a" / "metrics.json").read_text())
+    assert sensed["config"]["features_from"] == "sensed"
+    assert annotated["config"]["features_from"] == "annotated"
+    # the same worlds, demonstrations and truth: the baselines agree, the models do not
+    assert sensed["learning"]["true-cost"] == annotated["learning"]["true-cost"]
+    assert sensed["rollouts"]["expert"] == annotated["rollouts"]["expert"]
+    assert sensed["training"]["geometric"] != annotated["training"]["geometric"]
+    for planner in sensed["traversal"].values():
+        assert sum(planner["verdicts"].values()) == 2
+    assert "sensed" in (tmp_path / "sensed" / "report.md").read_text()
+
+
 def test_existing_run_folder_is_refused_without_force(runs):
     root, _ = runs
     before = (root / "a" / "metrics.json").read_bytes()
@@ -80,6 +97,8 @@ def test_bad_settings_are_one_line_errors_before_any_work(tmp_path):
         (["--train-demos", "0"], "train_demos"),
         (["--features", "hybrid,colour"], "features"),
         (["--kind", "moon"], "kind"),
+        (["--features-from", "radar"], "features-from"),
+        (["--features-from", "sensed", "--baselines", "shortest,hybrid-supervised"], "supervised"),
     ):
         done = _demo(tmp_path / "run", *flags)
         lines = [line for line in done.stderr.splitlines() if line.strip()]

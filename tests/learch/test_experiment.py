@@ -295,3 +295,57 @@ def test_maxent_models_train_beside_learch_and_are_scored_alike(tmp_path):
     assert only.models() == [] and [m[0] for m in only.maxent_models()] == ["hybrid-maxent"]
     with pytest.raises(InputError, match="methods"):
         ExperimentConfig(**{**TINY, "methods": ("bayes",)})
+
+
+def _annotator(config, change=None):
+    """An ``annotator`` for sensed features that codes from the truth, optionally changed."""
+    from learch.terrain.annotate import annotate
+
+    calls = []
+
+    def code(world):
+        calls.append(world.world_id)
+        annotations = annotate(world, config.cell_size, slope_scale=config.slope_scale)
+        return annotations if change is None else change(annotations)
+
+    code.calls = calls
+    return code
+
+
+def test_sensed_features_from_a_truthful_sensor_equal_the_annotated_run(tiny, result):
+    import dataclasses
+
+    sensed = dataclasses.replace(tiny, features_from="sensed")
+    code = _annotator(sensed)
+    again = run_experiment(sensed, annotator=code)
+    worlds = [w.world_id for w in (*result.train_worlds, *result.test_worlds)]
+    assert code.calls == worlds  # every world coded once, training worlds first
+    assert again.learning() == result.learning()
+    assert again.training() == result.training()
+    for wid, cost in result.evaluations["hybrid"].cost_maps.items():
+        assert np.array_equal(cost, again.evaluations["hybrid"].cost_maps[wid])
+
+
+def test_sensed_features_are_what_the_models_learn_and_are_scored_on(tiny, result):
+    import dataclasses
+
+    def no_vegetation(annotations):
+        return dataclasses.replace(annotations, vegetation=np.zeros_like(annotations.vegetation))
+
+    sensed = dataclasses.replace(tiny, features_from="sensed")
+    blind = run_experiment(sensed, annotator=_annotator(sensed, no_vegetation))
+    assert blind.training() != result.training()
+    # the baselines do not read features: the same either way
+    assert blind.learning()[TRUE_COST] == result.learning()[TRUE_COST]
+    assert blind.learning()[SHORTEST] == result.learning()[SHORTEST]
+
+
+def test_sensed_features_need_a_sensor_and_no_supervised_baseline(tiny):
+    import dataclasses
+
+    with pytest.raises(InputError, match="sensed features need a sensing function"):
+        run_experiment(dataclasses.replace(tiny, features_from="sensed"))
+    with pytest.raises(InputError, match="supervised baselines fit annotated features"):
+        ExperimentConfig(**TINY, features_from="sensed", baselines=("hybrid-supervised",))
+    with pytest.raises(InputError, match="features_from must be one of"):
+        ExperimentConfig(**TINY, features_from="lidar")
