@@ -5,8 +5,12 @@ from __future__ import annotations
 import numpy as np
 
 
-def as_float_array(value: object, name: str, last: int | None = None) -> np.ndarray:
+def as_float_array(
+    value: object, name: str, last: int | None = None, finite: bool = True
+) -> np.ndarray:
     """``value`` as a float64 array, checked for a last axis of length ``last`` and for NaN/inf.
+
+    ``finite=False`` skips the NaN/inf check, for callers whose compiled kernel flags it.
 
     Raises
     ------
@@ -19,6 +23,8 @@ def as_float_array(value: object, name: str, last: int | None = None) -> np.ndar
         raise ValueError(f"{name} must be a float array, got {type(value).__name__}") from err
     if last is not None and (array.ndim == 0 or array.shape[-1] != last):
         raise ValueError(f"{name} must have shape (..., {last}), got shape {array.shape}")
+    if not finite:
+        return array
     # One cheap reduction finds NaN/inf; only then look closer (a finite sum can overflow).
     total = np.add.reduce(array, axis=None) if array.size else 0.0
     if not np.isfinite(total) and not np.isfinite(array).all():

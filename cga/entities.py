@@ -6,18 +6,60 @@ Every entity is returned in its IPNS (inner product null space) form: X lies on 
 their scale and sign follow the order of the points. :func:`sphere_params` and
 :func:`plane_params` accept any scale.
 
+:func:`up` and :func:`sphere_through` run one compiled kernel each (:mod:`cga._kernels`: the
+embedding, and embedding, 4-point outer product and dual fused per item) and return their
+vectors *component-major*: the ``(..., 32)`` result is a strided view of a ``(32, ...)``
+buffer whose 27 non-vector rows are left to ``np.zeros`` (mapped lazily for large batches) and
+never written. Values are exactly those of the unfused path; only the memory layout differs
+(``np.ascontiguousarray`` gives the item-major copy).
+
 Coordinates used below: a vector's e∞ and e0 coefficients are ``s∞ = (s4 + s5) / 2`` and
 ``s0 = s5 - s4``, since e4 = e∞/2 - e0 and e5 = e∞/2 + e0.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from cga import graded
+from cga import _kernels, graded
 from cga._checks import as_float_array, as_multivector
 
 _EINF = np.array([0.0, 0.0, 0.0, 1.0, 1.0])
+
+
+def _vector_rows(shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """A zero ``(*shape, 32)`` multivector array stored component-major, and its vector rows.
+
+    The coefficients live in a ``(32, M)`` buffer (``M = prod(shape)``), so a vector's five
+    rows are one contiguous block and the 27 other rows are never written: for large batches
+    ``np.zeros`` maps them lazily and they cost no work until they are read. Returns the
+    ``(*shape, 32)`` view (strided, not C-contiguous) and the ``(M, 5)`` view of e1..e5 that a
+    kernel fills.
+    """
+    buf = np.zeros((32, math.prod(shape)))
+    return np.moveaxis(buf.reshape(32, *shape), 0, -1), buf[1:6].T
+
+
+def _shaped_points(names_values: tuple[tuple[str, object], ...]) -> list[np.ndarray]:
+    """The ``(..., 3)`` float64 arrays of the named points, shapes checked in order.
+
+    Finiteness is left to the kernel's flag (:func:`_check_finite`); on a bad shape every
+    argument is checked in order, so the first bad one is named as the full check would.
+    """
+    try:
+        return [as_float_array(v, name, last=3, finite=False) for name, v in names_values]
+    except ValueError:
+        for name, v in names_values:
+            as_float_array(v, name, last=3)
+        raise
+
+
+def _check_finite(names: tuple[str, ...], arrays: list[np.ndarray]) -> None:
+    """Name the first of ``arrays`` holding NaN or inf (after a kernel flagged a problem)."""
+    for name, array in zip(names, arrays, strict=True):
+        as_float_array(array, name, last=3)
 
 
 def up(x: np.ndarray) -> np.ndarray:
@@ -31,7 +73,7 @@ def up(x: np.ndarray) -> np.ndarray:
     Returns
     -------
     (..., 32) float64
-        Null vectors (x_c² = 0, x_c · e∞ = -1).
+        Null vectors (x_c² = 0, x_c · e∞ = -1), a component-major view (see above).
 
     Examples
     --------
@@ -40,9 +82,10 @@ def up(x: np.ndarray) -> np.ndarray:
     >>> X[1:6].tolist()  # e1, e2, e3, e4, e5
     [1.0, 2.0, 2.0, 4.0, 5.0]
     """
-    points = as_float_array(x, "x", last=3)
-    out = np.zeros((*points.shape[:-1], 32))
-    out[..., 1:6] = graded.embed(points)
+    (points,) = _shaped_points((("x", x),))
+    out, rows = _vector_rows(points.shape[:-1])
+    if not _kernels.embed(points.reshape(-1, 3), rows):
+        _check_finite(("x",), [points])
     return out
 
 
@@ -149,7 +192,8 @@ def sphere_through(p1: np.ndarray, p2: np.ndarray, p3: np.ndarray, p4: np.ndarra
     Returns
     -------
     (..., 32) float64
-        A vector; scale and sign follow the order of the points.
+        A vector, a component-major view (see above); scale and sign follow the order of the
+        points.
 
     Examples
     --------
@@ -159,8 +203,14 @@ def sphere_through(p1: np.ndarray, p2: np.ndarray, p3: np.ndarray, p4: np.ndarra
     >>> (np.round(center, 12) + 0.0).tolist(), float(np.round(radius, 12))
     ([0.0, 0.0, 0.0], 1.0)
     """
-    xs = _points((("p1", p1), ("p2", p2), ("p3", p3), ("p4", p4)))
-    return graded.to_multivector(graded.dual_compact(graded.wedge(*xs), 4), 1)
+    names = ("p1", "p2", "p3", "p4")
+    points = _shaped_points(tuple(zip(names, (p1, p2, p3, p4), strict=True)))
+    shape = np.broadcast_shapes(*(p.shape[:-1] for p in points))
+    flat = [np.broadcast_to(p, (*shape, 3)).reshape(-1, 3) for p in points]
+    out, rows = _vector_rows(shape)
+    if not _kernels.sphere_through(*flat, rows):
+        _check_finite(names, points)
+    return out
 
 
 def plane_through(p1: np.ndarray, p2: np.ndarray, p3: np.ndarray) -> np.ndarray:
