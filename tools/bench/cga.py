@@ -13,13 +13,22 @@ Workloads, at N = 1e3, 1e5 and 1e6 items (``--quick``: 1e3 and 1e4):
 - **embedding**: x -> x + ½|x|² e∞ + e0. cga: ``cga.graded.embed`` (``(N, 3)`` -> ``(N, 5)``);
   kingdon: its expression ``x + 0.5 * (x | x) * einf + e0`` on vector arrays, and the
   hand-written alternative ``alg.vector([x1, x2, x3, q - ½, q + ½])``; the faster counts.
+- **cga.up** (``(N, 3)`` -> ``(N, 32)``, input checked for NaN/inf) against the same kingdon
+  embeddings (kingdon's result is its vector of 5 coefficient arrays).
+- **cga.sphere_through** of four ``(N, 3)`` point sets (``(N, 32)`` out). kingdon: the
+  hand-written embedding of each set's component columns, then ``(x1 ^ x2 ^ x3 ^ x4).dual()``
+  (kingdon's polarity, x I⁻¹, equals ``cga.dual``); on views of the same ``(N, 3)`` arrays as
+  the like-for-like layout. clifford: its embedding, ``omt`` chain and the product with I⁻¹.
 - **fit**: 1e5 cells x 16 points, ``cga.fit_sphere`` and ``cga.fit_plane`` (``--quick``: 1e4).
   kingdon has no fitting routine. clifford's ``tools.g3c.object_fitting.val_fit_sphere`` (its
   ``fit_sphere`` wrapper does not compile under numba 0.68) runs one cell at a time on 200
   cells; the JSON records its throughput and its largest relative difference from ours
   (centre and radius) on 20 cells.
 
-The full-multivector ``cga.gp`` and ``cga.up`` (``(N, 32)`` out) are timed too. After the main
+cga's kernels are compiled by numba on first use (``cache=True``: later processes load them from
+disk); every workload is called once before timing. No library runs more than one thread.
+
+The exact dense ``cga.gp`` (``(N, 32)`` out) is timed too, at N <= 1e5. After the main
 pass, the cga and kingdon workloads run again with glibc told to serve large arrays from its
 reused heap (``mallopt``), which removes the page faults of fresh >32 MiB results (see
 ``heap_for_large_arrays``); those rows are marked ``[heap]``.
@@ -201,7 +210,43 @@ def bench_products(
         lambda i: cx[i] + e0_c + 0.5 * gmt(gmt(cx[i], cx[i]), einf_c),
         kingdon_up_by_hand_on_views,
     )
-    # The full-multivector public API, for reference (exact dense products, (N, 32) out).
+    # The full-multivector public API: (N, 32) out, inputs checked for NaN/inf.
+    row(
+        "cga.up",
+        lambda: cga.up(pts[0]),
+        [kingdon_up_expression, kingdon_up_by_hand],
+        lambda i: cx[i] + e0_c + 0.5 * gmt(gmt(cx[i], cx[i]), einf_c),
+        kingdon_up_by_hand_on_views,
+    )
+    columns = [[np.ascontiguousarray(p[:, j]) for j in range(3)] for p in pts]
+
+    def kingdon_points(cols):
+        q = 0.5 * (cols[0] ** 2 + cols[1] ** 2 + cols[2] ** 2)
+        return alg.vector([cols[0], cols[1], cols[2], q - 0.5, q + 0.5])
+
+    def kingdon_sphere_through():
+        x = [kingdon_points(c) for c in columns]
+        return (x[0] ^ x[1] ^ x[2] ^ x[3]).dual()  # polarity: x I^-1, as cga.dual
+
+    def kingdon_sphere_through_on_views():
+        x = [kingdon_points([p[:, j] for j in range(3)]) for p in pts]
+        return (x[0] ^ x[1] ^ x[2] ^ x[3]).dual()
+
+    cps = [[np.concatenate([[0.0], q, np.zeros(28)]) for q in p[:m]] for p in pts]
+    pseudo_inv = -np.eye(32)[31]  # I^-1 = -I
+
+    def clifford_sphere_through(i):
+        xs = [c[i] + e0_c + 0.5 * gmt(gmt(c[i], c[i]), einf_c) for c in cps]
+        return gmt(omt(omt(omt(xs[0], xs[1]), xs[2]), xs[3]), pseudo_inv)
+
+    row(
+        "cga.sphere_through",
+        lambda: cga.sphere_through(pts[0], pts[1], pts[2], pts[3]),
+        [kingdon_sphere_through],
+        clifford_sphere_through,
+        kingdon_sphere_through_on_views,
+    )
+    # The exact dense product, for reference (1024 terms, (N, 32) out).
     if n <= 100_000 and with_clifford:
         row(
             "cga.gp full 32-blade",
@@ -209,7 +254,6 @@ def bench_products(
             None,
             lambda i: gmt(cfull[0][i], cfull[1][i]),
         )
-    row("cga.up full 32-blade", lambda: cga.up(pts[0]))
     return rows
 
 
