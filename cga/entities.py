@@ -39,7 +39,7 @@ def _vector_rows(shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
     kernel fills.
     """
     buf = np.zeros((32, math.prod(shape)))
-    return np.moveaxis(buf.reshape(32, *shape), 0, -1), buf[1:6].T
+    return buf.T.reshape(*shape, 32), buf[1:6].T  # splitting the item axis: a view
 
 
 def _shaped_points(names_values: tuple[tuple[str, object], ...]) -> list[np.ndarray]:

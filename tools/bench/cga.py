@@ -28,7 +28,9 @@ Workloads, at N = 1e3, 1e5 and 1e6 items (``--quick``: 1e3 and 1e4):
 cga's kernels are compiled by numba on first use (``cache=True``: later processes load them from
 disk); every workload is called once before timing. No library runs more than one thread.
 
-The exact dense ``cga.gp`` (``(N, 32)`` out) is timed too, at N <= 1e5. After the main
+The exact dense ``cga.gp`` (``(N, 32)`` out) is timed too, at N <= 1e5; and, at the larger
+sizes, how much of ``graded.embed`` and ``cga.up`` is their kernel and how much the fresh memory
+they return (``fresh_memory_breakdown`` in the JSON). After the main
 pass, the cga and kingdon workloads run again with glibc told to serve large arrays from its
 reused heap (``mallopt``), which removes the page faults of fresh >32 MiB results (see
 ``heap_for_large_arrays``); those rows are marked ``[heap]``.
@@ -257,6 +259,28 @@ def bench_products(
     return rows
 
 
+def bench_fresh_memory(n: int, rng: np.random.Generator) -> dict:
+    """Where the time of ``graded.embed`` and ``cga.up`` goes at ``n`` points: the public call,
+    its kernel alone writing into an output that was already touched, and (for ``up``) the
+    ``np.zeros`` of its component-major buffer alone. Seconds, best of interleaved rounds."""
+    from cga import _kernels
+
+    pts = rng.uniform(-10, 10, (n, 3))
+    touched = np.ones((n, 5))
+    rows = np.ones((32, n))[1:6].T
+    names = ("embed", "embed kernel, touched output", "up", "up kernel, touched rows", "zeros")
+    times = best_times(
+        [
+            lambda: graded.embed(pts),
+            lambda: _kernels.embed(pts, touched),
+            lambda: cga.up(pts),
+            lambda: _kernels.embed(pts, rows),
+            lambda: np.zeros((32, n)),
+        ]
+    )
+    return {"n": n, **{f"{k}_s": t for k, t in zip(names, times, strict=True)}}
+
+
 def bench_fits(cells: int, rng: np.random.Generator) -> list[dict]:
     pts = rng.normal(0, 1, (cells, 16, 3))
     rows = []
@@ -305,6 +329,7 @@ def main() -> None:
     for n in sizes:
         rows += bench_products(n, rng, kg, cl)
     rows += bench_fits(cells, rng)
+    fresh = [bench_fresh_memory(n, rng) for n in sizes[1:]]
     heap = heap_for_large_arrays()
     heap_rows = []
     if heap:
@@ -313,6 +338,11 @@ def main() -> None:
     for r in heap_rows:
         r["workload"] += " [heap]"
     report(rows + heap_rows)
+    for f in fresh:
+        print(
+            f"N={f['n']:>8} "
+            + "  ".join(f"{k[:-2]} {v * 1e3:.2f} ms" for k, v in f.items() if k != "n")
+        )
     write_json(
         args.out,
         {
@@ -327,6 +357,7 @@ def main() -> None:
             "threads": 1,
             "results": rows,
             "results_heap_allocations": heap_rows,
+            "fresh_memory_breakdown": fresh,
         },
     )
     print(f"wrote {args.out}")
