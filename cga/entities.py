@@ -9,9 +9,9 @@ their scale and sign follow the order of the points. :func:`sphere_params` and
 :func:`up` and :func:`sphere_through` run one compiled kernel each (:mod:`cga._kernels`: the
 embedding, and embedding, 4-point outer product and dual fused per item) and return their
 vectors *component-major*: the ``(..., 32)`` result is a strided view of a ``(32, ...)``
-buffer whose 27 non-vector rows are left to ``np.zeros`` (mapped lazily for large batches) and
-never written. Values are exactly those of the unfused path; only the memory layout differs
-(``np.ascontiguousarray`` gives the item-major copy).
+buffer whose 27 non-vector rows are left to ``np.zeros`` and never written (fresh pages from
+the OS, for large batches, cost nothing until read). Values are exactly those of the unfused
+path; only the memory layout differs (``np.ascontiguousarray`` gives the item-major copy).
 
 Coordinates used below: a vector's e∞ and e0 coefficients are ``s∞ = (s4 + s5) / 2`` and
 ``s0 = s5 - s4``, since e4 = e∞/2 - e0 and e5 = e∞/2 + e0.
@@ -33,8 +33,8 @@ def _vector_rows(shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
     """A zero ``(*shape, 32)`` multivector array stored component-major, and its vector rows.
 
     The coefficients live in a ``(32, M)`` buffer (``M = prod(shape)``), so a vector's five
-    rows are one contiguous block and the 27 other rows are never written: for large batches
-    ``np.zeros`` maps them lazily and they cost no work until they are read. Returns the
+    rows are one contiguous block and the 27 other rows are never written (fresh pages from
+    ``np.zeros``, for large batches, cost nothing until they are read). Returns the
     ``(*shape, 32)`` view (strided, not C-contiguous) and the ``(M, 5)`` view of e1..e5 that a
     kernel fills.
     """
