@@ -108,6 +108,11 @@ def test_edge_layouts_and_dtypes():
     y = single.T.astype(np.float64)
     np.testing.assert_array_equal(s, run_program(_codegen.INNER, v[0].T, y)[0])
     np.testing.assert_array_equal(B, run_program(_codegen.WEDGE[1], v[0].T, y).T)
+    w = rng.standard_normal((4, 9, 5))
+    np.testing.assert_array_equal(  # strided, float32 and broadcast vectors
+        graded.wedge(v[0], single, v[2], w[0, :1]),
+        reference_wedge([v[0].T, y, v[2].T, np.broadcast_to(w[0, :1], (9, 5)).T]).T,
+    )
     p = rng.standard_normal((4, 2, 3, 3))
     np.testing.assert_array_equal(  # broadcast (read-only, stride-0) inputs
         cga.sphere_through(p[0], p[1, :1], p[2, 0], [0.5, 0.0, 1.0]).reshape(-1, 32),
