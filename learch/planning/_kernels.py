@@ -2,20 +2,25 @@
 
 Private to :mod:`learch.planning.planner`, which validates every input before calling in here.
 
-Layout: the cost grid is a C-contiguous ``(R, C)`` float64 array seen as ``R * C`` nodes, node
-``i = r * C + c``. A cell is passable when its cost is finite and > 0 (NaN fails that test too).
-Per query the kernels use, for ``N = R * C`` nodes:
+Layout: the search runs on the cost grid framed by a border of impassable cells, an
+``(R + 2, C + 2)`` grid seen as ``(R + 2) * (C + 2)`` nodes, node ``p = (r + 1) * (C + 2) + c + 1``
+for the cell ``(r, c)``. The frame lets a step go to ``p + offset`` without a bounds check, and
+:func:`framed_cost` writes every impassable cell (not finite or ``<= 0``; NaN fails that test
+too) as ``inf``, so one comparison ``new cost < dist`` rejects the frame, impassable cells and
+settled cells at once. Per query the kernels use, for ``N = (R + 2) * (C + 2)`` nodes:
 
-- ``dist`` float64 (N): the best known cost from the start;
+- ``node`` float64 (N, 2): column 0 the (augmented) cost, ``inf`` where impassable, column 1
+  the best known cost from the start (side by side, so one cache line serves both);
 - ``pos`` int32 (N): the node's slot in the heap, ``-1`` never reached, ``-2`` settled;
 - ``came`` int8 (N): the direction (0-7) of the step that reached the node;
 - ``heap_key`` float64 (N) and ``heap_node`` int32 (N): the 4-ary min-heap of the open set.
 
-That is 25 bytes per cell (about 100 MiB at 2048 x 2048); the heap arrays are only touched as far
-as the open set grows. Every kernel is ``nogil``, so threads of
-:func:`learch.planning.planner.plan_many`
-plan queries on both cores at once, and ``cache=True`` keeps the machine code on disk so a second
-process does not compile again.
+That is 33 bytes per node (about 132 MiB at 2048 x 2048); the heap arrays are only touched as
+far as the open set grows. The heap pops in exactly the order of the unframed kernel of earlier
+versions (same keys, same sift rules), so the paths, ties included, are the same. Every kernel
+is ``nogil``, so threads of :func:`learch.planning.planner.plan_many` plan queries on both cores
+at once, and ``cache=True`` keeps the machine code on disk so a second process does not compile
+again.
 """
 
 from __future__ import annotations
@@ -33,30 +38,49 @@ STATUS_NO_PATH = 1
 
 
 @njit(cache=True, nogil=True)
-def min_passable(cost, loss, has_loss, margin, eps):
-    """Smallest (augmented) cost of a passable cell, ``inf`` when there is none."""
-    flat = cost.ravel()
-    flat_loss = loss.ravel()
-    best = np.inf
-    for i in range(flat.size):
-        v = flat[i]
-        if v > 0.0 and v < np.inf:
-            if has_loss:
-                v = max(v - margin * flat_loss[i], eps)
-            if v < best:
-                best = v
-    return best
+def framed_cost(cost, loss, has_loss, margin, eps, out):
+    """Write the (augmented) cost inside a frame of impassable cells into ``out``.
 
+    Parameters
+    ----------
+    cost : (R, C) float64
+    loss : (R, C) float64, read only when ``has_loss``
+    has_loss : bool
+    margin, eps : float
+        Passable cells get ``max(cost - margin * loss, eps)`` when ``has_loss``.
+    out : ((R + 2) * (C + 2), 2) float64
+        Column 0 is filled with the framed grid, ``inf`` on the frame and on impassable cells;
+        column 1 is left as it is.
 
-@njit(cache=True, nogil=True)
-def all_passable(cost: np.ndarray) -> bool:
-    """Whether every cell is passable (then no diagonal step can pass an impassable cell)."""
-    flat = cost.ravel()
-    for i in range(flat.size):
-        v = flat[i]
-        if not (v > 0.0 and v < np.inf):
-            return False
-    return True
+    Returns
+    -------
+    lowest : float
+        The smallest passable (augmented) cost, ``inf`` when no cell is passable.
+    all_passable : bool
+        Whether every cell is passable (then no diagonal step can pass an impassable cell).
+    """
+    rows, cols = cost.shape
+    width = cols + 2
+    out[:width, 0] = np.inf
+    out[(rows + 1) * width :, 0] = np.inf
+    lowest = np.inf
+    every = True
+    for r in range(rows):
+        base = (r + 1) * width
+        out[base, 0] = np.inf
+        out[base + width - 1, 0] = np.inf
+        for c in range(cols):
+            v = cost[r, c]
+            if v > 0.0 and v < np.inf:
+                if has_loss:
+                    v = max(v - margin * loss[r, c], eps)
+                if v < lowest:
+                    lowest = v
+            else:
+                v = np.inf
+                every = False
+            out[base + 1 + c, 0] = v
+    return lowest, every
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -105,26 +129,33 @@ def _sift_down(heap_key, heap_node, pos, size, key, node):
 
 @njit(cache=True, nogil=True)
 def _search(
-    cost, loss, has_loss, margin, eps, cut_corners, start, goal, cell_size, h_weight,
-    dist, pos, came, hk, hn,
+    node, width, cut_corners, start, goal, cell_size, h_weight, pos, came, hk, hn,
 ):  # fmt: skip
-    """One Dijkstra (``h_weight == 0``) or A* query; returns the goal's cost (inf: no path).
+    """One Dijkstra (``h_weight == 0``) or A* query on the framed grid; the goal's cost (inf: none).
 
-    Without ``cut_corners`` a diagonal step is taken only when both cells beside it (the two
-    straight neighbours it passes between) are passable.
+    ``start`` and ``goal`` are framed node indices. Without ``cut_corners`` a diagonal step is
+    taken only when both cells beside it (the two straight neighbours it passes between) are
+    passable.
+
+    A settled node is not skipped by a test of its own: its cost is already at most any new
+    one (Dijkstra, and A* with a consistent heuristic), so ``new < dist`` rejects it. Should
+    rounding ever make a settled node's cost drop, it goes back into the heap and is expanded
+    again, which keeps the result exact.
     """
-    rows, cols = cost.shape
-    flat_cost = cost.ravel()
-    flat_loss = loss.ravel()
-    dist[:] = np.inf
-    pos[:] = -1
+    offset = np.empty(8, dtype=np.int64)
     step_len = np.empty(8, dtype=np.float64)
     for k in range(8):
+        offset[k] = DROW[k] * width + DCOL[k]
         diag = DROW[k] != 0 and DCOL[k] != 0
         step_len[k] = 0.5 * cell_size * (SQRT2 if diag else 1.0)
-    goal_r = goal // cols
-    goal_c = goal - goal_r * cols
-    dist[start] = 0.0
+    goal_r = goal // width
+    goal_c = goal - goal_r * width
+    # Row of a node by a float multiply and one correction: no integer division per pop.
+    inv_width = 1.0 / width
+    use_h = h_weight > 0.0
+    node[:, 1] = np.inf
+    pos[:] = -1
+    node[start, 1] = 0.0
     size = 1
     hk[0] = 0.0
     hn[0] = start
@@ -136,43 +167,37 @@ def _search(
             _sift_down(hk, hn, pos, size, hk[size], hn[size])
         pos[u] = -2
         if u == goal:
-            return dist[u]
-        du = dist[u]
-        cu = flat_cost[u]
-        if has_loss:
-            cu = max(cu - margin * flat_loss[u], eps)
-        ur = u // cols
-        uc = u - ur * cols
+            return node[u, 1]
+        du = node[u, 1]
+        cu = node[u, 0]
+        ur = np.int64(u * inv_width)
+        if ur * width > u:
+            ur -= 1
+        elif (ur + 1) * width <= u:
+            ur += 1
+        uc = u - ur * width
         for k in range(8):
-            vr = ur + DROW[k]
-            vc = uc + DCOL[k]
-            if vr < 0 or vr >= rows or vc < 0 or vc >= cols:
+            v = u + offset[k]
+            cv = node[v, 0]
+            if (
+                not cut_corners
+                and DROW[k] != 0
+                and DCOL[k] != 0
+                and (node[u + DCOL[k], 0] == np.inf or node[u + DROW[k] * width, 0] == np.inf)
+            ):
                 continue
-            v = vr * cols + vc
-            pv = pos[v]
-            if pv == -2:
-                continue
-            cv = flat_cost[v]
-            if not (cv > 0.0 and cv < np.inf):
-                continue
-            if not cut_corners and DROW[k] != 0 and DCOL[k] != 0:
-                side_a = flat_cost[vr * cols + uc]
-                side_b = flat_cost[ur * cols + vc]
-                if not (side_a > 0.0 and side_a < np.inf and side_b > 0.0 and side_b < np.inf):
-                    continue
-            if has_loss:
-                cv = max(cv - margin * flat_loss[v], eps)
             nd = du + step_len[k] * (cu + cv)
-            if nd < dist[v]:
-                dist[v] = nd
+            if nd < node[v, 1]:
+                pv = pos[v]
+                node[v, 1] = nd
                 came[v] = k
                 key = nd
-                if h_weight > 0.0:
-                    dr = abs(vr - goal_r)
-                    dc = abs(vc - goal_c)
+                if use_h:
+                    dr = abs(ur + DROW[k] - goal_r)
+                    dc = abs(uc + DCOL[k] - goal_c)
                     lo = min(dr, dc)
                     key = nd + h_weight * ((max(dr, dc) - lo) + SQRT2 * lo)
-                if pv == -1:
+                if pv < 0:
                     size += 1
                     _sift_up(hk, hn, pos, size - 1, key, v)
                 else:
@@ -209,52 +234,52 @@ def plan_batch(
     nodes : (M,) int64 flat node indices of every path, start to goal, concatenated
     offsets : (N + 1,) int64, path q is ``nodes[offsets[q]:offsets[q + 1]]``
     """
-    n_nodes = cost.size
-    cols = cost.shape[1]
+    rows, cols = cost.shape
+    width = cols + 2
+    n_nodes = (rows + 2) * width
     nq = starts.size
-    dist = np.empty(n_nodes, dtype=np.float64)
+    node = np.empty((n_nodes, 2), dtype=np.float64)
     pos = np.empty(n_nodes, dtype=np.int32)
     came = np.zeros(n_nodes, dtype=np.int8)
     hk = np.empty(n_nodes, dtype=np.float64)
     hn = np.empty(n_nodes, dtype=np.int32)
+    offset = DROW * width + DCOL
     totals = np.full(nq, np.inf)
     status = np.zeros(nq, dtype=np.int8)
     offsets = np.zeros(nq + 1, dtype=np.int64)
-    nodes = np.empty(max(64, 4 * (cost.shape[0] + cols)), dtype=np.int64)
+    nodes = np.empty(max(64, 4 * (rows + cols)), dtype=np.int64)
     used = 0
     h_w = 0.0
-    # Where nothing is impassable the corner rule never bites: skip its checks.
-    cut_corners = cut_corners or all_passable(cost)
+    every = False
     for q in range(nq):
         li = q if loss_per_query else 0
-        if heuristic and (q == 0 or loss_per_query):
-            lowest = min_passable(cost, loss[li], has_loss, margin, eps)
-            h_w = lowest * cell_size if lowest < np.inf else 0.0
-        total = _search(
-            cost, loss[li], has_loss, margin, eps, cut_corners, starts[q], goals[q], cell_size, h_w,
-            dist, pos, came, hk, hn,
-        )  # fmt: skip
+        if q == 0 or loss_per_query:
+            lowest, every = framed_cost(cost, loss[li], has_loss, margin, eps, node)
+            h_w = lowest * cell_size if heuristic and lowest < np.inf else 0.0
+        # Where nothing is impassable the corner rule never bites: skip its checks.
+        s = (starts[q] // cols + 1) * width + starts[q] % cols + 1
+        g = (goals[q] // cols + 1) * width + goals[q] % cols + 1
+        total = _search(node, width, cut_corners or every, s, g, cell_size, h_w, pos, came, hk, hn)
         if total == np.inf:
             status[q] = STATUS_NO_PATH
             offsets[q + 1] = used
             continue
         totals[q] = total
         length = 1
-        v = goals[q]
-        while v != starts[q]:
-            k = came[v]
-            v -= DROW[k] * cols + DCOL[k]
+        v = g
+        while v != s:
+            v -= offset[came[v]]
             length += 1
         if used + length > nodes.size:
             grown = np.empty(max(2 * nodes.size, used + length), dtype=np.int64)
             grown[:used] = nodes[:used]
             nodes = grown
-        v = goals[q]
+        v = g
         for j in range(used + length - 1, used - 1, -1):
-            nodes[j] = v
+            r = v // width
+            nodes[j] = (r - 1) * cols + (v - r * width - 1)
             if j > used:
-                k = came[v]
-                v -= DROW[k] * cols + DCOL[k]
+                v -= offset[came[v]]
         used += length
         offsets[q + 1] = used
     return totals, status, nodes[:used].copy(), offsets

@@ -246,7 +246,7 @@ def test_visitation_times_cost_is_path_cost():
 def test_kernels_are_gil_free_and_cached_on_disk():
     from learch.planning import _kernels as kernels
 
-    for fn in (kernels.plan_batch, kernels.min_passable, kernels.all_passable, kernels._search):
+    for fn in (kernels.plan_batch, kernels.framed_cost, kernels._search):
         assert fn.targetoptions["nogil"] is True
         assert type(fn._cache).__name__ == "FunctionCache", "compiled code is cached (cache=True)"
 
