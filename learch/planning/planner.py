@@ -141,6 +141,19 @@ def _check_endpoints(cost: np.ndarray, cells: np.ndarray, name: str) -> np.ndarr
 
 def _endpoint(cost: np.ndarray, cell, name: str) -> np.ndarray:
     """The flat node index, as a (1,) int64 array, of one checked ``(row, col)`` cell."""
+    # The common case in a few scalar operations (a 50 x 50 query takes tens of microseconds);
+    # anything else, and every error, goes through the full checks below.
+    pair = None
+    if isinstance(cell, tuple | list) and len(cell) == 2:
+        if all(isinstance(v, int | np.integer) and not isinstance(v, bool) for v in cell):
+            pair = cell
+    elif isinstance(cell, np.ndarray) and cell.shape == (2,) and cell.dtype.kind in "iu":
+        pair = cell
+    if pair is not None:
+        r, c = int(pair[0]), int(pair[1])
+        rows, cols = cost.shape
+        if 0 <= r < rows and 0 <= c < cols and 0.0 < cost[r, c] < np.inf:
+            return np.array([r * cols + c], dtype=np.int64)
     try:
         shape = np.shape(cell)
     except (TypeError, ValueError):  # a ragged sequence

@@ -261,3 +261,47 @@ def test_astar_heuristic_under_loss_stays_optimal():
         augmented = np.maximum(cost - margin * loss, default_eps(cost))
         assert a == pytest.approx(d, rel=1e-12)
         assert a == pytest.approx(_mcp_cost(augmented, (0, 0), (24, 20), 2.0), rel=1e-9)
+
+
+def test_end_cells_in_every_form_plan_alike():
+    rng = np.random.default_rng(13)
+    cost = rng.uniform(0.5, 3.0, size=(9, 11))
+    cost[4, 2:9] = np.inf
+    expected_cells, expected_total = plan(cost, (0, 0), (8, 10))
+    forms = [
+        ((0, 0), (8, 10)),
+        ([0, 0], [8, 10]),
+        ((np.int32(0), np.int64(0)), (np.uint8(8), np.int16(10))),
+        (np.array([0, 0]), np.array([8, 10], dtype=np.uint32)),
+    ]
+    for start, goal in forms:
+        cells, total = plan(cost, start, goal)
+        np.testing.assert_array_equal(cells, expected_cells)
+        assert total == expected_total
+    for start in [(0.0, 0), np.array([0.0, 0.0]), (0, 0, 0), [[0, 0]], "ab"]:
+        with pytest.raises(InputError, match="start"):
+            plan(cost, start, (8, 10))
+    for goal, message in [
+        (np.array([4, 2]), r"goal \(4, 2\) is on an impassable cell"),
+        ([9, 0], r"goal \(9, 0\) lies outside the grid"),
+        (np.array([0, -1]), r"goal \(0, -1\) lies outside the grid"),
+    ]:
+        with pytest.raises(InputError, match=message):
+            plan(cost, (0, 0), goal)
+
+
+def test_framed_kernel_writes_the_frame_and_impassable_cells_as_inf():
+    from learch.planning import _kernels as kernels
+
+    cost = np.array([[2.0, np.nan, 0.0], [-1.0, 3.0, np.inf]])
+    loss = np.array([[1.0, 0.0, 0.0], [0.0, 0.5, 0.0]])
+    out = np.full((4 * 5, 2), 7.0)
+    lowest, every = kernels.framed_cost(cost, loss, True, 2.0, 0.25, out)
+    grid = out[:, 0].reshape(4, 5)
+    inf = np.inf
+    expected = [[inf] * 5, [inf, 0.25, inf, inf, inf], [inf, inf, 2.0, inf, inf], [inf] * 5]
+    np.testing.assert_array_equal(grid, expected)
+    assert np.all(out[:, 1] == 7.0), "the distance column is left alone"
+    assert (lowest, every) == (0.25, False)
+    lowest, every = kernels.framed_cost(np.ones((1, 2)), loss, False, 0.0, 1.0, out[:12])
+    assert (lowest, every) == (1.0, True)
