@@ -1,19 +1,35 @@
-"""Benchmark of the grid planner against ``skimage.graph.MCP_Geometric``, side by side.
+"""Benchmark of the grid planner against ``skimage.graph.MCP_Geometric`` and ``pyastar2d``.
 
-Measures, on random cost grids ``1 + U[0, 1)`` (seeded), one query from corner to corner:
+Measures one query from corner to corner on three seeded cost fields:
 
-- median wall time of ``learch.planning.planner.plan`` (A*, the default, and Dijkstra) and of
+- ``narrow``: ``1 + U[0, 1)``; ``wide``: ``U[1, 10)``, where the octile heuristic prunes
+  little; ``learned``: a learned cost map, ``tools/bench/data/learned_cost_128.npy``
+  (128 x 128 float32, a LEARCH hybrid model on a generated world, see below), upsampled
+  bilinearly with ``cv2.resize``;
+- median wall time of ``learch.planning.planner.plan`` (A*, the default, and Dijkstra), of
   ``MCP_Geometric(cost).find_costs(start, end)`` plus its ``traceback`` (the same edge
-  convention, so the optimal costs must agree), at 64², 256², 1024² and 2048²;
-- the paper's scale: 50 × 50 per-query time of ``plan`` and of ``plan_many``;
+  convention, so the optimal costs must agree), and, where installed, of
+  ``pyastar2d.astar_path(weights, start, goal, allow_diagonal=True)``, at 64² to 2048²;
+- the paper's scale: 50 × 50 per-query time of ``plan`` and of ``plan_many`` on each field;
 - ``plan_many`` on 100 random queries at 50² and 512² with 1 and 2 worker threads;
 - the peak resident memory that one query adds at 2048² (Linux ``VmHWM`` after resetting it), for
-  the planner and for MCP_Geometric, beside the planner's workspace of 25 bytes per cell;
+  the planner and for MCP_Geometric, beside the planner's workspace of 33 bytes per cell;
 - the numba compile time of a first process against a second one that loads the cache.
+
+``pyastar2d`` (optional: ``pip install pyastar2d``, in the ``bench`` extra) solves another
+problem: a step costs the weight of the cell it enters, diagonal steps cost the same as straight
+ones, weights are float32 and must be >= 1. It gets ``cost / min(cost)`` (the same argmin
+under its own convention as ``cost``), and the benchmark reports the cost of its path under
+this planner's convention beside the optimum. Without it, its columns are skipped with a
+printed reason.
+
+The learned map: ``roughnav world generate --seed 7 --size 256 --kind mixed``, ``roughnav demos
+generate --n 60 --seed 1 --cell-size 2``, ``roughnav train --cell-size 2 --features hybrid --rule
+exponentiated --iterations 15``, then ``CostModel.world_cost`` of that world as float32.
 
 Run: ``python tools/bench/planner.py [--quick] [--out tools/bench/results/planner.json]``.
 It prints the ratios and writes JSON. Timings are medians of several runs in one process; the
-planners of one grid size run in turn, so that load from other processes hits them alike.
+planners of one grid run in turn, so that load from other processes hits them alike.
 """
 
 from __future__ import annotations
@@ -28,24 +44,54 @@ import tempfile
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 import skimage
 from skimage.graph import MCP_Geometric
 
 from learch.fileio import write_json
-from learch.planning.planner import plan, plan_many
+from learch.planning.planner import path_cost, plan, plan_many
+
+try:
+    import pyastar2d
+except ImportError:  # an optional peer
+    pyastar2d = None
 
 HERE = Path(__file__).resolve().parent
-REPEATS = {64: 21, 256: 11, 1024: 7, 2048: 3}
+LEARNED = HERE / "data" / "learned_cost_128.npy"
+REPEATS = {50: 201, 64: 21, 256: 11, 1024: 7, 2048: 3}
+FIELDS = {
+    "narrow": "1 + U[0, 1)",
+    "wide": "U[1, 10)",
+    "learned": "learned_cost_128.npy, bilinear upsampling",
+}
+SIZES = {
+    "narrow": [64, 256, 1024, 2048],
+    "wide": [64, 256, 1024, 2048],
+    "learned": [256, 1024, 2048],
+}
+QUICK_SIZES = {"narrow": [64, 256], "wide": [64, 256], "learned": [256]}
 
 
-def _median_time(fn, repeats: int) -> tuple[float, object]:
+def cost_field(kind: str, n: int, rng: np.random.Generator) -> np.ndarray:
+    """An ``(n, n)`` float64 cost field of one of :data:`FIELDS`."""
+    if kind == "narrow":
+        return 1.0 + rng.random((n, n))
+    if kind == "wide":
+        return 1.0 + 9.0 * rng.random((n, n))
+    learned = np.load(LEARNED).astype(np.float64)
+    area = n < learned.shape[0]  # shrink by averaging, grow bilinearly
+    mode = cv2.INTER_AREA if area else cv2.INTER_LINEAR
+    return cv2.resize(learned, (n, n), interpolation=mode)
+
+
+def _median_time(fn, repeats: int, clock=time.perf_counter) -> tuple[float, object]:
     result = fn()  # warm-up (and compile on a first run)
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         result = fn()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     return statistics.median(times), result
 
 
@@ -67,66 +113,106 @@ def _mcp(cost, start, goal):
     return mcp.traceback(goal), float(cum[goal])
 
 
-def bench_grids(sizes, rng) -> list[dict]:
+def _pyastar(cost, start, goal):
+    weights = (cost / cost.min()).astype(np.float32)
+    return pyastar2d.astar_path(weights, start, goal, allow_diagonal=True)
+
+
+def bench_grids(sizes: dict, rng) -> list[dict]:
+    if pyastar2d is None:
+        print("pyastar2d: skipped, not installed (pip install pyastar2d)")
     rows = []
-    for n in sizes:
-        cost = 1.0 + rng.random((n, n))
-        start, goal = (0, 0), (n - 1, n - 1)
-        reps = REPEATS.get(n, 5)
-        t, r = _interleaved(
-            {
-                "astar": lambda c=cost, s=start, g=goal: plan(c, s, g),
-                "dijkstra": lambda c=cost, s=start, g=goal: plan(c, s, g, heuristic=False),
-                "mcp": lambda c=cost, s=start, g=goal: _mcp(c, s, g),
-            },
-            reps,
-        )
-        t_astar, t_dijk, t_mcp = t["astar"], t["dijkstra"], t["mcp"]
-        c_astar, c_dijk, c_mcp = r["astar"][1], r["dijkstra"][1], r["mcp"][1]
-        agree = max(abs(c_astar - c_mcp), abs(c_dijk - c_mcp)) / c_mcp
-        rows.append(
-            {
-                "size": n,
-                "repeats": reps,
-                "astar_ms": 1e3 * t_astar,
-                "dijkstra_ms": 1e3 * t_dijk,
-                "mcp_geometric_ms": 1e3 * t_mcp,
-                "speedup_astar": t_mcp / t_astar,
-                "speedup_dijkstra": t_mcp / t_dijk,
-                "max_rel_cost_difference": agree,
-            }
-        )
-        print(
-            f"{n:5d}²  A* {1e3 * t_astar:9.2f} ms  Dijkstra {1e3 * t_dijk:9.2f} ms  "
-            f"MCP_Geometric {1e3 * t_mcp:9.2f} ms  ->  {t_mcp / t_astar:4.1f}x / "
-            f"{t_mcp / t_dijk:4.1f}x   (cost rel. diff {agree:.1e})"
-        )
+    for kind, kind_sizes in sizes.items():
+        for n in kind_sizes:
+            rows.append(_bench_grid(kind, n, rng))
     return rows
 
 
-def bench_paper_scale(rng, n_queries: int) -> dict:
-    cost = 1.0 + rng.random((50, 50))
-    corner, _ = _median_time(lambda: plan(cost, (0, 0), (49, 49)), 201)
-    starts = rng.integers(0, 50, size=(n_queries, 2))
-    goals = rng.integers(0, 50, size=(n_queries, 2))
-
-    def loop():
-        for s, g in zip(starts, goals, strict=True):
-            plan(cost, s, g)
-
-    t_loop, _ = _median_time(loop, 5)
-    t_many, _ = _median_time(lambda: plan_many(cost, starts, goals, workers=1), 5)
-    out = {
-        "corner_to_corner_ms": 1e3 * corner,
-        "random_pairs_plan_ms_per_query": 1e3 * t_loop / n_queries,
-        "random_pairs_plan_many_ms_per_query": 1e3 * t_many / n_queries,
+def _bench_grid(kind: str, n: int, rng) -> dict:
+    cost = cost_field(kind, n, rng)
+    start, goal = (0, 0), (n - 1, n - 1)
+    reps = REPEATS.get(n, 5)
+    fns = {
+        "astar": lambda: plan(cost, start, goal),
+        "dijkstra": lambda: plan(cost, start, goal, heuristic=False),
+        "mcp": lambda: _mcp(cost, start, goal),
     }
-    print(
-        f"50 x 50: corner to corner {1e3 * corner:.3f} ms; random pairs "
-        f"{out['random_pairs_plan_ms_per_query']:.3f} ms/query with plan, "
-        f"{out['random_pairs_plan_many_ms_per_query']:.3f} ms/query with plan_many"
+    if pyastar2d is not None:
+        fns["pyastar2d"] = lambda: _pyastar(cost, start, goal)
+    t, r = _interleaved(fns, reps)
+    c_astar, c_dijk, c_mcp = r["astar"][1], r["dijkstra"][1], r["mcp"][1]
+    agree = max(abs(c_astar - c_mcp), abs(c_dijk - c_mcp)) / c_mcp
+    row = {
+        "field": kind,
+        "size": n,
+        "repeats": reps,
+        "astar_ms": 1e3 * t["astar"],
+        "dijkstra_ms": 1e3 * t["dijkstra"],
+        "mcp_geometric_ms": 1e3 * t["mcp"],
+        "speedup_astar": t["mcp"] / t["astar"],
+        "speedup_dijkstra": t["mcp"] / t["dijkstra"],
+        "max_rel_cost_difference": agree,
+        "cost_range": [float(cost.min()), float(cost.max())],
+    }
+    line = (
+        f"{kind:8s} {n:5d}²  A* {1e3 * t['astar']:9.2f} ms  Dijkstra {1e3 * t['dijkstra']:9.2f} ms"
+        f"  MCP_Geometric {1e3 * t['mcp']:9.2f} ms  ->  {row['speedup_astar']:4.1f}x / "
+        f"{row['speedup_dijkstra']:4.1f}x  (cost rel. diff {agree:.1e})"
     )
-    return out
+    if pyastar2d is not None:
+        # Its path, scored under this planner's convention, against the optimum.
+        ratio = path_cost(cost, r["pyastar2d"]) / c_astar
+        row.update(
+            pyastar2d_ms=1e3 * t["pyastar2d"],
+            astar_vs_pyastar2d=t["pyastar2d"] / t["astar"],
+            pyastar2d_path_cost_over_optimum=ratio,
+        )
+        line += (
+            f"  pyastar2d {1e3 * t['pyastar2d']:9.2f} ms ({row['astar_vs_pyastar2d']:4.2f}x, "
+            f"path {ratio:.4f} x optimum)"
+        )
+    print(line)
+    return row
+
+
+def bench_paper_scale(rng, n_queries: int) -> list[dict]:
+    rows = []
+    for kind in FIELDS:
+        cost = cost_field(kind, 50, rng)
+        corner, _ = _median_time(lambda c=cost: plan(c, (0, 0), (49, 49)), REPEATS[50])
+        starts = rng.integers(0, 50, size=(n_queries, 2))
+        goals = rng.integers(0, 50, size=(n_queries, 2))
+
+        def loop(c=cost, starts=starts, goals=goals):
+            for s, g in zip(starts, goals, strict=True):
+                plan(c, s, g)
+
+        t_loop, _ = _median_time(loop, 11)
+        t_many, _ = _median_time(
+            lambda c=cost, s=starts, g=goals: plan_many(c, s, g, workers=1), 11
+        )
+        # CPU time of this process as well: on a shared machine, wall time includes waits.
+        cpu_corner, _ = _median_time(
+            lambda c=cost: plan(c, (0, 0), (49, 49)), REPEATS[50], time.process_time
+        )
+        cpu_loop, _ = _median_time(loop, 11, time.process_time)
+        out = {
+            "field": kind,
+            "corner_to_corner_ms": 1e3 * corner,
+            "random_pairs_plan_ms_per_query": 1e3 * t_loop / n_queries,
+            "random_pairs_plan_many_ms_per_query": 1e3 * t_many / n_queries,
+            "cpu_corner_to_corner_ms": 1e3 * cpu_corner,
+            "cpu_random_pairs_plan_ms_per_query": 1e3 * cpu_loop / n_queries,
+        }
+        print(
+            f"50 x 50 {kind}: corner to corner {1e3 * corner:.3f} ms; random pairs "
+            f"{out['random_pairs_plan_ms_per_query']:.3f} ms/query with plan, "
+            f"{out['random_pairs_plan_many_ms_per_query']:.3f} ms/query with plan_many; "
+            f"CPU time {1e3 * cpu_corner:.3f} ms corner to corner, "
+            f"{out['cpu_random_pairs_plan_ms_per_query']:.3f} ms/query random pairs"
+        )
+        rows.append(out)
+    return rows
 
 
 def bench_workers(rng, sizes, n_queries: int) -> list[dict]:
@@ -182,7 +268,7 @@ def bench_memory(rng, n: int) -> dict:
     out = {
         "size": n,
         "grid_mib": cost.nbytes / 2**20,
-        "workspace_mib": 25 * cost.size / 2**20,
+        "workspace_mib": 33 * (n + 2) ** 2 / 2**20,
         "planner_peak_added_mib": _peak_added_mib(lambda: plan(cost, (0, 0), (n - 1, n - 1))),
         "mcp_geometric_peak_added_mib": _peak_added_mib(lambda: _mcp(cost, (0, 0), (n - 1, n - 1))),
     }
@@ -218,6 +304,12 @@ def bench_compile() -> dict:
     return out
 
 
+def _version(dist: str) -> str:
+    from importlib.metadata import version
+
+    return version(dist)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small sizes only (a smoke run)")
@@ -225,16 +317,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=HERE / "results" / "planner.json")
     args = parser.parse_args(argv)
     rng = np.random.default_rng(args.seed)
-    sizes = [64, 256] if args.quick else [64, 256, 1024, 2048]
+    sizes = QUICK_SIZES if args.quick else SIZES
     result = {
         "machine": {
             "cpus": os.cpu_count(),
             "python": platform.python_version(),
             "numpy": np.__version__,
             "skimage": skimage.__version__,
+            "pyastar2d": None if pyastar2d is None else _version("pyastar2d"),
             "load_average_at_start": os.getloadavg(),
         },
-        "cost_grid": "1 + U[0, 1), seeded",
+        "cost_fields": FIELDS,
         "grids": bench_grids(sizes, rng),
         "paper_scale_50": bench_paper_scale(rng, 100),
         "plan_many": bench_workers(rng, [50, 128] if args.quick else [50, 512], 100),
