@@ -16,7 +16,7 @@ Measures one query from corner to corner on three seeded cost fields:
   the planner and for MCP_Geometric, beside the planner's workspace of 33 bytes per cell;
 - the numba compile time of a first process against a second one that loads the cache.
 
-``pyastar2d`` (optional: ``pip install pyastar2d``, in the ``bench`` extra) solves another
+``pyastar2d`` (optional, in the ``bench`` extra: ``pip install 'roughnav[bench]'``) solves another
 problem: a step costs the weight of the cell it enters, diagonal steps cost the same as straight
 ones, weights are float32 and must be >= 1. It gets ``cost / min(cost)`` (the same argmin
 under its own convention as ``cost``), and the benchmark reports the cost of its path under
@@ -120,7 +120,7 @@ def _pyastar(cost, start, goal):
 
 def bench_grids(sizes: dict, rng) -> list[dict]:
     if pyastar2d is None:
-        print("pyastar2d: skipped, not installed (pip install pyastar2d)")
+        print("pyastar2d: skipped, not installed (the bench extra: pip install 'roughnav[bench]')")
     rows = []
     for kind, kind_sizes in sizes.items():
         for n in kind_sizes:
