@@ -129,13 +129,19 @@ def _sift_down(heap_key, heap_node, pos, size, key, node):
 
 @njit(cache=True, nogil=True)
 def _search(
-    node, width, cut_corners, start, goal, cell_size, h_weight, pos, came, hk, hn,
+    node, width, cut_corners, start, goal, cell_size, h_weight, marks, pos, came, hk, hn,
 ):  # fmt: skip
     """One Dijkstra (``h_weight == 0``) or A* query on the framed grid; the goal's cost (inf: none).
 
-    ``start`` and ``goal`` are framed node indices. Without ``cut_corners`` a diagonal step is
-    taken only when both cells beside it (the two straight neighbours it passes between) are
-    passable.
+    ``start`` and ``goal`` are framed node indices; a ``goal`` of -1 settles every node the
+    start reaches (``node[:, 1]`` then holds their costs). Without ``cut_corners`` a diagonal
+    step is taken only when both cells beside it (the two straight neighbours it passes between)
+    are passable.
+
+    ``marks`` ``(N, K)`` holds the costs from ``K`` landmarks to every node (``K`` may be 0).
+    With ``K > 0`` the A* heuristic is the larger of the octile bound and the landmarks' bound
+    ``max_i |marks[goal, i] - marks[v, i]|`` (the triangle inequality on a symmetric graph), both
+    consistent, so the result stays optimal.
 
     A settled node is not skipped by a test of its own: its cost is already at most any new
     one (Dijkstra, and A* with a consistent heuristic), so ``new < dist`` rejects it. Should
@@ -150,6 +156,8 @@ def _search(
         step_len[k] = 0.5 * cell_size * (SQRT2 if diag else 1.0)
     goal_r = goal // width
     goal_c = goal - goal_r * width
+    n_marks = marks.shape[1] if goal >= 0 else 0
+    goal_marks = marks[goal] if n_marks > 0 else marks[0]
     # Row of a node by a float multiply and one correction: no integer division per pop.
     inv_width = 1.0 / width
     use_h = h_weight > 0.0
@@ -196,7 +204,14 @@ def _search(
                     dr = abs(ur + DROW[k] - goal_r)
                     dc = abs(uc + DCOL[k] - goal_c)
                     lo = min(dr, dc)
-                    key = nd + h_weight * ((max(dr, dc) - lo) + SQRT2 * lo)
+                    h_v = h_weight * ((max(dr, dc) - lo) + SQRT2 * lo)
+                    if n_marks > 0:
+                        # NaN (a landmark that reaches neither) never wins the comparison.
+                        for i in range(n_marks):
+                            bound = abs(goal_marks[i] - marks[v, i])
+                            if bound > h_v:
+                                h_v = bound
+                    key = nd + h_v
                 if pv < 0:
                     size += 1
                     _sift_up(hk, hn, pos, size - 1, key, v)
@@ -206,9 +221,57 @@ def _search(
 
 
 @njit(cache=True, nogil=True)
+def landmark_costs(cost, loss, has_loss, margin, eps, cut_corners, first, n_marks, cell_size):
+    """The costs from ``n_marks`` landmarks to every node of the framed grid, for A* (ALT).
+
+    Landmarks are picked farthest first: the first is the node farthest from ``first`` (a flat
+    cell index, passable), each next one the node farthest from the landmarks so far; only
+    nodes that ``first`` reaches are candidates, so every landmark serves ``first``'s component.
+
+    Returns
+    -------
+    marks : ((R + 2) * (C + 2), n_marks) float64
+        ``marks[p, i]``: the cost from landmark ``i`` to framed node ``p``, inf where it does not
+        reach; a column of inf where fewer distinct landmarks exist.
+    """
+    rows, cols = cost.shape
+    width = cols + 2
+    n_nodes = (rows + 2) * width
+    node = np.empty((n_nodes, 2), dtype=np.float64)
+    pos = np.empty(n_nodes, dtype=np.int32)
+    came = np.zeros(n_nodes, dtype=np.int8)
+    hk = np.empty(n_nodes, dtype=np.float64)
+    hn = np.empty(n_nodes, dtype=np.int32)
+    marks = np.full((n_nodes, n_marks), np.inf)
+    none = np.empty((n_nodes, 0), dtype=np.float64)
+    _, every = framed_cost(cost, loss, has_loss, margin, eps, node)
+    cut = cut_corners or every
+    source = (first // cols + 1) * width + first % cols + 1
+    _search(node, width, cut, source, -1, cell_size, 0.0, none, pos, came, hk, hn)
+    far = node[:, 1].copy()
+    for i in range(n_marks):
+        pick = -1
+        best = -1.0
+        for p in range(n_nodes):
+            d = far[p]
+            if d < np.inf and d > best:
+                best = d
+                pick = p
+        if pick < 0 or (i > 0 and best == 0.0):
+            break
+        _search(node, width, cut, pick, -1, cell_size, 0.0, none, pos, came, hk, hn)
+        for p in range(n_nodes):
+            d = node[p, 1]
+            marks[p, i] = d
+            if i == 0 or d < far[p]:
+                far[p] = d
+    return marks
+
+
+@njit(cache=True, nogil=True)
 def plan_batch(
     cost, loss, loss_per_query, has_loss, margin, eps, cut_corners, starts, goals, cell_size,
-    heuristic,
+    heuristic, marks,
 ):  # fmt: skip
     """Plan ``len(starts)`` queries on one cost grid, reusing one workspace.
 
@@ -226,6 +289,9 @@ def plan_batch(
     heuristic : bool
         A* with the octile distance times the least passable (augmented) cost times
         ``cell_size``, else Dijkstra.
+    marks : (M, K) float64
+        :func:`landmark_costs` of the same (augmented) cost for an A* with landmarks, or a
+        ``(1, 0)`` array for none.
 
     Returns
     -------
@@ -259,7 +325,9 @@ def plan_batch(
         # Where nothing is impassable the corner rule never bites: skip its checks.
         s = (starts[q] // cols + 1) * width + starts[q] % cols + 1
         g = (goals[q] // cols + 1) * width + goals[q] % cols + 1
-        total = _search(node, width, cut_corners or every, s, g, cell_size, h_w, pos, came, hk, hn)
+        total = _search(
+            node, width, cut_corners or every, s, g, cell_size, h_w, marks, pos, came, hk, hn
+        )
         if total == np.inf:
             status[q] = STATUS_NO_PATH
             offsets[q + 1] = used

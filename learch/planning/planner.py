@@ -55,6 +55,8 @@ __all__ = [
 
 _EPS_FRACTION = 1e-3
 _NO_LOSS = np.zeros((1, 1, 1))
+_NO_MARKS = np.zeros((1, 0))
+_MAX_LANDMARKS = 64
 
 
 def _as_cost(cost: np.ndarray) -> np.ndarray:
@@ -169,9 +171,9 @@ def _pool(workers: int) -> ThreadPoolExecutor:
     return ThreadPoolExecutor(max_workers=workers, thread_name_prefix="learch-plan")
 
 
-def _run(cost, loss, per_query, has_loss, margin, eps, cut, s, g, h, heuristic):
+def _run(cost, loss, per_query, has_loss, margin, eps, cut, s, g, h, heuristic, marks=_NO_MARKS):
     totals, status, nodes, offsets = _k.plan_batch(
-        cost, loss, per_query, has_loss, margin, eps, cut, s, g, h, heuristic
+        cost, loss, per_query, has_loss, margin, eps, cut, s, g, h, heuristic, marks
     )
     rc = np.empty((len(nodes), 2), dtype=np.int64)
     np.divmod(nodes, cost.shape[1], out=(rc[:, 0], rc[:, 1]))
@@ -271,6 +273,7 @@ def plan_many(
     cut_corners: bool = False,
     workers: int | None = None,
     on_no_path: Literal["raise", "none"] = "raise",
+    landmarks: int = 0,
 ) -> list[tuple[np.ndarray, float] | None]:
     """Plan many start/goal pairs on one cost grid, in parallel threads of the GIL-free kernel.
 
@@ -289,11 +292,20 @@ def plan_many(
     on_no_path : {"raise", "none"}
         Raise :class:`NoPathError` naming the first query without a path, or put ``None`` in
         its place.
+    landmarks : int
+        With ``L > 0``, first plan from ``L`` landmarks (picked farthest first from
+        ``starts[0]``) to every cell, then run each A* with the larger of the octile bound and
+        the landmarks' triangle-inequality bound (ALT). Both are consistent, so the costs stay
+        optimal; the search settles fewer cells, which pays off over many queries on one map.
+        Needs ``heuristic=True`` and one cost for all queries (no per-query ``loss``); uses
+        ``8 L`` bytes per cell. 0 (the default) plans as :func:`plan` does.
 
     Returns
     -------
     list of (cells (K, 2) int64, total_cost float), or None where there is no path
-        One entry per query, in query order; identical to calling :func:`plan` on each.
+        One entry per query, in query order; identical to calling :func:`plan` on each. With
+        ``landmarks`` the costs are the same optimal ones (up to rounding, about 1e-15
+        relative), but among equally cheap paths another may come back.
 
     Examples
     --------
@@ -314,14 +326,29 @@ def plan_many(
         workers = os.cpu_count() or 1
     if int(workers) != workers or workers < 1:
         raise InputError(f"workers must be an integer >= 1, got {workers!r}")
+    if isinstance(landmarks, bool) or not isinstance(landmarks, int | np.integer):
+        raise InputError(f"landmarks must be an integer >= 0, got {landmarks!r}")
+    if not 0 <= landmarks <= _MAX_LANDMARKS:
+        raise InputError(f"landmarks must be in [0, {_MAX_LANDMARKS}], got {landmarks}")
+    if landmarks and not heuristic:
+        raise InputError("landmarks are an A* heuristic; heuristic=False plans by Dijkstra")
     s = _check_endpoints(cost, starts, "starts")
     g = _check_endpoints(cost, goals, "goals")
     has_loss = loss is not None
     margin, eps = _check_margin_eps(margin, eps, cost) if has_loss else (0.0, 1.0)
     loss3 = _as_loss(loss, cost, n) if has_loss else _NO_LOSS
     per_query = has_loss and np.ndim(loss) == 3
+    if landmarks and per_query:
+        raise InputError(
+            "landmarks need one cost for all queries; a (N, R, C) loss gives each query its own"
+        )
     if n == 0:
         return []
+    marks = _NO_MARKS
+    if landmarks:
+        marks = _k.landmark_costs(
+            cost, loss3[0], has_loss, margin, eps, bool(cut_corners), int(s[0]), int(landmarks), h
+        )
 
     def chunk(lo: int, hi: int) -> list:
         part = loss3[lo:hi] if per_query else loss3
@@ -338,6 +365,7 @@ def plan_many(
             g[lo:hi],
             h,
             bool(heuristic),
+            marks,
         )
 
     workers = min(int(workers), n)

@@ -246,7 +246,7 @@ def test_visitation_times_cost_is_path_cost():
 def test_kernels_are_gil_free_and_cached_on_disk():
     from learch.planning import _kernels as kernels
 
-    for fn in (kernels.plan_batch, kernels.framed_cost, kernels._search):
+    for fn in (kernels.plan_batch, kernels.framed_cost, kernels.landmark_costs, kernels._search):
         assert fn.targetoptions["nogil"] is True
         assert type(fn._cache).__name__ == "FunctionCache", "compiled code is cached (cache=True)"
 
@@ -305,3 +305,68 @@ def test_framed_kernel_writes_the_frame_and_impassable_cells_as_inf():
     assert (lowest, every) == (0.25, False)
     lowest, every = kernels.framed_cost(np.ones((1, 2)), loss, False, 0.0, 1.0, out[:12])
     assert (lowest, every) == (1.0, True)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    shape=st.tuples(st.integers(1, 16), st.integers(1, 16)),
+    seed=st.integers(0, 2**32 - 1),
+    n_marks=st.sampled_from([1, 3, 8]),
+    blocked=st.sampled_from([0.0, 0.3]),
+    with_loss=st.booleans(),
+)
+def test_landmarks_keep_the_optimal_costs(shape, seed, n_marks, blocked, with_loss):
+    # ALT bounds on top of the octile one: the same optimum, also across components.
+    rng = np.random.default_rng(seed)
+    cost = rng.uniform(0.2, 10.0, size=shape)
+    cost[rng.random(shape) < blocked] = np.inf
+    open_cells = np.argwhere(np.isfinite(cost))
+    if len(open_cells) == 0:
+        return
+    starts = open_cells[rng.integers(0, len(open_cells), size=12)]
+    goals = open_cells[rng.integers(0, len(open_cells), size=12)]
+    kwargs = {"loss": rng.random(shape), "margin": 3.0} if with_loss else {}
+    base = plan_many(cost, starts, goals, 2.0, on_no_path="none", **kwargs)
+    alt = plan_many(cost, starts, goals, 2.0, on_no_path="none", landmarks=n_marks, **kwargs)
+    augmented = np.maximum(cost - 3.0 * kwargs["loss"], default_eps(cost)) if with_loss else cost
+    for q, (b, a) in enumerate(zip(base, alt, strict=True)):
+        assert (a is None) == (b is None)
+        if a is None:
+            continue
+        cells, total = a
+        _assert_valid_path(cells, cost, starts[q], goals[q])
+        _assert_no_corner_cut(cells, cost)
+        assert total == pytest.approx(b[1], rel=1e-12, abs=1e-12)
+        assert path_cost(augmented, cells, 2.0) == pytest.approx(total, rel=1e-12, abs=1e-12)
+
+
+def test_landmarks_match_the_skimage_oracle_and_check_their_arguments():
+    rng = np.random.default_rng(17)
+    cost = rng.uniform(1.0, 10.0, size=(30, 30))
+    starts = rng.integers(0, 30, size=(20, 2))
+    goals = rng.integers(0, 30, size=(20, 2))
+    results = plan_many(cost, starts, goals, landmarks=4)
+    for (cells, total), s, g in zip(results, starts, goals, strict=True):
+        _assert_valid_path(cells, cost, s, g)
+        assert total == pytest.approx(_mcp_cost(cost, s, g), rel=1e-9, abs=1e-12)
+    with pytest.raises(InputError, match="landmarks must be an integer"):
+        plan_many(cost, starts, goals, landmarks=1.5)
+    with pytest.raises(InputError, match=r"landmarks must be in \[0, 64\]"):
+        plan_many(cost, starts, goals, landmarks=-1)
+    with pytest.raises(InputError, match="heuristic=False"):
+        plan_many(cost, starts, goals, landmarks=2, heuristic=False)
+    with pytest.raises(InputError, match="one cost for all queries"):
+        plan_many(cost, starts, goals, loss=rng.random((20, 30, 30)), landmarks=2)
+
+
+def test_landmark_costs_are_the_costs_from_far_landmarks():
+    from learch.planning import _kernels as kernels
+
+    cost = np.ones((1, 5))
+    marks = kernels.landmark_costs(cost, np.zeros((1, 5)), False, 0.0, 1.0, False, 1, 3, 1.0)
+    framed = marks.reshape(3, 7, 3)[1, 1:-1]  # the one row of cells, without the frame
+    # From cell 1 the farthest is cell 4, then cell 0 (farthest from {4}), then cell 2.
+    np.testing.assert_array_equal(framed[:, 0], [4, 3, 2, 1, 0])
+    np.testing.assert_array_equal(framed[:, 1], [0, 1, 2, 3, 4])
+    np.testing.assert_array_equal(framed[:, 2], [2, 1, 0, 1, 2])
+    assert np.all(np.isinf(marks.reshape(3, 7, 3)[0])), "the frame is never reached"
