@@ -10,7 +10,8 @@ Measures one query from corner to corner on three seeded cost fields:
   ``MCP_Geometric(cost).find_costs(start, end)`` plus its ``traceback`` (the same edge
   convention, so the optimal costs must agree), and, where installed, of
   ``pyastar2d.astar_path(weights, start, goal, allow_diagonal=True)``, at 64² to 2048²;
-- the paper's scale: 50 × 50 per-query time of ``plan`` and of ``plan_many`` on each field;
+- the paper's scale: 50 × 50 per-query time of ``plan`` and of ``plan_many`` on each field,
+  and of ``plan_many(..., landmarks=4)`` (A* with landmarks, their set-up included);
 - ``plan_many`` on 100 random queries at 50² and 512² with 1 and 2 worker threads;
 - the peak resident memory that one query adds at 2048² (Linux ``VmHWM`` after resetting it), for
   the planner and for MCP_Geometric, beside the planner's workspace of 33 bytes per cell;
@@ -191,11 +192,22 @@ def bench_paper_scale(rng, n_queries: int) -> list[dict]:
         t_many, _ = _median_time(
             lambda c=cost, s=starts, g=goals: plan_many(c, s, g, workers=1), 11
         )
+        # LEARCH's many queries on one map: landmarks (ALT), their set-up included.
+        t_alt, alt = _median_time(
+            lambda c=cost, s=starts, g=goals: plan_many(c, s, g, workers=1, landmarks=4), 11
+        )
+        base = plan_many(cost, starts, goals, workers=1)
+        alt_diff = max(abs(a[1] - b[1]) / b[1] for a, b in zip(alt, base, strict=True) if b[1])
         # CPU time of this process as well: on a shared machine, wall time includes waits.
         cpu_corner, _ = _median_time(
             lambda c=cost: plan(c, (0, 0), (49, 49)), REPEATS[50], time.process_time
         )
         cpu_loop, _ = _median_time(loop, 11, time.process_time)
+        cpu_alt, _ = _median_time(
+            lambda c=cost, s=starts, g=goals: plan_many(c, s, g, workers=1, landmarks=4),
+            11,
+            time.process_time,
+        )
         out = {
             "field": kind,
             "corner_to_corner_ms": 1e3 * corner,
@@ -203,13 +215,18 @@ def bench_paper_scale(rng, n_queries: int) -> list[dict]:
             "random_pairs_plan_many_ms_per_query": 1e3 * t_many / n_queries,
             "cpu_corner_to_corner_ms": 1e3 * cpu_corner,
             "cpu_random_pairs_plan_ms_per_query": 1e3 * cpu_loop / n_queries,
+            "random_pairs_plan_many_landmarks_4_ms_per_query": 1e3 * t_alt / n_queries,
+            "cpu_random_pairs_plan_many_landmarks_4_ms_per_query": 1e3 * cpu_alt / n_queries,
+            "landmarks_max_rel_cost_difference": alt_diff,
         }
         print(
             f"50 x 50 {kind}: corner to corner {1e3 * corner:.3f} ms; random pairs "
             f"{out['random_pairs_plan_ms_per_query']:.3f} ms/query with plan, "
             f"{out['random_pairs_plan_many_ms_per_query']:.3f} ms/query with plan_many; "
             f"CPU time {1e3 * cpu_corner:.3f} ms corner to corner, "
-            f"{out['cpu_random_pairs_plan_ms_per_query']:.3f} ms/query random pairs"
+            f"{out['cpu_random_pairs_plan_ms_per_query']:.3f} ms/query random pairs; "
+            f"plan_many with 4 landmarks {1e3 * t_alt / n_queries:.3f} ms/query "
+            f"({1e3 * cpu_alt / n_queries:.3f} ms CPU; cost rel. diff {alt_diff:.1e})"
         )
         rows.append(out)
     return rows
