@@ -33,7 +33,8 @@ __all__ = ["drive_batch", "drive_jobs", "world_key"]
 logger = logging.getLogger(__name__)
 
 _SCENES: dict[tuple, mujoco.MjModel] = {}
-"""Per-process cache of the last scene built by a batch worker, keyed by world and scene seed."""
+"""Per-process cache of the last scene built by a batch worker, keyed by world, scene seed and
+physics settings."""
 
 
 def world_key(world: World) -> str:
@@ -50,12 +51,12 @@ def world_key(world: World) -> str:
 
 def _drive_task(world: World, key: str, path: np.ndarray, config: DriveConfig, seed: int):
     """One rollout of a batch, in a worker: reuse the worker's scene of this world if any."""
-    cache = (key, config.loose_rocks, seed)
+    cache = (key, config.loose_rocks, seed, config.physics)
     scene = _SCENES.get(cache)
     if scene is None:
         _SCENES.clear()
         scene = _SCENES[cache] = build_scene(
-            world, loose_rocks=config.loose_rocks, seed=seed, visuals=False
+            world, loose_rocks=config.loose_rocks, seed=seed, visuals=False, physics=config.physics
         )
     return rollout.drive(world, path, config, seed, scene=scene)
 

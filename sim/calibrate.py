@@ -1,8 +1,9 @@
 """Measure what the robot can drive: its limits and time/energy curves, in MuJoCo.
 
-:func:`calibrate` drives the robot straight (``DriveConfig(local=None)``) over controlled test
-terrains and returns a :class:`learch.terrain.calibration.RobotCalibration`, which
-``roughnav calibrate`` writes to ``assets/husky_calibration.json``.
+:func:`calibrate` drives the robot straight (``DriveConfig.reference(local=None)``: the
+reference physics settings, whatever the rollouts' default) over controlled test terrains and
+returns a :class:`learch.terrain.calibration.RobotCalibration`, which ``roughnav calibrate``
+writes to ``assets/husky_calibration.json``.
 
 **Test terrains** (:mod:`sim.calibration_terrains`): straight paths over a flat run-up, a
 smooth transition, a test section of one slope (up, down or across), step, rock, vegetation
@@ -104,7 +105,7 @@ def drive_test(
     """Drive ``test``'s path straight and judge it by the pass criterion of the module."""
     from sim.rollout import drive
 
-    config = DriveConfig(local=None) if config is None else config
+    config = DriveConfig.reference(local=None) if config is None else config
     rollout = drive(test.world, test.path, config)
     pos = rollout.trace["pos"]
     offset = float(np.abs(pos[:, 1] - test.path[0, 1]).max()) if len(pos) else 0.0
@@ -168,8 +169,9 @@ class CalibrationConfig:
     """Points of the vegetation curve, from 0 to the vegetation limit."""
     slide_tolerance: float = 0.5
     """Largest distance across the path of a drive that passes, metres."""
-    drive: DriveConfig = field(default_factory=lambda: DriveConfig(local=None))
-    """How the robot drives (no local planner: the path is driven as given)."""
+    drive: DriveConfig = field(default_factory=lambda: DriveConfig.reference(local=None))
+    """How the robot drives (no local planner: the path is driven as given), with the
+    reference physics settings (:meth:`sim.configs.DriveConfig.reference`)."""
 
     def __post_init__(self) -> None:
         for name in LIMITS:
@@ -213,6 +215,8 @@ class CalibrationConfig:
                 "stuck_time": self.drive.stuck_time,
                 "tilt_limit_deg": round(math.degrees(self.drive.tilt_limit), 6),
                 "cruise_speed": self.drive.control.cruise_speed,
+                "control_period_s": self.drive.control_period,
+                "physics": dict(vars(self.drive.physics)),
             },
         }
 

@@ -1,6 +1,12 @@
-"""The settings of a rollout: how the robot drives (:class:`DriveConfig`) and how the local
-planner refines a path first (:class:`LocalConfig`); and the simulated LiDAR's
-(:class:`LidarConfig`, used by :mod:`sim.lidar`).
+"""The settings of a rollout: how the robot drives (:class:`DriveConfig`), how the physics is
+simulated (:class:`PhysicsConfig`) and how the local planner refines a path first
+(:class:`LocalConfig`); and the simulated LiDAR's (:class:`LidarConfig`, used by
+:mod:`sim.lidar`).
+
+Two named drive configurations exist: :meth:`DriveConfig.reference`, the settings the robot
+was built and calibrated with (every comparison of a faster setting is made against it), and
+:meth:`DriveConfig.fast`, the cheaper settings measured to give the same verdicts
+(``docs/simulation.md``, "Physics settings").
 
 They import no MuJoCo, so the CLI generates ``roughnav simulate``'s and ``roughnav scan``'s
 options from them without loading the physics.
@@ -18,7 +24,76 @@ from learch.errors import InputError
 from learch.terrain.vegetation import VegetationDrag
 from sim.control import PursuitConfig
 
-__all__ = ["DriveConfig", "LidarConfig", "LocalConfig"]
+__all__ = ["WHEEL_CONTACTS", "DriveConfig", "LidarConfig", "LocalConfig", "PhysicsConfig"]
+
+WHEEL_CONTACTS = ("cylinder", "sphere")
+"""The shapes a wheel touches the height field with (:attr:`PhysicsConfig.wheel_contact`)."""
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """How MuJoCo simulates a scene: the settings :func:`sim.scene.build_scene` puts into it.
+
+    The defaults are :meth:`reference`: the robot's own MJCF (``assets/husky.xml``: 5 ms,
+    ``implicitfast``, cylinder wheels) and MuJoCo's default solver settings.
+    """
+
+    timestep: float = 0.005
+    """Physics step, seconds."""
+    wheel_contact: str = "cylinder"
+    """Shape each wheel touches the height field with: ``cylinder`` (the wheel itself), or
+    ``sphere`` (a sphere of the wheel's radius at its centre; rocks still meet the cylinder),
+    a far cheaper collision against the terrain."""
+    iterations: int = 100
+    """Most iterations of MuJoCo's constraint solver per step."""
+    tolerance: float = 1e-8
+    """Tolerance at which the constraint solver stops early."""
+    sensors: bool = True
+    """Compute the robot's sensors (IMU, wheel speeds and torques). Rollouts read none of them;
+    they matter only to a user who steps the scene and reads ``MjData.sensordata``."""
+
+    def __post_init__(self) -> None:
+        if not (
+            isinstance(self.timestep, int | float)
+            and math.isfinite(self.timestep)
+            and 0 < self.timestep <= 0.05
+        ):
+            raise InputError(
+                f"PhysicsConfig.timestep must lie in (0, 0.05] s, got {self.timestep!r}"
+            )
+        if self.wheel_contact not in WHEEL_CONTACTS:
+            raise InputError(
+                f"PhysicsConfig.wheel_contact must be one of {', '.join(WHEEL_CONTACTS)}, "
+                f"got {self.wheel_contact!r}"
+            )
+        if isinstance(self.iterations, bool) or not (
+            isinstance(self.iterations, int) and self.iterations >= 1
+        ):
+            raise InputError(
+                f"PhysicsConfig.iterations must be an integer >= 1, got {self.iterations!r}"
+            )
+        if not (
+            isinstance(self.tolerance, int | float)
+            and math.isfinite(self.tolerance)
+            and self.tolerance >= 0
+        ):
+            raise InputError(
+                f"PhysicsConfig.tolerance must be a finite number >= 0, got {self.tolerance!r}"
+            )
+        if not isinstance(self.sensors, bool):
+            raise InputError(f"PhysicsConfig.sensors must be True or False, got {self.sensors!r}")
+
+    @classmethod
+    def reference(cls) -> PhysicsConfig:
+        """The settings the robot was built and calibrated with (see the class docstring)."""
+        return cls(timestep=0.005, wheel_contact="cylinder", iterations=100, tolerance=1e-8)
+
+    @classmethod
+    def fast(cls) -> PhysicsConfig:
+        """The cheaper settings: sphere contacts with the terrain, sensors off, same step."""
+        return cls(
+            timestep=0.005, wheel_contact="sphere", iterations=100, tolerance=1e-8, sensors=False
+        )
 
 
 @dataclass(frozen=True)
@@ -111,7 +186,8 @@ class DriveConfig:
     settle_time: float = 0.5
     """Time given to the robot to settle on its wheels before the clock starts, seconds."""
     control_period: float = 0.02
-    """Period of the controller and of the verdict checks, seconds."""
+    """Period of the controller and of the verdict checks, seconds (a multiple of the
+    physics step)."""
     record_period: float = 0.1
     """Period of the trace samples, seconds."""
     loose_rocks: float = 0.0
@@ -119,6 +195,27 @@ class DriveConfig:
     local: LocalConfig | None = field(default_factory=LocalConfig)
     """The local planner that refines the path around small obstacles before it is smoothed
     (:func:`sim.local.refine_path`); None drives the path as given."""
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    """How MuJoCo simulates the scene (:func:`sim.scene.build_scene`)."""
+
+    @classmethod
+    def reference(cls, **changes) -> DriveConfig:
+        """Today's reference settings: :meth:`PhysicsConfig.reference`, control at 50 Hz.
+
+        ``changes`` set other fields (``DriveConfig.reference(local=None)``).
+
+        >>> DriveConfig.reference().physics.wheel_contact, DriveConfig.reference().control_period
+        ('cylinder', 0.02)
+        """
+        return cls(**{"physics": PhysicsConfig.reference(), "control_period": 0.02, **changes})
+
+    @classmethod
+    def fast(cls, **changes) -> DriveConfig:
+        """The cheaper settings: :meth:`PhysicsConfig.fast`, control at 25 Hz.
+
+        ``changes`` set other fields, as for :meth:`reference`.
+        """
+        return cls(**{"physics": PhysicsConfig.fast(), "control_period": 0.04, **changes})
 
     def __post_init__(self) -> None:
         if self.local is not None and not isinstance(self.local, LocalConfig):
@@ -129,6 +226,8 @@ class DriveConfig:
             raise InputError(
                 f"DriveConfig.vegetation must be a VegetationDrag, got {self.vegetation!r}"
             )
+        if not isinstance(self.physics, PhysicsConfig):
+            raise InputError(f"DriveConfig.physics must be a PhysicsConfig, got {self.physics!r}")
         for name in (
             "goal_tolerance",
             "stuck_time",

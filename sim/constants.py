@@ -38,6 +38,10 @@ WHEEL_JOINTS = tuple(_robot(f"{w}_wheel") for w in WHEELS)
 """Hinge joints of the wheels, in :data:`WHEELS` order."""
 WHEEL_GEOMS = tuple(_robot(f"{w}_wheel") for w in WHEELS)
 """Cylinder geoms of the wheels, in :data:`WHEELS` order."""
+WHEEL_SPHERES = tuple(_robot(f"{w}_wheel_sphere") for w in WHEELS)
+"""With sphere wheel contacts only: the spheres that touch the terrain, in :data:`WHEELS` order."""
+WHEEL_BODIES = tuple(_robot(f"{w}_wheel_link") for w in WHEELS)
+"""Bodies of the wheels, in :data:`WHEELS` order."""
 WHEEL_ACTUATORS = tuple(_robot(w) for w in WHEELS)
 """Velocity actuators of the wheels (ctrl in rad/s), in :data:`WHEELS` order."""
 LEFT_WHEELS = (0, 2)
@@ -84,6 +88,13 @@ PLANT_PREFIX = "plant_"
 # the terrain and fixed rocks (type 2, affinity 1) touch only those; visuals touch nothing.
 SOLID_CONTYPE, SOLID_CONAFFINITY = 1, 1
 STATIC_CONTYPE, STATIC_CONAFFINITY = 2, 1
+# With sphere wheel contacts (sim.configs.PhysicsConfig.wheel_contact), each wheel is split in
+# two: a sphere that touches only the terrain (type 4: the terrain's affinity gains bit 4) and
+# the cylinder, which touches only rocks (type 8: every rock's affinity gains bit 8).
+TERRAIN_PROBE_BIT = 4
+ROCK_PROBE_BIT = 8
+WHEEL_SPHERE_GROUP = 4
+"""Geom group of the wheels' terrain spheres (hidden in the viewer by default)."""
 VISUAL_GROUP = 3
 """Geom group of the non-colliding vegetation visuals (toggle in the viewer with key 3)."""
 

@@ -39,7 +39,7 @@ from learch.errors import InputError
 from learch.terrain.vegetation import vegetation_resistance
 from learch.world.world import World
 from sim import constants as C
-from sim.configs import DriveConfig
+from sim.configs import DriveConfig, PhysicsConfig
 from sim.control import PurePursuit, check_path, smooth_path
 from sim.local import refine_path
 from sim.outcomes import TRACE_KEYS
@@ -162,7 +162,13 @@ def drive(
     xy = check_path(path_xy)
     check_inside(world, xy, config.map_margin)
     model = (
-        build_scene(world, loose_rocks=config.loose_rocks, seed=seed, visuals=False)
+        build_scene(
+            world,
+            loose_rocks=config.loose_rocks,
+            seed=seed,
+            visuals=False,
+            physics=config.physics,
+        )
         if scene is None
         else scene
     )
@@ -171,6 +177,14 @@ def drive(
         hfield = model.hfield(C.TERRAIN_HFIELD)
     except KeyError as exc:
         raise InputError(f"scene is not a roughnav scene: {exc}") from None
+    built = scene_physics(model)
+    wanted = config.physics
+    if (built.timestep, built.wheel_contact) != (wanted.timestep, wanted.wheel_contact):
+        raise InputError(
+            f"scene was built with a {built.timestep:g} s step and {built.wheel_contact} wheel "
+            f"contacts, the config asks for {wanted.timestep:g} s and {wanted.wheel_contact}: "
+            "build it with build_scene(..., physics=config.physics)"
+        )
     if (int(hfield.nrow[0]), int(hfield.ncol[0])) != world.shape:
         raise InputError(
             f"scene's terrain has {hfield.nrow[0]} x {hfield.ncol[0]} samples, the world "
@@ -181,6 +195,22 @@ def drive(
     path = smooth_path(xy, world, config.control)
     with _warnings_to_log():
         return _Run(model, ids, world, path, config).run()
+
+
+def scene_physics(model: mujoco.MjModel) -> PhysicsConfig:
+    """The :class:`sim.configs.PhysicsConfig` a compiled roughnav scene was built with."""
+    try:
+        model.geom(C.WHEEL_SPHERES[0])
+        contact = "sphere"
+    except KeyError:
+        contact = "cylinder"
+    return PhysicsConfig(
+        timestep=float(model.opt.timestep),
+        wheel_contact=contact,
+        iterations=int(model.opt.iterations),
+        tolerance=float(model.opt.tolerance),
+        sensors=not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_SENSOR,
+    )
 
 
 @contextlib.contextmanager

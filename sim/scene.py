@@ -11,6 +11,10 @@ The model, built through :class:`mujoco.MjSpec`:
   ``rock_seed``, scaled to its radius and height. It stands at its world position with its top
   ``rock_height`` above the ground and its base sunk to below the lowest ground of its footprint.
   A fraction ``loose_rocks`` of them become free bodies of granite density.
+- **Physics settings.** :class:`sim.configs.PhysicsConfig` (default: the reference) sets the
+  timestep, the solver's iterations and tolerance, the sensors, and the wheels' contact with
+  the terrain: the cylinders themselves, or spheres of the wheel radius at the wheel centres
+  (the cylinders then touch only rocks).
 - **Vegetation.** Plants are non-colliding visuals (a stem and a canopy each, geom group
   :data:`sim.constants.VISUAL_GROUP`). Their resistance to motion is a force field, see
   :class:`learch.terrain.vegetation.VegetationDrag`, which :func:`sim.rollout.drive` applies to
@@ -32,6 +36,7 @@ from learch.errors import InputError
 from learch.fileio import atomic_write, write_text
 from learch.world.world import World
 from sim import constants as C
+from sim.configs import PhysicsConfig
 from sim.robot import attach_robot
 
 TERRAIN_BASE = 1.0
@@ -97,11 +102,15 @@ def scene_spec(
     seed: int = 0,
     visuals: bool = True,
     robot: bool = True,
+    physics: PhysicsConfig | None = None,
 ) -> mujoco.MjSpec:
     """The scene of ``world`` as an uncompiled :class:`mujoco.MjSpec` (see :func:`build_scene`);
     without ``robot``, the terrain, rocks and plants alone (what :mod:`sim.lidar` scans)."""
     if not isinstance(world, World):
         raise InputError(f"world must be a learch.world.world.World, got {type(world).__name__}")
+    physics = PhysicsConfig() if physics is None else physics
+    if not isinstance(physics, PhysicsConfig):
+        raise InputError(f"physics must be a sim.configs.PhysicsConfig, got {physics!r}")
     loose_rocks = float(loose_rocks)
     if not 0.0 <= loose_rocks <= 1.0:
         raise InputError(f"loose_rocks must be a fraction in [0, 1], got {loose_rocks!r}")
@@ -115,6 +124,7 @@ def scene_spec(
     _add_terrain(spec, world)
     loose = np.random.default_rng(seed).random(len(world.rock_radius)) < loose_rocks
     _add_rocks(spec, world, loose)
+    _apply_physics(spec, physics, robot)
     if visuals:
         _add_plants(spec, world)
     xmin, ymin, xmax, ymax = world.bounds
@@ -131,7 +141,12 @@ def scene_spec(
 
 
 def build_scene(
-    world: World, *, loose_rocks: float = 0.0, seed: int = 0, visuals: bool = True
+    world: World,
+    *,
+    loose_rocks: float = 0.0,
+    seed: int = 0,
+    visuals: bool = True,
+    physics: PhysicsConfig | None = None,
 ) -> mujoco.MjModel:
     """Compile the MuJoCo scene of ``world`` with the robot attached (see the module docstring).
 
@@ -145,6 +160,8 @@ def build_scene(
         Seed of the choice of loose rocks.
     visuals : bool
         Add the non-colliding plant visuals. They do not change the physics.
+    physics : sim.configs.PhysicsConfig, optional
+        Timestep, solver, sensors and wheel contacts; the reference settings when None.
 
     Returns
     -------
@@ -157,7 +174,42 @@ def build_scene(
     >>> m.geom(C.TERRAIN_GEOM).pos.tolist(), m.hfield_size[0].tolist()
     ([11.5, 1.0, 0.0], [1.25, 0.75, 0.001, 1.0])
     """
-    return scene_spec(world, loose_rocks=loose_rocks, seed=seed, visuals=visuals).compile()
+    spec = scene_spec(world, loose_rocks=loose_rocks, seed=seed, visuals=visuals, physics=physics)
+    return spec.compile()
+
+
+def _apply_physics(spec: mujoco.MjSpec, physics: PhysicsConfig, robot: bool) -> None:
+    """Put ``physics`` into ``spec``: options, and the wheels' contact with the terrain."""
+    spec.option.timestep = physics.timestep
+    spec.option.iterations = physics.iterations
+    spec.option.tolerance = physics.tolerance
+    if not physics.sensors:
+        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR
+    if not robot or physics.wheel_contact == "cylinder":
+        return
+    # Sphere contacts: the terrain meets a sphere of the wheel's radius at each wheel centre
+    # (a far cheaper pair against a height field than the cylinder), the rocks still meet
+    # the cylinder, so that a rock between the wheels stays between them.
+    spec.geom(C.TERRAIN_GEOM).conaffinity |= C.TERRAIN_PROBE_BIT
+    for geom in spec.geoms:
+        if geom.name.startswith(C.ROCK_PREFIX):
+            geom.conaffinity |= C.ROCK_PROBE_BIT
+    for wheel, body, sphere in zip(C.WHEEL_GEOMS, C.WHEEL_BODIES, C.WHEEL_SPHERES, strict=True):
+        cylinder = spec.geom(wheel)
+        cylinder.contype, cylinder.conaffinity = C.ROCK_PROBE_BIT, 0
+        spec.body(body).add_geom(
+            name=sphere,
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            size=[C.WHEEL_RADIUS, 0, 0],
+            pos=cylinder.pos,
+            mass=0,
+            contype=C.TERRAIN_PROBE_BIT,
+            conaffinity=0,
+            condim=cylinder.condim,
+            friction=cylinder.friction,
+            group=C.WHEEL_SPHERE_GROUP,
+            rgba=[0.1, 0.1, 0.1, 0.3],
+        )
 
 
 def terrain_extent(world: World) -> tuple[float, float, float, float]:
@@ -269,7 +321,12 @@ def _add_plants(spec: mujoco.MjSpec, world: World) -> None:
 
 
 def export_scene(
-    world: World, folder: str | Path, *, loose_rocks: float = 0.0, seed: int = 0
+    world: World,
+    folder: str | Path,
+    *,
+    loose_rocks: float = 0.0,
+    seed: int = 0,
+    physics: PhysicsConfig | None = None,
 ) -> Path:
     """Write the scene as ``folder/scene.xml`` plus its assets, for ``python -m mujoco.viewer``.
 
@@ -286,7 +343,7 @@ def export_scene(
     folder = Path(folder)
     if not folder.is_dir():
         raise InputError(f"{folder}: export folder does not exist")
-    spec = scene_spec(world, loose_rocks=loose_rocks, seed=seed, visuals=True)
+    spec = scene_spec(world, loose_rocks=loose_rocks, seed=seed, visuals=True, physics=physics)
     (folder / "meshes").mkdir(exist_ok=True)
     for mesh in spec.meshes:
         vertices = np.asarray(mesh.uservert, dtype=np.float64).reshape(-1, 3)
