@@ -41,7 +41,7 @@ from learch.world.world import World
 from sim import constants as C
 from sim.configs import DriveConfig, PhysicsConfig
 from sim.control import PurePursuit, check_path, smooth_path
-from sim.local import refine_path
+from sim.local import obstacle_cost, refine_path
 from sim.outcomes import TRACE_KEYS
 from sim.robot import RobotIds, pose_on_ground
 from sim.scene import build_scene, terrain_extent
@@ -190,11 +190,38 @@ def drive(
             f"scene's terrain has {hfield.nrow[0]} x {hfield.ncol[0]} samples, the world "
             f"{world.shape[0]} x {world.shape[1]}: the scene was built from another world"
         )
+    field, cost = _world_fields(world, config)
     if config.local is not None:
-        xy = refine_path(world, xy, config.local)
+        xy = refine_path(world, xy, config.local, cost=cost)
     path = smooth_path(xy, world, config.control)
     with _warnings_to_log():
-        return _Run(model, ids, world, path, config).run()
+        return _Run(model, ids, world, path, config, field).run()
+
+
+_FIELDS: dict[tuple, tuple] = {}
+"""Per-process cache of the world-wide fields of the last world driven (see _world_fields)."""
+
+
+def _world_fields(world: World, config: DriveConfig) -> tuple[np.ndarray, np.ndarray | None]:
+    """The vegetation resistance field of ``world`` and the local planner's obstacle cost
+    (None without a local planner), computed once per world and settings in a process.
+
+    A batch sends each of its rollouts its own copy of the world, so the cache is keyed by the
+    world's content (:func:`sim.batch.world_key`), not by the object; the arrays are read-only.
+    """
+    from sim.batch import world_key
+
+    key = (world_key(world), config.vegetation, config.local)
+    fields = _FIELDS.get(key)
+    if fields is None:
+        _FIELDS.clear()
+        field = vegetation_resistance(world, config.vegetation)
+        cost = None if config.local is None else obstacle_cost(world, config.local)
+        for array in (field, cost):
+            if array is not None:
+                array.setflags(write=False)
+        fields = _FIELDS[key] = (field, cost)
+    return fields
 
 
 def scene_physics(model: mujoco.MjModel) -> PhysicsConfig:
@@ -227,11 +254,13 @@ def _warnings_to_log():
 class _Run:
     """The state of one rollout; :meth:`run` steps it to a verdict."""
 
-    def __init__(self, model, ids: RobotIds, world: World, path, config: DriveConfig) -> None:
+    def __init__(
+        self, model, ids: RobotIds, world: World, path, config: DriveConfig, field: np.ndarray
+    ) -> None:
         self.m, self.ids, self.world, self.path, self.cfg = model, ids, world, path, config
         self.d = mujoco.MjData(model)
         self.pursuit = PurePursuit(path, config.control)
-        self.field = vegetation_resistance(world, config.vegetation)
+        self.field = field
         self.dt = float(model.opt.timestep)
         self.n_sub = max(round(config.control_period / self.dt), 1)
         self.mass = float(model.body_subtreemass[ids.base_body])
