@@ -34,13 +34,16 @@ WHEEL_CONTACTS = ("cylinder", "sphere")
 class PhysicsConfig:
     """How MuJoCo simulates a scene: the settings :func:`sim.scene.build_scene` puts into it.
 
-    The defaults are :meth:`reference`: the robot's own MJCF (``assets/husky.xml``: 5 ms,
-    ``implicitfast``, cylinder wheels) and MuJoCo's default solver settings.
+    The defaults are :meth:`fast`. :meth:`reference` is the robot's own MJCF
+    (``assets/husky.xml``: 5 ms, ``implicitfast``, cylinder wheels) with MuJoCo's default
+    solver settings and the sensors on; the fast settings differ in the wheels' contact with the
+    terrain and the sensors, and were measured to give the reference's verdicts and limits
+    (``docs/simulation.md``, "Physics settings").
     """
 
     timestep: float = 0.005
     """Physics step, seconds."""
-    wheel_contact: str = "cylinder"
+    wheel_contact: str = "sphere"
     """Shape each wheel touches the height field with: ``cylinder`` (the wheel itself), or
     ``sphere`` (a sphere of the wheel's radius at its centre; rocks still meet the cylinder),
     a far cheaper collision against the terrain."""
@@ -48,7 +51,7 @@ class PhysicsConfig:
     """Most iterations of MuJoCo's constraint solver per step."""
     tolerance: float = 1e-8
     """Tolerance at which the constraint solver stops early."""
-    sensors: bool = True
+    sensors: bool = False
     """Compute the robot's sensors (IMU, wheel speeds and torques). Rollouts read none of them;
     they matter only to a user who steps the scene and reads ``MjData.sensordata``."""
 
@@ -86,7 +89,9 @@ class PhysicsConfig:
     @classmethod
     def reference(cls) -> PhysicsConfig:
         """The settings the robot was built and calibrated with (see the class docstring)."""
-        return cls(timestep=0.005, wheel_contact="cylinder", iterations=100, tolerance=1e-8)
+        return cls(
+            timestep=0.005, wheel_contact="cylinder", iterations=100, tolerance=1e-8, sensors=True
+        )
 
     @classmethod
     def fast(cls) -> PhysicsConfig:
@@ -185,9 +190,9 @@ class DriveConfig:
     """``left_map`` within this distance of the height field's edge, metres."""
     settle_time: float = 0.5
     """Time given to the robot to settle on its wheels before the clock starts, seconds."""
-    control_period: float = 0.02
+    control_period: float = 0.05
     """Period of the controller and of the verdict checks, seconds (a multiple of the
-    physics step)."""
+    physics step; the reference settings use 0.02)."""
     record_period: float = 0.1
     """Period of the trace samples, seconds."""
     loose_rocks: float = 0.0
@@ -196,7 +201,9 @@ class DriveConfig:
     """The local planner that refines the path around small obstacles before it is smoothed
     (:func:`sim.local.refine_path`); None drives the path as given."""
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
-    """How MuJoCo simulates the scene (:func:`sim.scene.build_scene`)."""
+    """How MuJoCo simulates the scene (:func:`sim.scene.build_scene`). The defaults of this
+    class are :meth:`fast`'s; :meth:`reference` gives the settings the robot was built and
+    calibrated with."""
 
     @classmethod
     def reference(cls, **changes) -> DriveConfig:
@@ -211,11 +218,14 @@ class DriveConfig:
 
     @classmethod
     def fast(cls, **changes) -> DriveConfig:
-        """The cheaper settings: :meth:`PhysicsConfig.fast`, control at 25 Hz.
+        """The cheaper settings (the defaults): :meth:`PhysicsConfig.fast`, control at 20 Hz.
 
         ``changes`` set other fields, as for :meth:`reference`.
+
+        >>> DriveConfig.fast() == DriveConfig()
+        True
         """
-        return cls(**{"physics": PhysicsConfig.fast(), "control_period": 0.04, **changes})
+        return cls(**{"physics": PhysicsConfig.fast(), "control_period": 0.05, **changes})
 
     def __post_init__(self) -> None:
         if self.local is not None and not isinstance(self.local, LocalConfig):

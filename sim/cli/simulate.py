@@ -27,7 +27,7 @@ from pathlib import Path
 
 from learch.errors import InputError
 from sim.cli._options import add_config_options, config_from_args
-from sim.configs import DriveConfig
+from sim.configs import WHEEL_CONTACTS, DriveConfig
 
 logger = logging.getLogger(__name__)
 
@@ -57,12 +57,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--workers", type=int, default=None, help="worker processes (default: all cores)"
     )
+    parser.add_argument(
+        "--physics",
+        choices=("fast", "reference"),
+        default="fast",
+        help="named settings the options below apply to: fast (the defaults shown), or "
+        "reference (cylinder wheels, sensors on, control at 50 Hz: what the robot was "
+        "calibrated with) (fast)",
+    )
     add_config_options(
         parser,
         DriveConfig,
         title="settings (DriveConfig fields; angles in degrees)",
         prefixes={"control": "", "local": "local"},
         skip=("local.vegetation",),
+        choices={"physics.wheel_contact": WHEEL_CONTACTS},
     )
     parser.set_defaults(func=run)
 
@@ -91,7 +100,8 @@ def run(args: argparse.Namespace) -> int:
 
     seed = check_seed(args.seed, "--seed")
     workers = check_workers(args.workers)
-    config = config_from_args(args, DriveConfig)
+    base = DriveConfig.reference() if args.physics == "reference" else DriveConfig.fast()
+    config = config_from_args(args, DriveConfig, base)
     inputs = [args.world, args.path]
     check_run_folder(args.out, inputs, args.force)
     world = load_world(args.world)
@@ -104,7 +114,13 @@ def run(args: argparse.Namespace) -> int:
             with worker_pool(max_workers=workers) as pool:
                 rollouts = drive_batch(world, paths, config, executor=pool, seed=seed)
         (stage / "scene").mkdir()
-        export_scene(world, stage / "scene", loose_rocks=config.loose_rocks, seed=seed)
+        export_scene(
+            world,
+            stage / "scene",
+            loose_rocks=config.loose_rocks,
+            seed=seed,
+            physics=config.physics,
+        )
         (stage / "rollouts").mkdir()
         counts: dict[str, int] = {}
         for i, rollout in enumerate(rollouts):

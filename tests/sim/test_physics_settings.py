@@ -164,3 +164,47 @@ def test_exported_fast_scene_keeps_its_physics(tmp_path):
     b = drive(world, PATH, DriveConfig.fast())
     assert a.verdict == b.verdict == "reached"
     assert a.time_s == pytest.approx(b.time_s, abs=0.2)
+
+
+@pytest.mark.parametrize(
+    ("options", "contact", "period"),
+    [([], "sphere", 0.05), (["--physics", "reference"], "cylinder", 0.02)],
+)
+def test_simulate_cli_drives_with_the_named_settings(tmp_path, options, contact, period):
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from learch.world.world import save_world
+
+    save_world(World(np.zeros((N, N))), tmp_path / "w.npz")
+    line = {"type": "LineString", "coordinates": [[4.0, 15.0], [12.0, 15.0]]}
+    feature = {"type": "Feature", "properties": {}, "geometry": line}
+    (tmp_path / "p.geojson").write_text(
+        json.dumps({"type": "FeatureCollection", "features": [feature]})
+    )
+    out = tmp_path / "run"
+    argv = ["--world", str(tmp_path / "w.npz"), "--path", str(tmp_path / "p.geojson")]
+    done = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "simulate", *argv, "--out", str(out), *options],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "MUJOCO_GL": "egl"},
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((out / "simulate.json").read_text())
+    assert summary["verdicts"] == {"reached": 1}
+    assert summary["config"]["physics"]["wheel_contact"] == contact
+    assert summary["config"]["control_period"] == period
+    scene = mujoco.MjModel.from_xml_path(str(out / "scene" / "scene.xml"))
+    assert scene_physics(scene).wheel_contact == contact
+    wrong = ["--out", str(tmp_path / "x"), "--physics-wheel-contact", "box"]
+    bad = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "simulate", *argv, *wrong],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert bad.returncode == 2 and not (tmp_path / "x").exists()

@@ -75,7 +75,7 @@ CANDIDATES: dict[str, DriveConfig] = {
     "sphere_wheels": DriveConfig.reference(
         physics=PhysicsConfig(**{**vars(_REF), "wheel_contact": "sphere"})
     ),
-    "control_25hz": DriveConfig.reference(control_period=0.04),
+    "control_20hz": DriveConfig.reference(control_period=0.05),
     "solver_20_1e-6": DriveConfig.reference(
         physics=PhysicsConfig(**{**vars(_REF), "iterations": 20, "tolerance": 1e-6})
     ),
