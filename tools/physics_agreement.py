@@ -2,7 +2,8 @@
 
 Usage::
 
-    python tools/physics_agreement.py [--seed 0] [--pairs 25] [--workers 2]
+    python tools/physics_agreement.py [--seed 0] [--pairs 25] [--workers 2] [--quick]
+                                      [--no-calibration]
                                       [--out tools/bench/results/physics_agreement.json]
 
 The full demo's experiment (``DemoConfig(seed=...)``: worlds, demonstrations, the LEARCH
@@ -17,7 +18,8 @@ verdicts). It reports how often the two verdicts agree, overall and per planner,
 Unless ``--no-calibration``, the robot's calibration (:func:`sim.calibrate.calibrate`, the
 default :class:`sim.calibrate.CalibrationConfig`, as ``roughnav calibrate``) is also run with
 both settings (the local planner off, as the calibration drives) and each limit is compared:
-the target is that none moves by more than 1 degree or 1 cm.
+the target is that none moves by more than 1 degree or 1 cm. ``--quick`` takes the pairs of
+``roughnav demo --quick`` instead (a smoke run).
 """
 
 from __future__ import annotations
@@ -48,10 +50,10 @@ LIMIT_TOLERANCE = {"deg": 1.0, "m": 0.01, "n": None}
 """Largest move allowed of a calibrated limit, by the unit its name ends in (none for newtons)."""
 
 
-def demo_paths(seed: int, pairs: int) -> tuple[dict, list, dict]:
+def demo_paths(seed: int, pairs: int, quick: bool = False) -> tuple[dict, list, dict]:
     """The demo's paths of ``pairs`` held-out pairs: ``(paths, demos, worlds_by_id)``, with
     ``paths[planner]`` a list of ``(demo_index, (K, 2) polyline)``."""
-    config = DemoConfig(seed=seed)
+    config = DemoConfig.quick(seed=seed) if quick else DemoConfig(seed=seed)
     with tempfile.TemporaryDirectory() as folder:
         result = run_experiment(config, Path(folder) / "models")
     demos = result.test_demos
@@ -140,8 +142,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--no-calibration", action="store_true", help="skip the calibration under both settings"
     )
+    parser.add_argument("--quick", action="store_true", help="the quick demo's pairs")
     args = parser.parse_args(argv)
-    paths, demos, worlds = demo_paths(args.seed, args.pairs)
+    paths, demos, worlds = demo_paths(args.seed, args.pairs, args.quick)
     configs = {"reference": DriveConfig.reference(), "fast": DriveConfig.fast()}
     runs = {name: drive_all(paths, demos, worlds, c, args.workers) for name, c in configs.items()}
     ref, fast = runs["reference"]["rollouts"], runs["fast"]["rollouts"]
@@ -178,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
         "command": "python tools/physics_agreement.py "
         + " ".join(argv if argv is not None else sys.argv[1:]),
         "seed": args.seed,
+        "demo": "quick" if args.quick else "full",
         "pairs_per_planner": args.pairs,
         "configs": {
             k: {"physics": vars(v.physics), "control_period_s": v.control_period}

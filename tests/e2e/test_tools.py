@@ -84,3 +84,20 @@ def test_the_geotiff_import_benchmark_times_the_import_beside_its_peer(tmp_path)
     assert run["samples"] == [1000, 1000] and run["crs"] == "EPSG:32614"
     assert run["origin"] == [500000.0, 3999000.0] and run["median_abs_difference_m"] == 0.0
     assert run["import_over_reference"] > 0 and "import / reference" in done.stdout
+
+
+def test_physics_agreement_drives_each_pair_under_both_settings(tmp_path):
+    out = tmp_path / "agreement.json"
+    args = ["--quick", "--pairs", "1", "--no-calibration", "--out", str(out)]
+    done = _tool(str(ROOT / "tools/physics_agreement.py"), *args, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads(out.read_text())
+    assert result["demo"] == "quick" and result["pairs_per_planner"] == 1
+    assert result["rollouts"] == sum(p["rollouts"] for p in result["per_planner"].values()) > 0
+    assert sum(result["verdict_pairs"].values()) == result["rollouts"]
+    assert result["agree"] + len(result["disagreements"]) == result["rollouts"]
+    low, high = result["wilson95"]
+    assert 0.0 <= low <= result["agreement"] <= high <= 1.0
+    assert result["configs"]["reference"]["physics"]["wheel_contact"] == "cylinder"
+    assert result["configs"]["fast"]["physics"]["wheel_contact"] == "sphere"
+    assert "calibration" not in result and "verdicts agree" in done.stdout
