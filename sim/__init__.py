@@ -21,6 +21,7 @@ _EXPORTS = {
     "VegetationDrag": "learch.terrain.vegetation",
     "PursuitConfig": "sim.control",
     "DriveConfig": "sim.configs",
+    "PhysicsConfig": "sim.configs",
     "Rollout": "sim.rollout",
     "VERDICTS": "sim.outcomes",
     "drive": "sim.rollout",

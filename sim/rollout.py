@@ -142,7 +142,8 @@ def drive(
         Seed of the scene (which rocks are loose) when ``scene`` is None. The physics itself is
         deterministic: the same inputs give the same rollout.
     scene : mujoco.MjModel, optional
-        A model from :func:`sim.scene.build_scene` of the same world, to reuse across rollouts.
+        A model from :func:`sim.scene.build_scene` of the same world, to reuse across rollouts,
+        built with ``physics=config.physics`` (its timestep and wheel contacts are checked).
         It is not modified.
 
     Returns
@@ -152,7 +153,8 @@ def drive(
     Raises
     ------
     InputError
-        If the path is malformed or leaves the map, or ``scene`` holds no robot.
+        If the path is malformed or leaves the map, or ``scene`` holds no robot or was built
+        with another timestep or other wheel contacts than ``config.physics``.
     """
     config = DriveConfig() if config is None else config
     if not isinstance(config, DriveConfig):
