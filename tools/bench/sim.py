@@ -4,7 +4,7 @@ the reference in the same run, and batches of long rollouts with the reference a
 Usage::
 
     python tools/bench/sim.py [--seed 0] [--rollouts 100] [--workers 2] [--repeats 3]
-                              [--out tools/bench/results/sim.json]
+                              [--paths 4] [--out tools/bench/results/sim.json]
 
 1. **Steps per second, one core.** The 200 m ``mixed`` world of ``--seed``, and the same
    elevation without rocks, plants and grass (the bare scene: height field plus robot), are
