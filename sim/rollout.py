@@ -39,9 +39,9 @@ from learch.errors import InputError
 from learch.terrain.vegetation import vegetation_resistance
 from learch.world.world import World
 from sim import constants as C
-from sim.configs import DriveConfig
+from sim.configs import DriveConfig, PhysicsConfig
 from sim.control import PurePursuit, check_path, smooth_path
-from sim.local import refine_path
+from sim.local import obstacle_cost, refine_path
 from sim.outcomes import TRACE_KEYS
 from sim.robot import RobotIds, pose_on_ground
 from sim.scene import build_scene, terrain_extent
@@ -142,7 +142,8 @@ def drive(
         Seed of the scene (which rocks are loose) when ``scene`` is None. The physics itself is
         deterministic: the same inputs give the same rollout.
     scene : mujoco.MjModel, optional
-        A model from :func:`sim.scene.build_scene` of the same world, to reuse across rollouts.
+        A model from :func:`sim.scene.build_scene` of the same world, to reuse across rollouts,
+        built with ``physics=config.physics`` (its timestep and wheel contacts are checked).
         It is not modified.
 
     Returns
@@ -152,7 +153,8 @@ def drive(
     Raises
     ------
     InputError
-        If the path is malformed or leaves the map, or ``scene`` holds no robot.
+        If the path is malformed or leaves the map, or ``scene`` holds no robot or was built
+        with another timestep or other wheel contacts than ``config.physics``.
     """
     config = DriveConfig() if config is None else config
     if not isinstance(config, DriveConfig):
@@ -162,7 +164,13 @@ def drive(
     xy = check_path(path_xy)
     check_inside(world, xy, config.map_margin)
     model = (
-        build_scene(world, loose_rocks=config.loose_rocks, seed=seed, visuals=False)
+        build_scene(
+            world,
+            loose_rocks=config.loose_rocks,
+            seed=seed,
+            visuals=False,
+            physics=config.physics,
+        )
         if scene is None
         else scene
     )
@@ -171,16 +179,67 @@ def drive(
         hfield = model.hfield(C.TERRAIN_HFIELD)
     except KeyError as exc:
         raise InputError(f"scene is not a roughnav scene: {exc}") from None
+    built = scene_physics(model)
+    wanted = config.physics
+    if (built.timestep, built.wheel_contact) != (wanted.timestep, wanted.wheel_contact):
+        raise InputError(
+            f"scene was built with a {built.timestep:g} s step and {built.wheel_contact} wheel "
+            f"contacts, the config asks for {wanted.timestep:g} s and {wanted.wheel_contact}: "
+            "build it with build_scene(..., physics=config.physics)"
+        )
     if (int(hfield.nrow[0]), int(hfield.ncol[0])) != world.shape:
         raise InputError(
             f"scene's terrain has {hfield.nrow[0]} x {hfield.ncol[0]} samples, the world "
             f"{world.shape[0]} x {world.shape[1]}: the scene was built from another world"
         )
+    field, cost = _world_fields(world, config)
     if config.local is not None:
-        xy = refine_path(world, xy, config.local)
+        xy = refine_path(world, xy, config.local, cost=cost)
     path = smooth_path(xy, world, config.control)
     with _warnings_to_log():
-        return _Run(model, ids, world, path, config).run()
+        return _Run(model, ids, world, path, config, field).run()
+
+
+_FIELDS: dict[tuple, tuple] = {}
+"""Per-process cache of the world-wide fields of the last world driven (see _world_fields)."""
+
+
+def _world_fields(world: World, config: DriveConfig) -> tuple[np.ndarray, np.ndarray | None]:
+    """The vegetation resistance field of ``world`` and the local planner's obstacle cost
+    (None without a local planner), computed once per world and settings in a process.
+
+    A batch sends each of its rollouts its own copy of the world, so the cache is keyed by the
+    world's content (:func:`sim.batch.world_key`), not by the object; the arrays are read-only.
+    """
+    from sim.batch import world_key
+
+    key = (world_key(world), config.vegetation, config.local)
+    fields = _FIELDS.get(key)
+    if fields is None:
+        _FIELDS.clear()
+        field = vegetation_resistance(world, config.vegetation)
+        cost = None if config.local is None else obstacle_cost(world, config.local)
+        for array in (field, cost):
+            if array is not None:
+                array.setflags(write=False)
+        fields = _FIELDS[key] = (field, cost)
+    return fields
+
+
+def scene_physics(model: mujoco.MjModel) -> PhysicsConfig:
+    """The :class:`sim.configs.PhysicsConfig` a compiled roughnav scene was built with."""
+    try:
+        model.geom(C.WHEEL_SPHERES[0])
+        contact = "sphere"
+    except KeyError:
+        contact = "cylinder"
+    return PhysicsConfig(
+        timestep=float(model.opt.timestep),
+        wheel_contact=contact,
+        iterations=int(model.opt.iterations),
+        tolerance=float(model.opt.tolerance),
+        sensors=not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_SENSOR,
+    )
 
 
 @contextlib.contextmanager
@@ -197,11 +256,13 @@ def _warnings_to_log():
 class _Run:
     """The state of one rollout; :meth:`run` steps it to a verdict."""
 
-    def __init__(self, model, ids: RobotIds, world: World, path, config: DriveConfig) -> None:
+    def __init__(
+        self, model, ids: RobotIds, world: World, path, config: DriveConfig, field: np.ndarray
+    ) -> None:
         self.m, self.ids, self.world, self.path, self.cfg = model, ids, world, path, config
         self.d = mujoco.MjData(model)
         self.pursuit = PurePursuit(path, config.control)
-        self.field = vegetation_resistance(world, config.vegetation)
+        self.field = field
         self.dt = float(model.opt.timestep)
         self.n_sub = max(round(config.control_period / self.dt), 1)
         self.mass = float(model.body_subtreemass[ids.base_body])
