@@ -29,6 +29,15 @@ Two modes:
   ``station_spacing`` along a path, ``channels`` beams between ``elevation_min`` and
   ``elevation_max`` swept through 360 degrees in steps of ``angular_resolution``.
 
+A third, :class:`MastScanner`, is the same mast sensor scanning one station at a time, where
+the robot stands (receding-horizon navigation, :mod:`sim.navigate`). It meets the ground by
+**marching** each ray over the elevation grid (steps of half a sample, the crossing found by
+the secant between the last step above the ground and the first below; the surface between
+samples is bilinear) instead of MuJoCo's height-field ray test, whose cost grows with the
+map rather than the range (about 0.4 ms a near-horizontal ray on a 200 m map): rocks and
+plants are still cast in MuJoCo. The two surfaces, bilinear and MuJoCo's two triangles per
+sample square, differ by a few centimetres on rough ground.
+
 Every return carries the class of what its ray hit (:data:`learch.terrain.pointcloud.HIT_CLASSES`),
 for evaluation only.
 """
@@ -49,17 +58,20 @@ from sim import constants as C
 from sim.configs import LidarConfig
 from sim.scene import scene_spec
 
-__all__ = ["GRASS_DEPTH", "LidarConfig", "along", "stations", "survey"]
+__all__ = ["GRASS_DEPTH", "LidarConfig", "MastScanner", "along", "stations", "survey"]
 
 GRASS_DEPTH = 1.0
 """Farthest a grass return moves back along its ray from the ground hit, metres."""
+
+_HIDDEN_GROUP = 5  # the terrain's geom group in a marching scanner: never cast by MuJoCo
+_MARCH_CHUNK = 16  # steps a ray is marched at a time
 
 
 class _Scanner:
     """The compiled scene of a world and what each geom is (class, canopy ellipsoid, density)."""
 
-    def __init__(self, world: World, config: LidarConfig) -> None:
-        self.world, self.config = world, config
+    def __init__(self, world: World, config: LidarConfig, march: bool = False) -> None:
+        self.world, self.config, self.march = world, config, march
         self.model = scene_spec(world, robot=False).compile()
         self.data = mujoco.MjData(self.model)
         mujoco.mj_forward(self.model, self.data)
@@ -78,9 +90,24 @@ class _Scanner:
         self.size = self.model.geom_size.copy()
         self.solid = np.ones(6, np.uint8)
         self.solid[C.VISUAL_GROUP] = 0
+        self.everything: np.ndarray | None = None
+        if march:
+            self.terrain = self.model.geom(C.TERRAIN_GEOM).id
+            self.model.geom_group[self.terrain] = _HIDDEN_GROUP
+            self.everything = np.ones(6, np.uint8)
+            self.everything[_HIDDEN_GROUP] = self.solid[_HIDDEN_GROUP] = 0
         self.rng = np.random.default_rng(config.seed)
 
     def _rays(self, origin: np.ndarray, dirs: np.ndarray, groups: np.ndarray | None):
+        groups = self.everything if groups is None else groups
+        gid, dist = self._mj_rays(origin, dirs, groups)
+        if self.march:
+            ground = _march(self.world, origin, dirs, self.config.max_range)
+            nearer = (ground >= 0) & ((dist < 0) | (ground < dist))
+            gid[nearer], dist[nearer] = self.terrain, ground[nearer]
+        return gid, dist
+
+    def _mj_rays(self, origin: np.ndarray, dirs: np.ndarray, groups: np.ndarray | None):
         n = len(dirs)
         gid = np.full(n, -1, np.int32)
         dist = np.full(n, -1.0)
@@ -145,6 +172,103 @@ class _Scanner:
         c = np.einsum("ij,ij->i", q, q) - 1.0
         root = np.sqrt(np.maximum(b * b - 4 * a * c, 0.0))
         return np.maximum((-b + root) / (2 * a), 0.0)
+
+
+def _march(world: World, origin: np.ndarray, dirs: np.ndarray, max_range: float) -> np.ndarray:
+    """Distance (m) along each unit ray ``dirs`` (n, 3) from ``origin`` (3,) to the bilinear
+    ground of ``world`` (module docstring), -1 where it meets none within ``max_range``.
+
+    Rays are marched ``_MARCH_CHUNK`` steps at a time and dropped once they meet the ground,
+    leave the map or rise above its highest ground, so downward beams cost a few steps.
+    """
+    h, (x0, y0) = world.resolution, world.origin
+    rows, cols = world.shape
+    step = h / 2
+    top = float(world.elevation.max())
+    out = np.full(len(dirs), -1.0)
+    live = np.arange(len(dirs))
+    prev_s = np.zeros(len(dirs))
+    prev_f = np.full(len(dirs), origin[2] - float(world.height_at(origin[:2])))
+    n_steps = math.ceil(max_range / step)
+    for first in range(1, n_steps + 1, _MARCH_CHUNK):
+        if not live.size:
+            break
+        s = np.minimum(np.arange(first, min(first + _MARCH_CHUNK, n_steps + 1)) * step, max_range)
+        d = dirs[live]
+        p = origin + s[None, :, None] * d[:, None, :]
+        fx = (p[..., 0] - x0) / h - 0.5
+        fy = (p[..., 1] - y0) / h - 0.5
+        off = (fx < 0) | (fx > cols - 1) | (fy < 0) | (fy > rows - 1)
+        f = p[..., 2] - world.height_at(p[..., :2])
+        # A ray that leaves the terrain meets nothing behind it.
+        inside = np.cumsum(off, axis=1) == 0
+        below = (f <= 0) & inside
+        hit = below.any(axis=1)
+        k = np.argmax(below, axis=1)
+        rows_hit = np.flatnonzero(hit)
+        kk = k[rows_hit]
+        f1 = f[rows_hit, kk]
+        f0 = np.where(kk > 0, f[rows_hit, kk - 1], prev_f[live[rows_hit]])
+        s0 = np.where(kk > 0, s[kk - 1], prev_s[live[rows_hit]])
+        frac = np.clip(f0 / np.maximum(f0 - f1, 1e-12), 0.0, 1.0)
+        out[live[rows_hit]] = s0 + frac * (s[kk] - s0)
+        over = (p[:, -1, 2] > top) & (d[:, 2] >= 0)
+        keep = ~hit & inside[:, -1] & ~over
+        prev_s[live] = s[-1]
+        prev_f[live] = f[:, -1]
+        live = live[keep]
+    return out
+
+
+class MastScanner:
+    """The mast LiDAR of :func:`along`, scanning one station at a time (module docstring).
+
+    Parameters
+    ----------
+    world : World
+    config : LidarConfig, optional
+        The defaults when None; uses the ``mast_height`` ... ``angular_resolution`` fields,
+        ``max_range`` (the sensor's range), ``range_noise``, ``dropout`` and ``seed``. The
+        draws of one scanner follow each other, so the same stations in the same order give
+        the same returns.
+
+    Examples
+    --------
+    >>> w = World(np.zeros((80, 80)))
+    >>> cfg = LidarConfig(max_range=10.0, range_noise=0.0, channels=2,
+    ...                   angular_resolution=math.radians(90.0))
+    >>> xyz, hit = MastScanner(w, cfg).scan(np.array([20.0, 20.0]))
+    >>> np.round(np.hypot(xyz[:, 0] - 20.0, xyz[:, 1] - 20.0), 2).tolist()
+    [2.14, 2.14, 2.14, 2.14]
+    """
+
+    def __init__(self, world: World, config: LidarConfig | None = None) -> None:
+        world = _check_world(world)
+        cfg = LidarConfig() if config is None else config
+        if not isinstance(cfg, LidarConfig):
+            raise InputError(f"config must be a LidarConfig, got {type(cfg).__name__}")
+        self._scanner = _Scanner(world, cfg, march=True)
+        azimuth = np.arange(0.0, 2 * math.pi, cfg.angular_resolution)
+        elevation = np.linspace(cfg.elevation_min, cfg.elevation_max, cfg.channels)
+        az, el = (a.ravel() for a in np.meshgrid(azimuth, elevation))
+        self.dirs = np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+        """(n, 3) float64: the unit directions of one scan's rays."""
+
+    def scan(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The returns of one scan from the mast above the ground at ``xy`` (2,), metres.
+
+        Returns
+        -------
+        xyz : (m, 3) float64, metres
+        hit : (m,) uint8, the hit class of each return
+        """
+        world = self._scanner.world
+        x, y = (float(v) for v in np.asarray(xy, dtype=np.float64).reshape(2))
+        xmin, ymin, xmax, ymax = world.bounds
+        if not (xmin <= x <= xmax and ymin <= y <= ymax):
+            raise InputError(f"scan station ({x:g}, {y:g}) lies off the map")
+        z = float(world.height_at(np.array([x, y]))) + self._scanner.config.mast_height
+        return self._scanner.cast(np.array([x, y, z]), self.dirs)
 
 
 def _check_world(world: object) -> World:

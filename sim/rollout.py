@@ -30,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
@@ -40,13 +41,18 @@ from learch.terrain.vegetation import vegetation_resistance
 from learch.world.world import World
 from sim import constants as C
 from sim.configs import DriveConfig
-from sim.control import PurePursuit, check_path, smooth_path
+from sim.control import PurePursuit, SmoothPath, check_path, smooth_path
 from sim.local import refine_path
 from sim.outcomes import TRACE_KEYS
 from sim.robot import RobotIds, pose_on_ground
 from sim.scene import build_scene, terrain_extent
 
 logger = logging.getLogger(__name__)
+
+Replan = Callable[[float, float, float, float], SmoothPath | None]
+"""A replanning hook for :func:`drive`: called as ``replan(t, x, y, yaw)`` (s, m, m, rad) every
+``replan_period`` seconds of driving, it returns the path to follow from now on, made with
+:func:`prepare_path`, or None to keep the current one."""
 
 _TRACE_WIDTH = {"pos": 3, "quat_wxyz": 4, "wheel_torque": 4}
 
@@ -128,6 +134,8 @@ def drive(
     config: DriveConfig | None = None,
     seed: int = 0,
     scene: mujoco.MjModel | None = None,
+    replan: Replan | None = None,
+    replan_period: float = 1.0,
 ) -> Rollout:
     """Drive ``path_xy`` on ``world`` and return the verdict and the trace.
 
@@ -144,6 +152,13 @@ def drive(
     scene : mujoco.MjModel, optional
         A model from :func:`sim.scene.build_scene` of the same world, to reuse across rollouts.
         It is not modified.
+    replan : callable, optional
+        A :data:`Replan` hook (receding-horizon navigation, :mod:`sim.navigate`). When it
+        returns a new path, the robot follows that one: the goal is its end, progress is
+        measured along it (the ``stuck`` window carries on), and the time limit grows to that
+        of the distance driven so far plus the new path's length if that is longer.
+    replan_period : float
+        Seconds between calls of ``replan``, at least ``config.control_period``.
 
     Returns
     -------
@@ -161,6 +176,11 @@ def drive(
         raise InputError(f"world must be a learch.world.world.World, got {type(world).__name__}")
     xy = check_path(path_xy)
     check_inside(world, xy, config.map_margin)
+    if replan is not None and not replan_period >= config.control_period:
+        raise InputError(
+            f"replan_period must be >= the control period {config.control_period:g} s, got "
+            f"{replan_period!r}"
+        )
     model = (
         build_scene(world, loose_rocks=config.loose_rocks, seed=seed, visuals=False)
         if scene is None
@@ -176,11 +196,21 @@ def drive(
             f"scene's terrain has {hfield.nrow[0]} x {hfield.ncol[0]} samples, the world "
             f"{world.shape[0]} x {world.shape[1]}: the scene was built from another world"
         )
-    if config.local is not None:
-        xy = refine_path(world, xy, config.local)
-    path = smooth_path(xy, world, config.control)
+    path = prepare_path(world, xy, config)
     with _warnings_to_log():
-        return _Run(model, ids, world, path, config).run()
+        return _Run(model, ids, world, path, config, replan, replan_period).run()
+
+
+def prepare_path(
+    world: World, path_xy: np.ndarray, config: DriveConfig, cost: np.ndarray | None = None
+) -> SmoothPath:
+    """The path :func:`drive` follows for ``path_xy``: refined by the local planner (unless
+    ``config.local`` is None; ``cost`` is its :func:`sim.local.obstacle_cost`, to reuse it),
+    then smoothed and lifted onto the terrain (:func:`sim.control.smooth_path`)."""
+    xy = check_path(path_xy)
+    if config.local is not None:
+        xy = refine_path(world, xy, config.local, cost=cost)
+    return smooth_path(xy, world, config.control)
 
 
 @contextlib.contextmanager
@@ -197,8 +227,18 @@ def _warnings_to_log():
 class _Run:
     """The state of one rollout; :meth:`run` steps it to a verdict."""
 
-    def __init__(self, model, ids: RobotIds, world: World, path, config: DriveConfig) -> None:
+    def __init__(
+        self,
+        model,
+        ids: RobotIds,
+        world: World,
+        path,
+        config: DriveConfig,
+        replan: Replan | None = None,
+        replan_period: float = 1.0,
+    ) -> None:
         self.m, self.ids, self.world, self.path, self.cfg = model, ids, world, path, config
+        self.replan, self.replan_period = replan, replan_period
         self.d = mujoco.MjData(model)
         self.pursuit = PurePursuit(path, config.control)
         self.field = vegetation_resistance(world, config.vegetation)
@@ -271,9 +311,11 @@ class _Run:
         near_end = self.path.length - 3.0 * cfg.goal_tolerance
         ctrl_period = self.n_sub * self.dt
         rec_every = max(round(cfg.record_period / ctrl_period), 1)
+        replan_every = 0 if self.replan is None else max(round(self.replan_period / ctrl_period), 1)
         xmin, ymin, xmax, ymax = self.box
         energy = distance = 0.0
         best, best_t = self.pursuit.progress, 0.0
+        done = 0.0  # progress made along the paths followed before the current one, metres
         last_x, last_y = qpos[0], qpos[1]
         n = step = 0
         drag_on = False
@@ -309,14 +351,29 @@ class _Run:
                 verdict, message = "left_map", f"left the map at ({x:.1f}, {y:.1f}) m"
                 break
             yaw = math.atan2(2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qy * qy + qz * qz))
+            if replan_every and step and step % replan_every == 0:
+                new_path = self.replan(t, x, y, yaw)
+                if new_path is not None:
+                    # Progress carries on along the new path: the stuck window goes on.
+                    done += self.pursuit.progress
+                    self._switch(new_path, distance)
+                    goal_x, goal_y = (float(g) for g in self.path.goal)
+                    near_end = self.path.length - 3.0 * cfg.goal_tolerance
+                    message = f"time limit of {self.limit:.1f} s spent"
+                    grow = int(self.limit / cfg.record_period) + 3 - n_rec
+                    if grow > 0:
+                        rec = {
+                            k: np.concatenate([a, np.zeros_like(a[:grow])]) for k, a in rec.items()
+                        }
+                        n_rec += grow
             wl, wr = self.pursuit.command(x, y, yaw, speed)
             progress = self.pursuit.progress
             to_goal = math.hypot(goal_x - x, goal_y - y)
             if to_goal <= cfg.goal_tolerance and progress >= near_end:
                 verdict, message = "reached", f"{to_goal:.2f} m from the goal"
                 break
-            if progress >= best + cfg.stuck_progress:
-                best, best_t = progress, t
+            if progress + done >= best + cfg.stuck_progress:
+                best, best_t = progress + done, t
             elif t - best_t >= cfg.stuck_time:
                 verdict = "stuck"
                 message = (
@@ -357,6 +414,14 @@ class _Run:
             n += 1
         trace = {k: a[:n].copy() for k, a in rec.items()}
         return Rollout(verdict, t, distance, energy, message, trace)
+
+    def _switch(self, path: SmoothPath, distance: float) -> None:
+        """Follow ``path`` from now on (a :data:`Replan` hook's answer)."""
+        if not isinstance(path, SmoothPath):
+            raise InputError(f"a replan hook must return a SmoothPath or None, got {path!r}")
+        self.path = path
+        self.pursuit = PurePursuit(path, self.cfg.control)
+        self.limit = max(self.limit, self.cfg.limit_for(distance + path.length))
 
     def _record(self, rec, n, t, speed, tilt, energy, distance) -> None:
         q, d = self.ids.qpos, self.d

@@ -35,6 +35,7 @@ COMMAND_MODULES = (
     "sim.cli.train",
     "sim.cli.evaluate",
     "sim.cli.simulate",
+    "sim.cli.navigate",
     "sim.cli.review",
     "sim.cli.calibrate",
     "sim.cli.demo",

@@ -14,7 +14,9 @@ Entity layout (``docs/recording.md`` has the full table):
 - ``world/driven/<planner>/<i>``: the driven trace, growing over time (``LineStrips3D``);
 - ``maps/<map>/image`` and ``maps/<map>/paths/<key>``: each cost map as a north-up image with the
   paths over it; ``legends/<map>``: its colour bar; ``maps/aerial/image``: the aerial image;
-- ``scalars/{speed,tilt_deg,wheel_torque,energy}/<planner>/<i>`` and ``logs/<planner>/<i>``.
+- ``scalars/{speed,tilt_deg,wheel_torque,energy}/<planner>/<i>`` and ``logs/<planner>/<i>``;
+- with a navigation (:mod:`sim.navigate`): ``maps/navigation/image`` (the known, priced map
+  over time, unknown cells grey), ``maps/navigation/route`` and ``world/navigation/route``.
 
 Every rollout starts at 0 s on the one timeline ``sim_time`` in its own entity subtree, so that
 scrubbing time drives every robot at once and the planners can be compared side by side.
@@ -267,6 +269,36 @@ class _Recorder:
         )
         self.log_static(f"world/driven/{sub}", rr.LineStrips3D.from_fields(colors=color, radii=0.1))
 
+    def navigation(self, history: Mapping[str, Any], cell_size: float) -> None:
+        """The map a navigating robot knew and its route, over time (:mod:`sim.navigate`).
+
+        ``maps/navigation/image``: the priced map, unknown cells grey, north up;
+        ``maps/navigation/route`` and ``world/navigation/route``: the route held from then on.
+        """
+        rr, cfg = self.rr, self.config
+        times = np.asarray(history["t"], dtype=np.float64)
+        known = np.asarray(history["known"], dtype=bool)
+        cost = np.asarray(history["cost"], dtype=np.float64)
+        if not (len(times) == len(known) == len(cost) == len(history["route"])):
+            raise InputError("navigation: t, known, cost and route need one entry per replanning")
+        rows = known.shape[1] if known.ndim == 3 else 0
+        for t, k, c, route in zip(times, known, cost, history["route"], strict=True):
+            rgb, _ = cost_to_rgb(c, cfg.cost_colormap)
+            rgb = np.where(k[..., None], rgb, np.uint8(110)).astype(np.uint8)
+            self.rec.set_time(TIMELINE, duration=float(t))
+            image = rr.Image(np.flipud(rgb), magnification_filter="Nearest")
+            self.rec.log("maps/navigation/image", image)
+            xy = check_path("navigation", 0, route)
+            px = np.column_stack(
+                [
+                    (xy[:, 0] - self.world.origin[0]) / cell_size,
+                    rows - (xy[:, 1] - self.world.origin[1]) / cell_size,
+                ]
+            )
+            self.rec.log("maps/navigation/route", rr.LineStrips2D([px], radii=0.15))
+            lifted = lift_path(self.world, xy, cfg.path_lift_m, cfg.path_step_m)
+            self.rec.log("world/navigation/route", rr.LineStrips3D([lifted], radii=0.2))
+
     def _verdict(self, sub: str, label: str, rollout: Any, t: np.ndarray) -> None:
         rr = self.rr
         verdict = rollout.verdict
@@ -371,6 +403,7 @@ def record_run(
     rollouts: Mapping[str, Sequence[Any]] | None = None,
     app_id: str = "roughnav",
     config: RecordConfig | None = None,
+    navigation: Mapping[str, Any] | None = None,
 ) -> Path:
     """Write a rerun recording of a run to ``path`` (atomically) and return the path.
 
@@ -397,6 +430,10 @@ def record_run(
     app_id : str
         The rerun application id.
     config : RecordConfig, optional
+    navigation : dict, optional
+        A navigation's :attr:`sim.navigate.NavResult.history` (``t``, ``known``, ``cost``,
+        ``route``): the known, priced map and the route at each replanning, over time, on
+        cells of ``cell_size`` (required with it).
 
     Returns
     -------
@@ -442,6 +479,10 @@ def record_run(
                 f"{width:g} x {height:g} m world need about {want}"
             )
         cost_maps[name] = cost
+    if navigation is not None:
+        if cell_size is None:
+            raise InputError("cell_size (m) is required to record a navigation")
+        cell_size = check_cell_size(cell_size)
     if aerial is not None:
         aerial = np.asarray(aerial)
         if aerial.ndim != 3 or aerial.shape[2] not in (3, 4) or aerial.dtype != np.uint8:
@@ -478,6 +519,8 @@ def record_run(
         for planner, runs in rollouts.items():
             for i, (rollout, trace) in enumerate(zip(runs, traces[planner], strict=True)):
                 recorder.rollout(planner, i, rollout, trace, colors[planner])
+        if navigation is not None:
+            recorder.navigation(navigation, cell_size)
         rec.flush()
         data = stream.read() or b""
     finally:
