@@ -162,7 +162,9 @@ def test_navigate_refuses_points_off_the_map_and_fast_rates(world):
 
 
 @pytest.fixture(scope="module")
-def navigations(world):
+def navigations():
+    """Two navigations with the same seed, across a 48 m world that is driven safely."""
+    world = generate_world(4, size_m=48.0, kind="mixed")
     config = NavConfig(scan_period=2.0, replan_period=2.0, sensor_range=20.0)
     model = linear_model()
     return [
@@ -174,7 +176,7 @@ def navigations(world):
 def test_navigation_reaches_the_goal_and_its_known_map_grows(navigations):
     result = navigations[0]
     assert result.rollout.verdict == "reached", result.rollout.message
-    assert result.replans >= 1 and result.switches >= 1 and result.scans >= 2
+    assert result.replans >= 2 and result.switches >= 2 and result.scans >= 2
     known = result.history["known"]
     assert len(known) == len(result.history["t"]) == len(result.history["route"])
     assert np.all(known[1:] >= known[:-1])
