@@ -7,7 +7,9 @@ held-out demonstrations) and adds what needs physics and recording:
 
 5. ``drive``: the expert's paths and the paths of every model and of the
    :attr:`DemoConfig.driven_baselines` on the first ``rollouts`` held-out pairs are driven by
-   the robot (:func:`sim.batch.drive_batch`) and get verdicts;
+   the robot (:func:`sim.batch.drive_batch`) and get verdicts; with
+   :attr:`DemoConfig.navigate_pairs`, every model also navigates with sensing on the first
+   pairs (:mod:`sim.navigate`), for ``metrics.json``'s ``"navigation"``;
 6. ``report``: figures, ``run.rrd`` (rerun) and the first held-out world's MuJoCo scene in
    ``scene/`` (open it with ``python -m mujoco.viewer --mjcf=scene/scene.xml``); then
    ``metrics.json`` and ``report.md``, whose writing the clock no longer sees.
@@ -26,6 +28,8 @@ from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from learch.errors import InputError
 from learch.experiment import SHORTEST, TRUE_COST, ExperimentConfig, StageClock, run_experiment
@@ -61,10 +65,14 @@ class DemoConfig(ExperimentConfig):
     """Rollouts per planner put into the rerun recording (they are on the first world)."""
     driven_baselines: tuple[str, ...] = (BASELINE,)
     """Baselines whose planned paths are driven too (each one of ``baselines``)."""
+    navigate_pairs: int = 0
+    """Held-out pairs (the first ones, at most ``rollouts``) between whose planned start and
+    goal cells every model also navigates with sensing (:func:`sim.navigate.navigate`, default
+    settings); 0 for none."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name in ("rollouts", "record_rollouts"):
+        for name in ("rollouts", "record_rollouts", "navigate_pairs"):
             value = getattr(self, name)
             if isinstance(value, bool) or int(value) != value or value < 0:
                 raise InputError(f"{name} must be an integer >= 0, got {value!r}")
@@ -199,6 +207,9 @@ def _run_demo(
     for name in (*result.models, *config.driven_baselines):
         paths[name] = polylines(result.evaluations[name].planned)
     driven = drive_all(test_worlds, paths, test_demos, executor, progress)
+    navigations = navigate_all(
+        test_worlds, result, min(config.navigate_pairs, n_drive), executor, progress, config.seed
+    )
     if owned:  # the workers' CPU is counted once they are joined
         executor.shutdown(wait=True)
     clock.lap("drive")
@@ -219,6 +230,7 @@ def _run_demo(
             name: [{"demo": i, **r.to_json()} for i, r in pairs] for name, pairs in driven.items()
         },
         "failures": failures,
+        **({"navigation": navigation_metrics(navigations, driven)} if navigations else {}),
         "training": result.training(),
         "environment": numeric_environment(),
     }
@@ -232,7 +244,9 @@ def _run_demo(
         failures.get(EXPERT, []),
         config.cell_size,
     )
-    metrics["recording"] = write_recording(out, test_worlds[0], result, paths, driven, config)
+    metrics["recording"] = write_recording(
+        out, test_worlds[0], result, paths, driven, config, navigations
+    )
     (out / "scene").mkdir()
     metrics["scene"] = str(export_scene(test_worlds[0], out / "scene").relative_to(out))
     clock.lap("report")
@@ -292,10 +306,19 @@ def write_figures(out: Path, world, result, driven: dict, config: DemoConfig) ->
     return written
 
 
-def write_recording(out: Path, world, result, paths: dict, driven: dict, config: DemoConfig) -> str:
+def write_recording(
+    out: Path,
+    world,
+    result,
+    paths: dict,
+    driven: dict,
+    config: DemoConfig,
+    navigations: dict | None = None,
+) -> str:
     """The rerun recording of ``world``: its true and learned cost maps, the first
-    ``record_rollouts`` demonstrated, planned and driven paths of each planner on it; returns
-    its file name."""
+    ``record_rollouts`` demonstrated, planned and driven paths of each planner on it, and
+    the navigations with sensing on it (the first one's known map and route over time);
+    returns its file name."""
     from learch.world.aerial import aerial_image
     from sim.record.recording import record_run
 
@@ -317,6 +340,12 @@ def write_recording(out: Path, world, result, paths: dict, driven: dict, config:
         name: [r for _, r in _on_world(world, demos, pairs, limit)]
         for name, pairs in driven.items()
     }
+    history = None
+    for name, pairs in (navigations or {}).items():
+        kept = _on_world(world, demos, pairs, limit)
+        if kept:
+            rollouts[f"{name}-navigate"] = [nav.rollout for _, nav in kept]
+            history = kept[0][1].history if history is None else history
     record_run(
         out / "run.rrd",
         world,
@@ -325,5 +354,79 @@ def write_recording(out: Path, world, result, paths: dict, driven: dict, config:
         cell_size=config.cell_size,
         paths=lines,
         rollouts=rollouts,
+        navigation=history,
     )
     return "run.rrd"
+
+
+def _navigate_job(world, model, start, goal, seed: int):
+    from sim.navigate import navigate
+
+    return navigate(world, model, start, goal, seed=seed)
+
+
+def navigate_all(
+    worlds: Sequence, result, pairs: int, executor: Executor, progress: Progress, seed: int
+) -> dict[str, list]:
+    """Every model navigates with sensing on the first ``pairs`` held-out pairs, from the
+    centre of its planned path's first cell to that of its last (the full-map plan's ends).
+
+    Returns, per model, ``(demo_index, NavResult)`` pairs in index order.
+    """
+    if pairs <= 0:
+        return {}
+    from learch.grid import cells_to_xy
+
+    by_id = {w.world_id: w for w in worlds}
+    demos = result.test_demos
+    jobs = []
+    for name, model in result.models.items():
+        for i, cells in enumerate(result.evaluations[name].planned[:pairs]):
+            if cells is None:
+                continue
+            world = by_id[demos[i].world_id]
+            ends = cells_to_xy(np.asarray(cells)[[0, -1]], model.cell_size, world.origin)
+            jobs.append((name, i, world, model, ends[0], ends[1]))
+    futures = [executor.submit(_navigate_job, w, m, a, b, seed) for _, _, w, m, a, b in jobs]
+    out: dict[str, list] = {name: [] for name in result.models}
+    for (name, i, *_), future in zip(
+        jobs, progress(futures, f"navigate ({len(jobs)} with sensing)"), strict=True
+    ):
+        out[name].append((i, future.result()))
+    return out
+
+
+def navigation_metrics(navigations: dict, driven: dict) -> dict:
+    """Per model: success rate and times navigating with sensing, beside the full-map
+    plan's rollouts on the same pairs; distance ratio on the pairs both reached."""
+    from sim.report import summarize_rollouts
+
+    out = {}
+    for name, pairs in navigations.items():
+        full = dict(driven.get(name, []))
+        rows = [(i, nav, full.get(i)) for i, nav in pairs]
+        nav_sum = summarize_rollouts({name: [nav.rollout for _, nav, _ in rows]})[name]
+        full_runs = [f for _, _, f in rows if f is not None]
+        full_sum = summarize_rollouts({name: full_runs})[name]
+        both = [
+            (nav.rollout, f)
+            for _, nav, f in rows
+            if f is not None and nav.rollout.verdict == f.verdict == "reached"
+        ]
+        out[name] = {
+            "n": len(rows),
+            "success_rate": nav_sum["success_rate"],
+            "time_s": nav_sum["time_s"],
+            "full_map_success_rate": full_sum["success_rate"],
+            "full_map_time_s": full_sum["time_s"],
+            "both_reached": len(both),
+            "distance_ratio": (
+                sum(a.distance_m for a, _ in both) / sum(b.distance_m for _, b in both)
+                if both
+                else None
+            ),
+            "replans_mean": float(np.mean([nav.replans for _, nav, _ in rows])) if rows else None,
+            "seen_mean": float(np.mean([nav.seen for _, nav, _ in rows])) if rows else None,
+            "pairs": [{"demo": i, **nav.to_json()} for i, nav, _ in rows],
+        }
+    return out

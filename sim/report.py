@@ -278,6 +278,46 @@ def traversal_lines(metrics: Mapping[str, Any]) -> list[str]:
     return lines + _table(header, rows)
 
 
+def navigation_lines(metrics: Mapping[str, Any]) -> list[str]:
+    """The navigation row: per cost function, navigating with sensing beside following the
+    full-map plan, on the same held-out pairs (``metrics["navigation"]``)."""
+    navigation = _section(metrics, "navigation")
+    header = [
+        "cost function",
+        "n",
+        "success, sensing",
+        "success, full map",
+        "time (s), sensing",
+        "time (s), full map",
+        "distance ratio",
+        "replans",
+        "map seen",
+    ]
+    rows = [
+        [
+            name,
+            format_number(s.get("n")),
+            format_rate(s.get("success_rate")),
+            format_rate(s.get("full_map_success_rate")),
+            format_summary(s.get("time_s")),
+            format_summary(s.get("full_map_time_s")),
+            format_number(s.get("distance_ratio")),
+            format_number(s.get("replans_mean")),
+            format_rate(s.get("seen_mean")),
+        ]
+        for name, s in navigation.items()
+    ]
+    lines = [
+        "Navigating with the mast LiDAR and replanning on the sensed map (sim.navigate), "
+        "beside driving the plan made once on the whole map, between the same cells. Time: "
+        "median over the rollouts that reached their goal; distance ratio: distance driven "
+        "navigating over that of the full-map rollout, on the pairs both reached; replans and "
+        "map seen: means.",
+        "",
+    ]
+    return lines + _table(header, rows)
+
+
 def timing_lines(metrics: Mapping[str, Any]) -> list[str]:
     """A table of the wall and CPU seconds of each stage (:class:`learch.experiment.StageClock`),
     in the order the stages ran (by ``start_s``), ``total`` last.
@@ -410,6 +450,11 @@ def render_report(metrics: Mapping[str, Any], run_dir: str | os.PathLike = ".") 
         ("Configuration", configuration_lines(metrics)),
         ("Learning metrics", learning_lines(metrics)),
         ("Traversal verdicts by cost function", traversal_lines(metrics)),
+        *(
+            [("Navigation with sensing", navigation_lines(metrics))]
+            if metrics.get("navigation")
+            else []
+        ),
         ("Failures explained", failure_lines(metrics)),
         ("Figures", figure_lines(metrics, run_dir)),
         ("Recording", recording_lines(metrics, run_dir)),

@@ -10,6 +10,7 @@ import pytest
 
 from learch.errors import InputError
 from learch.experiment import ExperimentConfig
+from sim.outcomes import VERDICTS
 from sim.pipeline import BASELINE, EXPERT, ORACLE, STAGES, DemoConfig, run_demo
 
 TINY = {
@@ -22,7 +23,7 @@ TINY = {
 @pytest.fixture(scope="module")
 def demo_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo")
-    config = DemoConfig(**TINY)
+    config = DemoConfig(**TINY, navigate_pairs=1)
     return config, out, run_demo(config, out)
 
 
@@ -31,9 +32,10 @@ def test_demo_config_is_the_experiment_config_plus_driving():
     assert isinstance(config, ExperimentConfig)
     experiment = {f.name for f in dataclasses.fields(ExperimentConfig)}
     own = [f.name for f in dataclasses.fields(DemoConfig) if f.name not in experiment]
-    assert own == ["rollouts", "record_rollouts", "driven_baselines"]
+    assert own == ["rollouts", "record_rollouts", "driven_baselines", "navigate_pairs"]
     assert DemoConfig().to_dict() == {**ExperimentConfig().to_dict(), **{
-        "rollouts": 100, "record_rollouts": 10, "driven_baselines": [BASELINE]}}  # fmt: skip
+        "rollouts": 100, "record_rollouts": 10, "driven_baselines": [BASELINE],
+        "navigate_pairs": 0}}  # fmt: skip
     assert DemoConfig.quick(rules=("paper",)).rules == ("paper",)
 
 
@@ -80,6 +82,17 @@ def test_run_demo_writes_the_run_folder(demo_run):
     assert list(metrics["traversal"]) == [EXPERT, "hybrid", BASELINE]
     assert all(t["n"] == config.rollouts for t in metrics["traversal"].values())
     assert metrics["config"] == config.to_dict()
+
+
+def test_run_demo_adds_the_navigation_row(demo_run):
+    _, out, metrics = demo_run
+    row = metrics["navigation"]["hybrid"]
+    assert row["n"] == 1 and len(row["pairs"]) == 1
+    assert row["pairs"][0]["verdict"] in VERDICTS and row["pairs"][0]["replans"] >= 1
+    full = metrics["rollouts"]["hybrid"][0]
+    assert row["full_map_success_rate"] == (1.0 if full["verdict"] == "reached" else 0.0)
+    report = (out / "report.md").read_text()
+    assert "## Navigation with sensing" in report and "| hybrid | 1 |" in report
 
 
 def test_run_demo_times_every_stage(demo_run):

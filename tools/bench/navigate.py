@@ -26,9 +26,14 @@ import json
 import math
 import platform
 import subprocess
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+
+# Run as a script, this folder comes first on sys.path, and its cga.py would shadow the package.
+if sys.path and Path(sys.path[0] or ".").resolve() == Path(__file__).resolve().parent:
+    sys.path.pop(0)
 
 import numpy as np
 
