@@ -6,21 +6,23 @@ with no map; while it drives (one :func:`sim.rollout.drive`, through its replann
 1. **Sense.** Every ``scan_period`` seconds the mast LiDAR (:class:`sim.lidar.MastScanner`,
    range ``sensor_range``) scans from where the robot stands.
 2. **Fuse.** The returns join a growing store (:class:`SensedMap`). At each replanning, the
-   cells that gained returns since the last one, with a ring of ``margin`` cells around their
-   bounding box, are annotated afresh from *all* the returns over that window
+   map is coded again in square tiles of ``tile`` cells: a tile is due when one of its cells
+   has ``refresh`` times the returns of its last coding (and at least ``min_ground_points``).
+   It is coded from *all* the returns over it and a ring of ``margin`` cells
    (:func:`learch.terrain.sensed.annotate_cloud`, the sensed entities of ``roughnav world
    annotate --cloud``), and the learned cost is computed for that window alone. A cell is
-   **known** once it has held ``min_ground_points`` ground returns (it stays known), and only
-   the window's inner cells (the ring excluded, unless it is the map's edge) are written back.
+   **known** once it has held ``min_ground_points`` ground returns (it stays known); only
+   the tile's cells are written back, the ring is context.
 3. **Price.** Known cells cost what the model says of their sensed features; unknown cells
    cost the **prior**: ``unknown_cost`` times the model's cost of a flat, empty cell (level
    ground, no rubble, no vegetation), so ``unknown_cost = 1`` is optimistic ("free space").
 4. **Replan.** Every ``replan_period`` seconds, from the robot's cell to the goal cell (A*,
    :func:`learch.planning.planner.plan`). The search is reused where it pays: when no cost
    changed and the robot is still on the route, the route stays as it is (by Bellman's
-   principle it is still optimal), and a new route that is the rest of the old one is not
-   handed over. Otherwise the local planner gets the new path from the robot's position
-   (:func:`sim.rollout.prepare_path`) and the follower switches to it.
+   principle it is still optimal). A new route replaces the current one only if it costs
+   less than ``1 - switch_margin`` times the rest of the current one (hysteresis). Then the
+   local planner gets the new path from the robot's position (:func:`sim.rollout.prepare_path`)
+   and the follower switches to it.
 
 The physics, the local planner, the verdicts and the trace are :func:`sim.rollout.drive`'s.
 The same inputs give the same navigation: the scans' draws follow ``seed`` and the order of
@@ -98,7 +100,7 @@ class NavConfig:
     tile: int = 4
     """Edge of the tiles of cells re-annotated one at a time, cells."""
     refresh: float = 2.0
-    """A known cell is annotated again once its returns have grown this many times over."""
+    """A cell is coded again once its returns have grown this many times over."""
     switch_margin: float = 0.05
     """The robot leaves its route for a new one only if that costs less than ``1 -
     switch_margin`` times the rest of its route on the same map (hysteresis against
@@ -173,8 +175,9 @@ class SensedMap:
     tile : int
         Edge of the square tiles (cells) that are re-annotated one at a time.
     refresh : float
-        A known cell is annotated again once its returns have grown this many times over
-        since its last annotation; a cell not yet known, whenever it gained returns.
+        A cell is coded again once its returns have grown this many times over since its
+        last coding (and first once it holds ``config.min_ground_points``), so each cell is
+        coded a few times at most.
     """
 
     def __init__(
@@ -231,7 +234,8 @@ class SensedMap:
             Per tile annotated: its window's slices of the map (the tile and its ring), the
             window's annotations and the mask of the window's cells written back.
         """
-        due = self._dirty & (~self.known | (self.points >= self.refresh * self._annotated))
+        enough = np.maximum(self.refresh * self._annotated, self.config.min_ground_points)
+        due = self._dirty & (self.points >= enough)
         if not due.any():
             return []
         if len(self._cell) > 1:
