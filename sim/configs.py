@@ -1,6 +1,7 @@
 """The settings of a rollout: how the robot drives (:class:`DriveConfig`) and how the local
-planner refines a path first (:class:`LocalConfig`); and the simulated LiDAR's
-(:class:`LidarConfig`, used by :mod:`sim.lidar`).
+planner refines a path first (:class:`LocalConfig`); the simulated LiDAR's
+(:class:`LidarConfig`, used by :mod:`sim.lidar`); and how a navigating robot senses and
+replans (:class:`NavConfig`, used by :mod:`sim.navigate`).
 
 They import no MuJoCo, so the CLI generates ``roughnav simulate``'s and ``roughnav scan``'s
 options from them without loading the physics.
@@ -13,12 +14,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
+from typing import Any
 
 from learch.errors import InputError
 from learch.terrain.vegetation import VegetationDrag
 from sim.control import PursuitConfig
 
-__all__ = ["DriveConfig", "LidarConfig", "LocalConfig"]
+__all__ = ["DriveConfig", "LidarConfig", "LocalConfig", "NavConfig"]
 
 
 @dataclass(frozen=True)
@@ -221,3 +223,73 @@ class LidarConfig:
     def swath(self) -> float:
         """Survey: width of ground one flight line covers, metres."""
         return 2.0 * self.altitude * math.tan(self.half_scan_angle)
+
+
+@dataclass(frozen=True)
+class NavConfig:
+    """How the robot senses and replans while it navigates. Times in s, lengths in m."""
+
+    scan_period: float = 1.0
+    """Time between two scans of the mast LiDAR, seconds (>= the control period)."""
+    replan_period: float = 2.0
+    """Time between two replannings, seconds (>= the control period)."""
+    sensor_range: float = 30.0
+    """Farthest return of the LiDAR, metres (> 0)."""
+    unknown_cost: float = 1.0
+    """Price of an unknown cell, as a multiple of the model's cost of a flat, empty cell."""
+    lidar: LidarConfig = field(
+        default_factory=lambda: LidarConfig(angular_resolution=math.radians(2.0))
+    )
+    """The LiDAR's other settings (its ``max_range`` is replaced by ``sensor_range``, its
+    ``seed`` by :func:`navigate`'s)."""
+    sensed: Any = None
+    """How returns become annotations: a :class:`learch.terrain.sensed.SensedConfig`, or None
+    for its defaults."""
+    margin: int = 1
+    """Cells of context around a re-annotated tile (the ground filter reaches about one 4 m
+    cell)."""
+    tile: int = 4
+    """Edge of the tiles of cells re-annotated one at a time, cells."""
+    refresh: float = 2.0
+    """A cell is coded again once its returns have grown this many times over."""
+    switch_margin: float = 0.05
+    """The robot leaves its route for a new one only if that costs less than ``1 -
+    switch_margin`` times the rest of its route on the same map (hysteresis against
+    flip-flopping between near-equal routes)."""
+
+    def __post_init__(self) -> None:
+        for name in ("scan_period", "replan_period", "sensor_range", "unknown_cost"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise InputError(f"NavConfig.{name} must be a number, got {value!r}")
+            if not (math.isfinite(value) and value > 0):
+                raise InputError(f"NavConfig.{name} must be a finite number > 0, got {value!r}")
+        if not isinstance(self.lidar, LidarConfig):
+            raise InputError(f"NavConfig.lidar must be a LidarConfig, got {self.lidar!r}")
+        if self.sensed is not None:
+            from learch.terrain.sensed import SensedConfig
+
+            if not isinstance(self.sensed, SensedConfig):
+                raise InputError(
+                    f"NavConfig.sensed must be a SensedConfig or None, got {self.sensed!r}"
+                )
+        for name, low in (("margin", 0), ("tile", 1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise InputError(f"NavConfig.{name} must be an integer >= {low}, got {value!r}")
+        if not (isinstance(self.switch_margin, int | float) and 0 <= self.switch_margin < 1):
+            raise InputError(
+                f"NavConfig.switch_margin must lie in [0, 1), got {self.switch_margin!r}"
+            )
+        if not (isinstance(self.refresh, int | float) and self.refresh >= 1):
+            raise InputError(f"NavConfig.refresh must be a number >= 1, got {self.refresh!r}")
+
+    def check_rates(self, drive: DriveConfig) -> None:
+        """Refuse a scan or replan period shorter than ``drive``'s control period."""
+        for name in ("scan_period", "replan_period"):
+            value = getattr(self, name)
+            if value < drive.control_period * (1 - 1e-9):
+                raise InputError(
+                    f"{name} {value:g} s is faster than the control rate: it must be >= the "
+                    f"control period {drive.control_period:g} s"
+                )

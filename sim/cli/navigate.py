@@ -32,7 +32,7 @@ from learch.errors import InputError
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``navigate`` command."""
-    from sim.navigate import NavConfig
+    from sim.configs import NavConfig
 
     d = NavConfig()
     p = subparsers.add_parser(
@@ -82,7 +82,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _config(args: argparse.Namespace):
-    from sim.navigate import NavConfig
+    from sim.configs import NavConfig
 
     for name, option in (
         ("scan_period", "--scan-period"),
