@@ -252,6 +252,10 @@ class NavConfig:
     """Edge of the tiles of cells re-annotated one at a time, cells."""
     refresh: float = 2.0
     """A cell is coded again once its returns have grown this many times over."""
+    commit_distance: float = 3.0
+    """A new path keeps to the current one for this far ahead of the robot, metres, and is
+    planned from there: the robot does not turn on the spot at a replanning (0: from where
+    it stands)."""
     switch_margin: float = 0.05
     """The robot leaves its route for a new one only if that costs less than ``1 -
     switch_margin`` times the rest of its route on the same map (hysteresis against
@@ -277,6 +281,15 @@ class NavConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise InputError(f"NavConfig.{name} must be an integer >= {low}, got {value!r}")
+        if not (
+            isinstance(self.commit_distance, int | float)
+            and math.isfinite(self.commit_distance)
+            and self.commit_distance >= 0
+        ):
+            raise InputError(
+                f"NavConfig.commit_distance must be a finite number >= 0 m, got "
+                f"{self.commit_distance!r}"
+            )
         if not (isinstance(self.switch_margin, int | float) and 0 <= self.switch_margin < 1):
             raise InputError(
                 f"NavConfig.switch_margin must lie in [0, 1), got {self.switch_margin!r}"

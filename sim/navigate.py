@@ -298,6 +298,7 @@ class _Navigator:
         self.timings["plan"] += time.perf_counter() - started
         self.goal_cell = tuple(int(v) for v in xy_to_cells(self.goal, self.h, world.origin))
         self.route: np.ndarray | None = None
+        self.polyline: np.ndarray | None = None  # the global path handed over last
         self.changed = True
         self.next_scan = self.next_replan = 0.0
         self.scans = self.replans = self.switches = 0
@@ -326,7 +327,11 @@ class _Navigator:
 
     def _replan(self, t: float, xy: np.ndarray):
         started = time.perf_counter()
-        here = tuple(int(v) for v in xy_to_cells(xy, self.h, self.world.origin))
+        kept = np.zeros((0, 2))
+        if self.polyline is not None and self.cfg.commit_distance > 0:
+            kept = _ahead(self.polyline, xy, self.cfg.commit_distance)
+        anchor = kept[-1] if len(kept) else xy
+        here = tuple(int(v) for v in xy_to_cells(anchor, self.h, self.world.origin))
         on_route = -1
         if self.route is not None:
             hits = np.flatnonzero((self.route == here).all(axis=1))
@@ -346,11 +351,12 @@ class _Navigator:
                     cells = None
             if cells is not None:
                 self.route = cells
-                xy_path = np.vstack([xy, cells_to_polyline(cells, self.h, self.world.origin)[1:]])
+                centres = cells_to_polyline(cells, self.h, self.world.origin)[1:]
+                xy_path = np.vstack([xy, kept, centres])
                 xy_path[-1] = self.goal
                 if len(xy_path) < 2 or np.hypot(*(xy_path[-1] - xy_path[0])) < 1e-9:
                     xy_path = np.vstack([xy, self.goal])
-                new_path = xy_path
+                new_path = self.polyline = xy_path
                 self.switches += 1
         self.timings["plan"] += time.perf_counter() - started
         self.history["t"].append(t)
@@ -389,6 +395,27 @@ class _Navigator:
                 self.timings["plan"] += time.perf_counter() - started
                 return path
         return None
+
+
+def _ahead(polyline: np.ndarray, xy: np.ndarray, distance: float) -> np.ndarray:
+    """The stretch of ``polyline`` (K, 2) from the point nearest ``xy`` to ``distance`` metres
+    on (or its end), as points after that nearest point.
+
+    >>> _ahead(np.array([[0.0, 0.0], [10.0, 0.0]]), np.array([2.0, 1.0]), 3.0).tolist()
+    [[5.0, 0.0]]
+    """
+    a, b = polyline[:-1], polyline[1:]
+    ab = b - a
+    length = np.hypot(ab[:, 0], ab[:, 1])
+    u = np.clip(np.einsum("ij,ij->i", xy - a, ab) / np.maximum(length**2, 1e-18), 0.0, 1.0)
+    foot = a + u[:, None] * ab
+    k = int(np.argmin(np.hypot(*(foot - xy).T)))
+    arc = np.r_[0.0, np.cumsum(length)]
+    s0 = arc[k] + u[k] * length[k]
+    s1 = min(s0 + distance, arc[-1])
+    inner = polyline[1:-1][(arc[1:-1] > s0) & (arc[1:-1] < s1)]
+    end = np.array([np.interp(s1, arc, polyline[:, 0]), np.interp(s1, arc, polyline[:, 1])])
+    return np.vstack([inner, end]) if s1 > s0 else np.zeros((0, 2))
 
 
 @contextlib.contextmanager

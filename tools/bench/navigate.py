@@ -69,6 +69,7 @@ def main() -> None:
     parser.add_argument("--run", type=Path, required=True, help="a roughnav demo run folder")
     parser.add_argument("--models", nargs="+", required=True, help="model names in models/")
     parser.add_argument("--pairs", type=int, default=10, help="held-out pairs per model (10)")
+    parser.add_argument("--first", type=int, default=0, help="index of the first pair (0)")
     parser.add_argument("--variants", nargs="*", default=[], help="NavConfig field=value")
     parser.add_argument("--variant-pairs", type=int, default=3, help="pairs per variant (3)")
     parser.add_argument("--out", type=Path, default=RESULTS)
@@ -87,6 +88,7 @@ def main() -> None:
     out: dict = {
         "run": str(args.run),
         "pairs": args.pairs,
+        "first": args.first,
         "machine": f"{platform.machine()}, {__import__('os').cpu_count()} cores, shared",
         "commit": subprocess.run(
             ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True
@@ -101,7 +103,7 @@ def main() -> None:
         for label, nav_config in settings:
             n = args.pairs if label == "default" else min(args.variant_pairs, args.pairs)
             rows = []
-            for i in range(n):
+            for i in range(args.first, args.first + n):
                 world = by_id[demos[i].world_id]
                 start = _centre(demos[i].xy[0], h, world.origin)
                 goal = _centre(demos[i].xy[-1], h, world.origin)
