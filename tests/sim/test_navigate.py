@@ -146,6 +146,8 @@ def test_drive_refuses_a_replan_period_under_the_control_period():
         ({"replan_period": -1.0}, "replan_period"),
         ({"unknown_cost": math.inf}, "unknown_cost"),
         ({"switch_margin": 1.0}, "switch_margin"),
+        ({"commit_distance": -1.0}, "commit_distance"),
+        ({"tile": 0}, "tile"),
     ],
 )
 def test_nav_config_refusals(changes, message):
