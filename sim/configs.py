@@ -252,6 +252,9 @@ class NavConfig:
     """Edge of the tiles of cells re-annotated one at a time, cells."""
     refresh: float = 2.0
     """A cell is coded again once its returns have grown this many times over."""
+    perception: str = "sensed"
+    """What a known cell's features are: ``"sensed"``, its sensed entities; ``"truth"``, the
+    ground truth's annotation of it (a diagnosis: what sensing errors cost)."""
     commit_distance: float = 3.0
     """A new path keeps to the current one for this far ahead of the robot, metres, and is
     planned from there: the robot does not turn on the spot at a replanning (0: from where
@@ -281,6 +284,10 @@ class NavConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise InputError(f"NavConfig.{name} must be an integer >= {low}, got {value!r}")
+        if self.perception not in ("sensed", "truth"):
+            raise InputError(
+                f"NavConfig.perception must be 'sensed' or 'truth', got {self.perception!r}"
+            )
         if not (
             isinstance(self.commit_distance, int | float)
             and math.isfinite(self.commit_distance)

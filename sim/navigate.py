@@ -293,6 +293,7 @@ class _Navigator:
         self.timings["scan"] += time.perf_counter() - started
         started = time.perf_counter()
         self.prior = config.unknown_cost * prior_cost(model)
+        self.truth = None if config.perception == "sensed" else model.world_cost(world)
         self.cost = np.full(self.map.shape, self.prior)
         self.fine = None if drive.local is None else obstacle_cost(world, drive.local)
         self.timings["plan"] += time.perf_counter() - started
@@ -318,7 +319,10 @@ class _Navigator:
         started = time.perf_counter()
         for window, coded, write in self.map.fuse():
             if write.any():
-                cost = self.model.annotations_cost(coded)
+                if self.truth is None:
+                    cost = self.model.annotations_cost(coded)
+                else:
+                    cost = self.truth[window]
                 view = self.cost[window]
                 if not np.array_equal(view[write], cost[write]):
                     view[write] = cost[write]

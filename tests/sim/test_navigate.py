@@ -148,6 +148,7 @@ def test_drive_refuses_a_replan_period_under_the_control_period():
         ({"switch_margin": 1.0}, "switch_margin"),
         ({"commit_distance": -1.0}, "commit_distance"),
         ({"tile": 0}, "tile"),
+        ({"perception": "lidar"}, "perception"),
     ],
 )
 def test_nav_config_refusals(changes, message):
@@ -192,3 +193,22 @@ def test_the_same_seed_gives_the_same_navigation(navigations):
     for key, value in a.rollout.trace.items():
         assert np.array_equal(value, b.rollout.trace[key]), key
     assert np.array_equal(a.history["cost"], b.history["cost"])
+
+
+@pytest.mark.parametrize("perception", ["sensed", "truth"])
+def test_known_cells_are_priced_by_perception_and_unknown_ones_by_the_prior(world, perception):
+    from sim.navigate import _Navigator
+
+    model = linear_model()
+    config = NavConfig(sensor_range=20.0, unknown_cost=3.0, perception=perception)
+    nav = _Navigator(world, model, np.array([40.0, 38.0]), config, DriveConfig(), seed=0)
+    nav.start(np.array([10.0, 10.0]))
+    known = nav.map.known
+    assert 0 < known.sum() < known.size
+    assert np.all(nav.cost[~known] == 3.0 * prior_cost(model))
+    expected = (
+        model.world_cost(world)
+        if perception == "truth"
+        else model.annotations_cost(nav.map.annotations())
+    )
+    assert np.allclose(nav.cost[known], expected[known])

@@ -61,7 +61,11 @@ def _variant(text: str):
     from sim.navigate import NavConfig
 
     key, _, value = text.partition("=")
-    return text, replace(NavConfig(), **{key: float(value)})
+    try:
+        parsed: float | str = float(value)
+    except ValueError:
+        parsed = value
+    return text, replace(NavConfig(), **{key: parsed})
 
 
 def main() -> None:
