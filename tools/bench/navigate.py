@@ -76,6 +76,7 @@ def main() -> None:
     parser.add_argument("--first", type=int, default=0, help="index of the first pair (0)")
     parser.add_argument("--variants", nargs="*", default=[], help="NavConfig field=value")
     parser.add_argument("--variant-pairs", type=int, default=3, help="pairs per variant (3)")
+    parser.add_argument("--no-default", action="store_true", help="run the variants only")
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
 
@@ -88,7 +89,8 @@ def main() -> None:
     torch.set_num_threads(1)
     _, worlds, demos = _demo_data(args.run)
     by_id = {w.world_id: w for w in worlds}
-    settings = [("default", NavConfig())] + [_variant(v) for v in args.variants]
+    settings = [] if args.no_default else [("default", NavConfig())]
+    settings += [_variant(v) for v in args.variants]
     out: dict = {
         "run": str(args.run),
         "pairs": args.pairs,
