@@ -16,13 +16,16 @@ with no map; while it drives (one :func:`sim.rollout.drive`, through its replann
 3. **Price.** Known cells cost what the model says of their sensed features; unknown cells
    cost the **prior**: ``unknown_cost`` times the model's cost of a flat, empty cell (level
    ground, no rubble, no vegetation), so ``unknown_cost = 1`` is optimistic ("free space").
-4. **Replan.** Every ``replan_period`` seconds, from the robot's cell to the goal cell (A*,
-   :func:`learch.planning.planner.plan`). The search is reused where it pays: when no cost
-   changed and the robot is still on the route, the route stays as it is (by Bellman's
-   principle it is still optimal). A new route replaces the current one only if it costs
-   less than ``1 - switch_margin`` times the rest of the current one (hysteresis). Then the
-   local planner gets the new path from the robot's position (:func:`sim.rollout.prepare_path`)
-   and the follower switches to it.
+   With ``perception="truth"`` known cells take the truth's coding instead (a diagnosis of
+   what sensing errors cost).
+4. **Replan.** Every ``replan_period`` seconds, A* (:func:`learch.planning.planner.plan`)
+   to the goal cell from the cell ``commit_distance`` ahead along the current path, which the
+   new path keeps to. The search is reused where it pays: when no cost changed and that cell
+   is still on the route, the route stays as it is (by Bellman's principle it is still
+   optimal). A new route replaces the current one only if it costs less than ``1 -
+   switch_margin`` times the rest of the current one (hysteresis). Then the local planner
+   gets the new path from the robot's position (:func:`sim.rollout.prepare_path`) and the
+   follower switches to it.
 
 The physics, the local planner, the verdicts and the trace are :func:`sim.rollout.drive`'s.
 The same inputs give the same navigation: the scans' draws follow ``seed`` and the order of
