@@ -27,6 +27,7 @@ _EXPORTS = {
     "drive_batch": "sim.batch",
     "LocalConfig": "sim.configs",
     "refine_path": "sim.local",
+    "NavConfig": "sim.configs",
     "calibrate": "sim.calibrate",
     "CalibrationConfig": "sim.calibrate",
 }
