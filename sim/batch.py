@@ -1,9 +1,13 @@
 """Drive many paths on one world at once, on any ``concurrent.futures.Executor``.
 
 :func:`drive_batch` checks every path before anything runs, sends each rollout to the executor
-(a process pool by default; Dask's or Ray's executors work the same), and keeps the batch alive
-when a worker fails: a rollout whose worker raised gets the ``error`` verdict, and rollouts
-broken by a dead worker process are run again, each alone in a fresh process. Each worker keeps
+(a process pool by default; the Dask and Ray executors of :mod:`sim.executors` work the same),
+and keeps the batch alive when a worker fails: a rollout whose worker raised gets the ``error``
+verdict, and a rollout whose worker died is run again, up to ``retries`` times, before it gets
+``error`` with the reason. On a process pool, where a dead worker breaks the pool and every
+rollout pending on it, each broken rollout runs again alone in a fresh process; on a cluster
+executor (one with ``lost`` and ``share`` methods) it is submitted again to the same cluster,
+and each world goes to the cluster once (``share``), not with every rollout. Each worker keeps
 the scene of the last world it drove, keyed by :func:`world_key`, so a batch builds each scene
 once per worker.
 """
@@ -14,12 +18,13 @@ import dataclasses
 import hashlib
 import logging
 import os
-from collections.abc import Sequence
-from concurrent.futures import BrokenExecutor, Executor
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, Executor, wait
 
 import mujoco
 import numpy as np
 
+from learch.checks import check_count
 from learch.errors import InputError
 from learch.world.world import World
 from sim import rollout
@@ -28,9 +33,18 @@ from sim.rollout import DriveConfig, Rollout, check_inside, error_rollout
 from sim.scene import build_scene
 from sim.workers import process_pool, stop_pool, worker_pool
 
-__all__ = ["drive_batch", "drive_jobs", "world_key"]
+__all__ = ["RETRIES", "drive_batch", "drive_jobs", "world_key"]
 
 logger = logging.getLogger(__name__)
+
+RETRIES = 2
+"""Times a rollout whose worker died is run again before it gets the ``error`` verdict."""
+
+MAX_RETRIES = 100
+"""Most retries a batch accepts."""
+
+OnRetry = Callable[[int, str], None]
+"""``on_retry(index, reason)``: called each time rollout ``index`` is run again."""
 
 _SCENES: dict[tuple, mujoco.MjModel] = {}
 """Per-process cache of the last scene built by a batch worker, keyed by world and scene seed."""
@@ -60,8 +74,13 @@ def _drive_task(world: World, key: str, path: np.ndarray, config: DriveConfig, s
     return rollout.drive(world, path, config, seed, scene=scene)
 
 
-def _failure(exc: BaseException) -> Rollout:
-    return error_rollout(f"worker failed: {type(exc).__name__}: {exc}")
+def _reason(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}"
+
+
+def _failure(exc: BaseException, deaths: int = 0) -> Rollout:
+    lost = f" (its worker died {deaths} times)" if deaths > 1 else ""
+    return error_rollout(f"worker failed: {_reason(exc)}{lost}")
 
 
 def drive_batch(
@@ -70,6 +89,8 @@ def drive_batch(
     config: DriveConfig | None = None,
     executor: Executor | None = None,
     seed: int = 0,
+    retries: int = RETRIES,
+    on_retry: OnRetry | None = None,
 ) -> list[Rollout]:
     """Drive every path of ``paths`` on ``world``, in parallel; one :class:`Rollout` each, in order.
 
@@ -87,14 +108,20 @@ def drive_batch(
     seed : int
         Scene seed, the same for every rollout, so that ``drive_batch(w, ps)[i]`` equals
         ``drive(w, ps[i])``.
+    retries : int
+        Times a rollout whose worker died is run again (:data:`RETRIES`).
+    on_retry : callable, optional
+        ``on_retry(index, reason)``, each time rollout ``index`` is run again (to count them).
 
     Returns
     -------
     list of Rollout
         A rollout whose worker raised gets the ``error`` verdict and the exception as its
-        message. When a worker process dies, which breaks a process pool and every rollout
-        pending on it, each broken rollout is run again alone in a fresh process; one that
-        kills that process too gets ``error``. The batch itself never fails on a worker.
+        message. When a worker dies, a process pool breaks with every rollout pending on it:
+        each broken rollout is run again alone in a fresh process; on a cluster executor the
+        rollouts of the dead worker are submitted again. A rollout whose worker died
+        ``retries + 1`` times gets ``error`` with the reason. The batch itself never fails on
+        a worker.
 
     Raises
     ------
@@ -102,7 +129,7 @@ def drive_batch(
         If a path is malformed or leaves the map (checked before anything runs).
     """
     config = DriveConfig() if config is None else config
-    return drive_jobs([(world, p) for p in paths], config, executor, seed)
+    return drive_jobs([(world, p) for p in paths], config, executor, seed, retries, on_retry)
 
 
 def drive_jobs(
@@ -110,17 +137,20 @@ def drive_jobs(
     config: DriveConfig | None = None,
     executor: Executor | None = None,
     seed: int = 0,
+    retries: int = RETRIES,
+    on_retry: OnRetry | None = None,
 ) -> list[Rollout]:
     """Drive each ``(world, path)`` of ``jobs``, in parallel: :func:`drive_batch` over paths that
     need not share a world (for example short drives, each on its own crop of a map).
 
-    Everything else (checks, executors, ``error`` verdicts, dead workers) is as in
+    Everything else (checks, executors, ``error`` verdicts, dead workers, retries) is as in
     :func:`drive_batch`; a worker keeps the scene of the last world it drove, so jobs on one
     world are best kept together.
     """
     config = DriveConfig() if config is None else config
     if not isinstance(config, DriveConfig):
         raise InputError(f"config must be a DriveConfig, got {type(config).__name__}")
+    retries = check_count(retries, "retries", limit=MAX_RETRIES, minimum=0)
     checked = []
     for i, (world, p) in enumerate(jobs):
         xy = check_path(p, f"paths[{i}]")
@@ -135,36 +165,63 @@ def drive_jobs(
     if own:
         executor = process_pool(max_workers=min(len(checked), os.cpu_count() or 1))
     context = getattr(executor, "_mp_context", None)
+    share, lost = getattr(executor, "share", None), getattr(executor, "lost", None)
+    handles: dict[str, object] = {}  # the latest handle of each world, held for the batch
+
+    def task(i: int) -> tuple:
+        world, key, xy = checked[i]
+        if share is not None:  # the cluster's handle of the world (shared once, kept there)
+            world = handles[key] = share(key, world)
+        return (world, key, xy, config, seed)
+
+    def retried(i: int, exc: BaseException) -> None:
+        logger.warning("rollout %d: its worker died (%s); running it again", i, _reason(exc))
+        if on_retry is not None:
+            on_retry(i, _reason(exc))
+
     results: list[Rollout | None] = [None] * len(checked)
-    broken: list[int] = []
+    broken: list[tuple[int, BaseException]] = []
     finished = False
     try:
-        futures = []
-        for world, key, xy in checked:
+        pending = {}
+        for i in range(len(checked)):
             try:
-                futures.append(executor.submit(_drive_task, world, key, xy, config, seed))
-            except BrokenExecutor:
-                futures.append(None)
-        for i, future in enumerate(futures):
-            try:
-                if future is None:
-                    raise BrokenExecutor("executor broken before submission")
-                results[i] = future.result()
-            except BrokenExecutor:
-                broken.append(i)
-            except Exception as exc:
-                results[i] = _failure(exc)
+                pending[executor.submit(_drive_task, *task(i))] = (i, 0)
+            except BrokenExecutor as exc:
+                broken.append((i, exc))
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                i, deaths = pending.pop(future)
+                try:
+                    results[i] = future.result()
+                except BrokenExecutor as exc:
+                    broken.append((i, exc))
+                except Exception as exc:
+                    if lost is None or not lost(exc):
+                        results[i] = _failure(exc)
+                    elif deaths < retries:
+                        retried(i, exc)
+                        pending[executor.submit(_drive_task, *task(i))] = (i, deaths + 1)
+                    else:
+                        results[i] = _failure(exc, deaths + 1)
         finished = True
     finally:
         if own and finished:
             executor.shutdown(wait=True, cancel_futures=True)
         elif own:  # interrupted: do not wait for the rollouts still running
             stop_pool(executor)
-    for i in broken:
-        logger.warning("rollout %d: its worker process died; running it again alone", i)
-        with worker_pool(max_workers=1, mp_context=context) as alone:
-            try:
-                results[i] = alone.submit(_drive_task, *checked[i], config, seed).result()
-            except Exception as exc:
-                results[i] = _failure(exc)
+    for i, exc in sorted(broken, key=lambda pair: pair[0]):
+        results[i] = _failure(exc, 1)
+        for deaths in range(1, retries + 1):
+            retried(i, exc)
+            with worker_pool(max_workers=1, mp_context=context) as alone:
+                try:
+                    results[i] = alone.submit(_drive_task, *checked[i], config, seed).result()
+                    break
+                except BrokenExecutor as again:
+                    results[i] = _failure(again, deaths + 1)
+                except Exception as again:
+                    results[i] = _failure(again)
+                    break
     return results

@@ -22,7 +22,7 @@ from learch.errors import InputError
 from learch.learning.feedback import Drive, DriveOutcome, Stretch
 from learch.planning.paths import cells_to_polyline
 from learch.world.world import World
-from sim.batch import drive_jobs
+from sim.batch import OnRetry, drive_jobs
 from sim.configs import DriveConfig
 
 log = logging.getLogger(__name__)
@@ -45,6 +45,7 @@ def physics_drive(
     cell_size: float,
     executor: Executor | None = None,
     config: DriveConfig | None = None,
+    on_retry: OnRetry | None = None,
 ) -> Drive:
     """The drive function of physics feedback on the training ``worlds``.
 
@@ -59,6 +60,8 @@ def physics_drive(
         feedback round.
     config : DriveConfig, optional
         The rollouts' settings (the demo's defaults).
+    on_retry : callable, optional
+        Called each time a drive whose worker died is run again (:data:`sim.batch.OnRetry`).
 
     Returns
     -------
@@ -74,7 +77,7 @@ def physics_drive(
             if s.world_id not in by_id:
                 raise InputError(f"stretch on world {s.world_id!r}, not among {sorted(by_id)}")
             jobs.append(stretch_job(by_id[s.world_id], s, cell_size))
-        rollouts = drive_jobs(jobs, config, executor)
+        rollouts = drive_jobs(jobs, config, executor, on_retry=on_retry)
         out = []
         for r in rollouts:
             pos = r.trace.get("pos")

@@ -13,7 +13,9 @@ held-out demonstrations) and adds what needs physics and recording:
    ``metrics.json`` and ``report.md``, whose writing the clock no longer sees.
 
 Everything derives from :class:`DemoConfig`; the same configuration gives the same
-``metrics.json`` apart from its ``"timings"``: per stage, wall and CPU seconds
+``metrics.json`` on any executor apart from its ``"timings"`` and ``"execution"`` (which
+executor ran the rollouts, and how many rollouts and physics-feedback drives were run again
+because their worker died: :func:`sim.batch.drive_batch`): per stage, wall and CPU seconds
 (:class:`learch.experiment.StageClock`: this process's CPU, and apart the CPU of the rollout
 processes, counted when the pool is shut down at the end of ``drive``).
 """
@@ -102,11 +104,12 @@ def drive_all(
     executor: Executor,
     progress: Progress,
     chunk: int = 16,
+    on_retry: Any = None,
 ) -> dict[str, list]:
     """Drive every polyline of ``paths`` (planner name to one entry per demo, or None).
 
     The rollouts go to :func:`sim.batch.drive_batch` in chunks of ``chunk`` on one world, so
-    that ``progress`` can follow them.
+    that ``progress`` can follow them; ``on_retry`` is :func:`sim.batch.drive_batch`'s.
 
     Returns, per planner, one rollout per demonstration index that had a path, as
     ``(demo_index, Rollout)`` pairs, in index order.
@@ -124,7 +127,8 @@ def drive_all(
     chunks = [group[k : k + chunk] for group in groups for k in range(0, len(group), chunk)]
     out: dict[str, list] = {name: [] for name in paths}
     for batch in progress(chunks, f"drive ({len(jobs)} rollouts)"):
-        rollouts = drive_batch(by_id[batch[0][0]], [xy for *_, xy in batch], executor=executor)
+        world, polylines = by_id[batch[0][0]], [xy for *_, xy in batch]
+        rollouts = drive_batch(world, polylines, executor=executor, on_retry=on_retry)
         for (_, name, i, _), rollout in zip(batch, rollouts, strict=True):
             out[name].append((i, rollout))
     for pairs in out.values():
@@ -137,6 +141,7 @@ def run_demo(
     out: Path,
     progress: Progress | None = None,
     executor: Executor | None = None,
+    executor_name: str | None = None,
 ) -> dict[str, Any]:
     """Run the whole experiment into the (empty, existing) folder ``out``.
 
@@ -150,7 +155,11 @@ def run_demo(
     executor : concurrent.futures.Executor, optional
         Where the rollouts (and the drives of physics feedback) run; default a process pool
         over ``config.workers`` processes, shut down at the end of ``drive`` (whose timing then
-        includes its CPU; a pool passed in is not counted).
+        includes its CPU; a pool passed in is not counted), for example one of
+        :func:`sim.executors.open_executor`.
+    executor_name : str, optional
+        How ``metrics.json``'s ``execution`` names the executor (default: ``local`` for the
+        default pool, else the executor's class name).
 
     Returns
     -------
@@ -162,12 +171,18 @@ def run_demo(
         from sim.workers import worker_pool
 
         with worker_pool(max_workers=config.workers) as pool:
-            return _run_demo(config, out, progress, pool, owned=True)
-    return _run_demo(config, out, progress, executor, owned=False)
+            return _run_demo(config, out, progress, pool, executor_name or "local", owned=True)
+    name = executor_name or type(executor).__name__
+    return _run_demo(config, out, progress, executor, name, owned=False)
 
 
 def _run_demo(
-    config: DemoConfig, out: Path, progress: Progress, executor: Executor, owned: bool
+    config: DemoConfig,
+    out: Path,
+    progress: Progress,
+    executor: Executor,
+    executor_name: str,
+    owned: bool,
 ) -> dict:
     from learch.fileio import write_json
     from learch.planning.planner import cells_to_polyline
@@ -177,9 +192,12 @@ def _run_demo(
     from sim.scene import export_scene
 
     clock = StageClock()
+    retried: dict[str, list[str]] = {"rollouts": [], "feedback": []}  # reasons, one per retry
 
     def drive_factory(worlds: Sequence) -> Any:
-        return physics_drive(worlds, config.cell_size, executor)
+        return physics_drive(
+            worlds, config.cell_size, executor, on_retry=lambda _, r: retried["feedback"].append(r)
+        )
 
     result = run_experiment(config, out / "models", progress, clock, drive_factory)
     test_worlds, test_demos = result.test_worlds, result.test_demos
@@ -198,7 +216,14 @@ def _run_demo(
     paths = {EXPERT: [d.xy if i < n_drive else None for i, d in enumerate(test_demos)]}
     for name in (*result.models, *config.driven_baselines):
         paths[name] = polylines(result.evaluations[name].planned)
-    driven = drive_all(test_worlds, paths, test_demos, executor, progress)
+    driven = drive_all(
+        test_worlds,
+        paths,
+        test_demos,
+        executor,
+        progress,
+        on_retry=lambda _, reason: retried["rollouts"].append(reason),
+    )
     if owned:  # the workers' CPU is counted once they are joined
         executor.shutdown(wait=True)
     clock.lap("drive")
@@ -237,6 +262,11 @@ def _run_demo(
     metrics["scene"] = str(export_scene(test_worlds[0], out / "scene").relative_to(out))
     clock.lap("report")
     metrics["timings"] = clock.to_dict()
+    metrics["execution"] = {
+        "executor": executor_name,
+        "rollouts_retried": len(retried["rollouts"]),
+        "feedback_drives_retried": len(retried["feedback"]),
+    }
     write_json(out / "metrics.json", metrics)
     write_report(out, metrics)
     log.info("stage timings: %s", metrics["timings"])

@@ -34,6 +34,7 @@ The full run writes its models and ``metrics.json`` to ``runs/reproduce/`` and i
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import logging
 import subprocess
@@ -67,7 +68,7 @@ from learch.experiment import (
     run_experiment,
 )
 from learch.fileio import write_json, write_text
-from learch.names import FEATURE_SPACES, METHODS, RULES, SLOPE_SCALES, TRUTHS
+from learch.names import FEATURE_SPACES, FEEDBACK, METHODS, RULES, SLOPE_SCALES, TRUTHS
 from learch.planning.planner import cells_to_polyline
 from learch.world.aerial import aerial_image
 
@@ -175,13 +176,18 @@ def rank_correlation(cost_maps: dict, truth: dict) -> float | None:
     return float(spearmanr(a[keep], b[keep]).statistic)
 
 
-def run(config: ExperimentConfig, out: Path, figures: Path) -> dict:
-    """The experiment of ``config``, its statistics and figures; writes ``out/metrics.json``."""
+def run(config: ExperimentConfig, out: Path, figures: Path, executor: str = "local") -> dict:
+    """The experiment of ``config``, its statistics and figures; writes ``out/metrics.json``.
+
+    With physics feedback (``config.feedback`` has ``on``) the drives run on ``executor``
+    (a :func:`sim.executors.parse_executor` spec: by default this machine's process pool).
+    """
     code = _code_version()  # before this run's own figures make the checkout dirty
     out.mkdir(parents=True, exist_ok=True)
     figures.mkdir(parents=True, exist_ok=True)
     clock = StageClock()
-    result = run_experiment(config, out / "models", clock=clock)
+    with _drives(config, executor) as drive_factory:
+        result = run_experiment(config, out / "models", clock=clock, drive_factory=drive_factory)
     evaluations, truth = result.evaluations, result.true_costs
     rows: dict[str, dict] = {}
     for name, space, rule, _ in config.models():
@@ -379,6 +385,20 @@ def generated_block(result: dict, command: str, figures_rel: str) -> str:
     )
 
 
+@contextlib.contextmanager
+def _drives(config: ExperimentConfig, executor: str):
+    """The physics-feedback drive factory on ``executor`` (None without feedback)."""
+    if "on" not in config.feedback:
+        yield None
+        return
+    from sim.executors import open_executor, parse_executor
+    from sim.feedback import physics_drive
+
+    spec = parse_executor(executor)
+    with open_executor(spec, None if spec.is_cluster else config.workers) as pool:
+        yield lambda worlds: physics_drive(worlds, config.cell_size, pool)
+
+
 def write_results(path: Path, block: str) -> None:
     """Replace the generated block of ``path`` (or create the file around it)."""
     text = path.read_text() if path.exists() else "# Results\n\n"
@@ -406,6 +426,15 @@ def main(argv: list[str] | None = None) -> int:
         help="learners: maxent adds a deep MaxEnt IRL model per feature space",
     )  # fmt: skip
     parser.add_argument(
+        "--feedback", nargs="+", choices=FEEDBACK, default=("off",),
+        help="train each LEARCH model without physics feedback (off), with it (on), or both",
+    )  # fmt: skip
+    parser.add_argument(
+        "--executor", default="local", metavar="SPEC",
+        help="where physics feedback's drives run: local (default), dask://HOST:PORT, "
+        "dask-local:N, ray://HOST:PORT or ray-local:N (docs/scale.md)",
+    )  # fmt: skip
+    parser.add_argument(
         "--truth",
         choices=TRUTHS,
         default="calibrated",
@@ -426,8 +455,14 @@ def main(argv: list[str] | None = None) -> int:
         config = paper_config(
             args.quick, seed=args.seed, workers=args.workers, features=tuple(args.spaces),
             rules=tuple(args.rules), truth=args.truth, slope_scale=args.slope_scale,
-            methods=tuple(args.methods), **changes,
+            methods=tuple(args.methods), feedback=tuple(args.feedback), **changes,
         )  # fmt: skip
+        if "on" not in config.feedback and args.executor != "local":
+            raise InputError(f"--executor {args.executor} runs physics feedback's drives; "
+                             "give --feedback on too")  # fmt: skip
+        from sim.executors import parse_executor
+
+        parse_executor(args.executor)
     except InputError as exc:
         parser.error(str(exc))
     command = "python tools/reproduce_paper.py" + "".join(
@@ -441,7 +476,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         out = ROOT / "runs" / "reproduce"
         figures, results = ROOT / "docs" / "figures", ROOT / "docs" / "results.md"
-    result = run(config, out, figures)
+    result = run(config, out, figures, args.executor)
     rel = Path(*(figures.relative_to(results.parent).parts)).as_posix()
     write_results(results, generated_block(result, command, rel))
     print(table(result))

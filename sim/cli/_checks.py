@@ -36,6 +36,18 @@ def parse_xy(text: str, name: str) -> tuple[float, float]:
     return check_point(xy, name)
 
 
+def add_executor_option(parser, runs: str) -> None:
+    """Add ``--executor SPEC`` (:func:`sim.executors.parse_executor`): where ``runs`` run."""
+    parser.add_argument(
+        "--executor",
+        default="local",
+        metavar="SPEC",
+        help=f"where {runs} run: local (this machine's process pool, the default), "
+        "dask://HOST:PORT, dask-local:N, ray://HOST:PORT or ray-local:N (the cluster extra: "
+        "pip install 'roughnav[cluster]'; see docs/scale.md)",
+    )
+
+
 def check_workers(value: int | None, name: str = "--workers") -> int | None:
     """``None`` (every core) or a count of workers in ``[1, MAX_WORKERS]``."""
     return None if value is None else check_count(value, name, limit=MAX_WORKERS)

@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from learch.names import REGRESSORS, SLOPE_SCALES, TRUTHS, WORLD_KINDS
-from sim.cli._checks import progress
+from sim.cli._checks import add_executor_option, progress
 from sim.cli._options import add_config_options, config_from_args
 from sim.cli._outputs import add_output_options, staged_run_folder
 
@@ -38,6 +38,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="run folder (runs/demo)",
         force_help="replace an existing run folder",
     )
+    add_executor_option(p, "the rollouts and physics feedback's drives")
     from sim.pipeline import DemoConfig
 
     add_config_options(
@@ -56,13 +57,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``roughnav demo``."""
+    from sim.executors import open_executor, parse_executor
     from sim.pipeline import DemoConfig, run_demo
 
+    spec = parse_executor(args.executor)
     config = config_from_args(args, DemoConfig, base=DemoConfig.quick() if args.quick else None)
     out = Path(args.out)
     started = time.perf_counter()
     with staged_run_folder(out, args.force, parents=True) as stage:
-        metrics = run_demo(config, stage, progress=progress)
+        if not spec.is_cluster:  # the demo's own pool, whose CPU its timings count
+            metrics = run_demo(config, stage, progress=progress)
+        else:
+            with open_executor(spec) as executor:
+                metrics = run_demo(config, stage, progress, executor, executor_name=str(spec))
     minutes = (time.perf_counter() - started) / 60
     print(f"roughnav demo finished in {minutes:.1f} min -> {out}/")
     for name, summary in metrics["learning"].items():

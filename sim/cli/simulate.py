@@ -26,6 +26,7 @@ import math
 from pathlib import Path
 
 from learch.errors import InputError
+from sim.cli._checks import add_executor_option
 from sim.cli._options import add_config_options, config_from_args
 from sim.configs import DriveConfig
 
@@ -57,6 +58,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--workers", type=int, default=None, help="worker processes (default: all cores)"
     )
+    add_executor_option(parser, "the rollouts")
     add_config_options(
         parser,
         DriveConfig,
@@ -86,11 +88,14 @@ def run(args: argparse.Namespace) -> int:
     from sim.batch import drive_batch
     from sim.cli._checks import check_workers
     from sim.cli._outputs import check_run_folder, staged_run_folder
+    from sim.executors import open_executor, parse_executor
     from sim.scene import export_scene
-    from sim.workers import worker_pool
 
     seed = check_seed(args.seed, "--seed")
     workers = check_workers(args.workers)
+    spec = parse_executor(args.executor)
+    if spec.is_cluster and workers is not None:
+        raise InputError(f"--workers sizes the local process pool; --executor {spec} has its own")
     config = config_from_args(args, DriveConfig)
     inputs = [args.world, args.path]
     check_run_folder(args.out, inputs, args.force)
@@ -98,11 +103,14 @@ def run(args: argparse.Namespace) -> int:
     paths = read_paths(args.path, world)
     with staged_run_folder(args.out, args.force, inputs) as stage:
         logger.info("driving %d path(s) on %s", len(paths), world.world_id)
-        if workers is None:
-            rollouts = drive_batch(world, paths, config, seed=seed)
+        retried: list[str] = []
+        if workers is None and not spec.is_cluster:
+            rollouts = drive_batch(world, paths, config, seed=seed, on_retry=_append(retried))
         else:
-            with worker_pool(max_workers=workers) as pool:
-                rollouts = drive_batch(world, paths, config, executor=pool, seed=seed)
+            with open_executor(spec, workers) as executor:
+                rollouts = drive_batch(
+                    world, paths, config, executor, seed=seed, on_retry=_append(retried)
+                )
         (stage / "scene").mkdir()
         export_scene(world, stage / "scene", loose_rocks=config.loose_rocks, seed=seed)
         (stage / "rollouts").mkdir()
@@ -120,6 +128,8 @@ def run(args: argparse.Namespace) -> int:
             "seed": seed,
             "config": _jsonable(dataclasses.asdict(config)),
             "verdicts": counts,
+            "executor": str(spec),
+            "rollouts_retried": len(retried),
             "rollouts": [f"rollouts/{i:03d}.json" for i in range(len(rollouts))],
         }
         if args.record:
@@ -133,6 +143,11 @@ def run(args: argparse.Namespace) -> int:
         )
     print(f"wrote {args.out}")
     return 0
+
+
+def _append(reasons: list):
+    """An ``on_retry`` that keeps each retry's reason in ``reasons``."""
+    return lambda _, reason: reasons.append(reason)
 
 
 def _record(path: Path, world, paths, rollouts) -> None:

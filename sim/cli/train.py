@@ -24,6 +24,7 @@ from pathlib import Path
 from learch.errors import InputError
 from learch.learning.config import TrainConfig
 from learch.names import ACTIVATIONS, FEATURE_SPACES, METHODS, REGRESSORS, RULES, SLOPE_SCALES
+from sim.cli._checks import add_executor_option
 from sim.cli._options import add_config_options, config_from_args
 from sim.cli._outputs import check_run_folder, hold_output
 
@@ -91,6 +92,7 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--cell-size", type=float, default=4.0, metavar="M", help="cell edge, m (default 4)"
     )
+    add_executor_option(p, "physics feedback's drives (--feedback-every)")
     add_config_options(
         p,
         TrainConfig,
@@ -103,7 +105,15 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _config(args: argparse.Namespace) -> TrainConfig:
+    from sim.executors import parse_executor
+
     config = config_from_args(args, TrainConfig)
+    spec = parse_executor(args.executor)
+    if spec.is_cluster and not config.feedback_every:
+        raise InputError(
+            f"--executor {spec} runs physics feedback's drives; give --feedback-every K too "
+            "(the planner's queries run on this machine's threads)"
+        )
     if config.method == "maxent" and args.resume:
         raise InputError("--resume continues a LEARCH checkpoint; --method maxent writes none")
     if config.method == "maxent" and config.feedback_every:
@@ -172,7 +182,8 @@ def _train(args: argparse.Namespace, config: TrainConfig, out: Path):
             )
 
         try:
-            with _feedback_drive(config, worlds, args.cell_size) as drive:
+            spec = args.executor
+            with _feedback_drive(config, worlds, args.cell_size, spec) as drive:
                 model = train(
                     maps,
                     demos,
@@ -191,17 +202,22 @@ def _train(args: argparse.Namespace, config: TrainConfig, out: Path):
 
 
 @contextlib.contextmanager
-def _feedback_drive(config: TrainConfig, worlds, cell_size: float):
-    """The MuJoCo drive function of physics feedback (None when it is off), over a process pool
-    of ``config.workers`` processes that lives as long as the training."""
+def _feedback_drive(config: TrainConfig, worlds, cell_size: float, executor: str = "local"):
+    """The MuJoCo drive function of physics feedback (None when it is off), on the executor
+    ``executor`` names (:mod:`sim.executors`: by default a process pool of ``config.workers``
+    processes) that lives as long as the training."""
     if not config.feedback_every:
         yield None
         return
+    from sim.executors import open_executor, parse_executor
     from sim.feedback import physics_drive
-    from sim.workers import worker_pool
 
-    with worker_pool(max_workers=config.workers) as pool:
-        yield physics_drive(worlds, cell_size, pool)
+    spec = parse_executor(executor)
+    retried: list[str] = []
+    with open_executor(spec, None if spec.is_cluster else config.workers) as pool:
+        yield physics_drive(worlds, cell_size, pool, on_retry=lambda _, r: retried.append(r))
+    if retried:
+        log.warning("%d physics-feedback drive(s) ran again after their worker died", len(retried))
 
 
 def _report(out: Path, model) -> None:
