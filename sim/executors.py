@@ -237,6 +237,7 @@ class RayExecutor(Executor):
         out: Future = Future()
         out.set_running_or_notify_cancel()
         ref = self._remote.remote(fn, *args, **kwargs)
+        out.ray_ref = ref  # the task's result lives as long as its future is held
 
         def settle(done: Future) -> None:
             exc = done.exception()

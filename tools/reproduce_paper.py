@@ -21,6 +21,10 @@ Usage::
     python tools/reproduce_paper.py --quick    # a small smoke run into runs/reproduce-quick/
     python tools/reproduce_paper.py --slope-scale cell   # slope coded as in earlier tables
     python tools/reproduce_paper.py --methods learch maxent --out runs/maxent   # MaxEnt rows too
+    python tools/reproduce_paper.py --feedback off on --executor dask-local:4   # physics feedback
+
+With ``--feedback on`` each LEARCH model also trains with physics feedback (its drives on
+``--executor``: this machine's process pool, or a Dask or Ray cluster, docs/scale.md).
 
 Every cost function's held-out NLL under its MaxEnt path distribution (docs/formulation.md §8)
 is a column of the table; with ``--methods`` holding ``maxent`` a deep MaxEnt IRL model per

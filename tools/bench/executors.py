@@ -17,8 +17,14 @@ minus one: the share of a 200 m rollout that going through it adds (target: unde
 
 Where the overhead goes is measured apart, on each cluster with N workers: the time to start
 it, to put the world on it (``share``: Dask's scatter, Ray's put), the round trip of an empty
-task (the mean of 50), and the size of one rollout's pickled result, which travels back.
-Every rollout of every executor must equal the local pool's (checked).
+task (the mean of 50), the round trip of a task that sends one 200 m rollout's result back (the
+mean of 20; on a cluster the rollout is shared first, so only the result travels), and the size
+of that pickled result. These two round trips, times N, are the worker time a rollout pays for
+the executor, which the wall times of a shared machine are too noisy to resolve. So is the CPU
+time a worker process spends on one rollout (all its threads: the executor's own, such as Dask's
+profiler and heartbeats, included), measured on the first 3 paths after the batch: the
+``cpu/rollout`` column, and its excess over the local pool's. Every rollout of every executor
+must equal the local pool's (checked).
 
 The machine is shared: the wall times are what the load left; compare the ratios of one run.
 """
@@ -33,6 +39,10 @@ import platform
 import sys
 import time
 from pathlib import Path
+
+# tools/bench/sim.py would shadow the sim package: drop this script's folder from sys.path.
+if sys.path and Path(sys.path[0] or ".").resolve() == Path(__file__).resolve().parent:
+    sys.path.pop(0)
 
 import numpy as np
 
@@ -73,6 +83,20 @@ def _noop() -> None:
     return None
 
 
+def _echo(value):
+    return value
+
+
+def _cpu_of_rollout(world, key, path, seed):
+    """Drive ``path`` as a batch task does; return the worker process's CPU seconds for it."""
+    from sim.batch import _drive_task
+    from sim.configs import DriveConfig
+
+    t0 = time.process_time()
+    _drive_task(world, key, path, DriveConfig(), seed)
+    return time.process_time() - t0
+
+
 def _spec(kind: str, workers: int) -> str:
     return "local" if kind == "local" else f"{kind}-local:{workers}"
 
@@ -97,12 +121,25 @@ def run_one(kind: str, workers: int, world, paths: list, reference: list | None)
         for future in [executor.submit(_noop) for _ in range(50)]:
             future.result()
         parts["empty_task_ms"] = (time.perf_counter() - t0) / 50 * 1000 * workers
+        if reference is not None:  # a task that sends a 200 m rollout's result back
+            share = getattr(executor, "share", None)
+            sample = reference[0] if share is None else share("sample", reference[0])
+            t0 = time.perf_counter()
+            for future in [executor.submit(_echo, sample) for _ in range(20)]:
+                future.result()
+            parts["result_task_ms"] = (time.perf_counter() - t0) / 20 * 1000 * workers
         t0 = time.perf_counter()
         drive_batch(world, paths[:workers], executor=executor)
         parts["warm_up_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         rollouts = drive_batch(world, paths, executor=executor)
         wall = time.perf_counter() - t0
+        # The CPU a worker process spends on a rollout, all its threads: robust to the load.
+        share = getattr(executor, "share", None)
+        handle = world if share is None else share(world_key(world), world)
+        key = world_key(world)
+        futures = [executor.submit(_cpu_of_rollout, handle, key, p, 0) for p in paths[:3]]
+        parts["worker_cpu_per_rollout_s"] = float(np.mean([f.result() for f in futures]))
     if reference is not None:
         for a, b in zip(reference, rollouts, strict=True):
             if a.to_json() != b.to_json() or not np.array_equal(a.trace["pos"], b.trace["pos"]):
@@ -136,8 +173,11 @@ def main(argv: list[str] | None = None) -> int:
                 runs[kind].append({k: v for k, v in run.items() if k != "rollouts"})
                 print(f"N={n} {_spec(kind, n):12s} {run['wall_s']:6.1f} s", flush=True)
         best = {k: min(r["wall_s"] for r in v) for k, v in runs.items()}
+        cpu = {k: min(r["worker_cpu_per_rollout_s"] for r in v) for k, v in runs.items()}
         table[str(n)] = {
             kind: {
+                "worker_cpu_per_rollout_s": cpu[kind],
+                "cpu_overhead_vs_local": cpu[kind] / cpu["local"] - 1.0,
                 "best_wall_s": best[kind],
                 "rollouts_per_s": len(paths) / best[kind],
                 "overhead_vs_local": best[kind] / best["local"] - 1.0,
@@ -145,17 +185,19 @@ def main(argv: list[str] | None = None) -> int:
             }
             for kind in EXECUTORS
         }
-    print(f"\n{'N':>2} {'executor':12s} {'rollouts/s':>10} {'overhead':>9} "
-          f"{'start s':>8} {'share s':>8} {'task ms':>8} {'result KB':>9}")  # fmt: skip
+    print(f"\n{'N':>2} {'executor':12s} {'cpu/rollout':>11} {'cpu over':>9} "
+          f"{'rollouts/s':>10} {'overhead':>9} "
+          f"{'start s':>8} {'share s':>8} {'task ms':>8} {'result ms':>9}")  # fmt: skip
     for n, rows in table.items():
         for kind, row in rows.items():
-            first = row["runs"][0]
-            share = first.get("share_world_s")
+            last = row["runs"][-1]
+            share, echo = last.get("share_world_s"), last.get("result_task_ms")
             print(
-                f"{n:>2} {_spec(kind, int(n)):12s} {row['rollouts_per_s']:10.3f} "
-                f"{row['overhead_vs_local']:+9.1%} {first['start_s']:8.2f} "
-                f"{'-' if share is None else f'{share:.3f}':>8} {first['empty_task_ms']:8.2f} "
-                f"{first['result_kb']:9.0f}"
+                f"{n:>2} {_spec(kind, int(n)):12s} {row['worker_cpu_per_rollout_s']:11.2f} "
+                f"{row['cpu_overhead_vs_local']:+9.1%} {row['rollouts_per_s']:10.3f} "
+                f"{row['overhead_vs_local']:+9.1%} {last['start_s']:8.2f} "
+                f"{'-' if share is None else f'{share:.3f}':>8} {last['empty_task_ms']:8.2f} "
+                f"{'-' if echo is None else f'{echo:.2f}':>9}"
             )
     result = {
         "command": "python tools/bench/executors.py "
