@@ -21,9 +21,9 @@ Usage::
     python tools/reproduce_paper.py --quick    # a small smoke run into runs/reproduce-quick/
     python tools/reproduce_paper.py --slope-scale cell   # slope coded as in earlier tables
     python tools/reproduce_paper.py --methods learch maxent --out runs/maxent   # MaxEnt rows too
-    python tools/reproduce_paper.py --feedback off on --executor dask-local:4   # physics feedback
+    python tools/reproduce_paper.py --physics --executor dask-local:4   # physics-feedback rows too
 
-With ``--feedback on`` each LEARCH model also trains with physics feedback (its drives on
+With ``--physics`` each LEARCH model is also trained with physics feedback (its drives on
 ``--executor``: this machine's process pool, or a Dask or Ray cluster, docs/scale.md).
 
 Every cost function's held-out NLL under its MaxEnt path distribution (docs/formulation.md §8)
@@ -72,7 +72,7 @@ from learch.experiment import (
     run_experiment,
 )
 from learch.fileio import write_json, write_text
-from learch.names import FEATURE_SPACES, FEEDBACK, METHODS, RULES, SLOPE_SCALES, TRUTHS
+from learch.names import FEATURE_SPACES, METHODS, RULES, SLOPE_SCALES, TRUTHS
 from learch.planning.planner import cells_to_polyline
 from learch.world.aerial import aerial_image
 
@@ -430,8 +430,8 @@ def main(argv: list[str] | None = None) -> int:
         help="learners: maxent adds a deep MaxEnt IRL model per feature space",
     )  # fmt: skip
     parser.add_argument(
-        "--feedback", nargs="+", choices=FEEDBACK, default=("off",),
-        help="train each LEARCH model without physics feedback (off), with it (on), or both",
+        "--physics", action="store_true",
+        help="also train each LEARCH model with physics feedback (its drives on --executor)",
     )  # fmt: skip
     parser.add_argument(
         "--executor", default="local", metavar="SPEC",
@@ -459,11 +459,12 @@ def main(argv: list[str] | None = None) -> int:
         config = paper_config(
             args.quick, seed=args.seed, workers=args.workers, features=tuple(args.spaces),
             rules=tuple(args.rules), truth=args.truth, slope_scale=args.slope_scale,
-            methods=tuple(args.methods), feedback=tuple(args.feedback), **changes,
+            methods=tuple(args.methods), feedback=("off", "on") if args.physics else ("off",),
+            **changes,
         )  # fmt: skip
         if "on" not in config.feedback and args.executor != "local":
             raise InputError(f"--executor {args.executor} runs physics feedback's drives; "
-                             "give --feedback on too")  # fmt: skip
+                             "give --physics too")  # fmt: skip
         from sim.executors import parse_executor
 
         parse_executor(args.executor)

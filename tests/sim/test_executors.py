@@ -255,3 +255,19 @@ def test_the_dead_local_worker_is_counted_too(monkeypatch):
     assert [r.verdict for r in results] == ["reached", "error", "reached"]
     assert "BrokenProcessPool" in results[1].message and "died 2 times" in results[1].message
     assert retried.count(1) == 1
+
+
+def test_physics_feedback_drives_on_a_cluster_as_on_the_local_pool(cluster):
+    from learch.learning.feedback import Stretch
+    from learch.world.generate import generate_world
+    from sim.feedback import physics_drive
+
+    world = generate_world(3, size_m=80.0, kind="mixed")
+    stretches = [
+        Stretch(world.world_id, 0, np.array([[4, 3], [4, 4], [4, 5]])),
+        Stretch(world.world_id, 1, np.array([[9, 9], [10, 10]])),
+    ]
+    retried: list = []
+    drive = physics_drive([world], 4.0, cluster, on_retry=lambda i, why: retried.append(i))
+    assert drive(stretches) == physics_drive([world], 4.0)(stretches)
+    assert retried == []

@@ -90,5 +90,5 @@ def test_reproduce_paper_wants_feedback_for_a_cluster(tmp_path):
         [*argv, "--executor", "ray-local:2"], capture_output=True, text=True, timeout=120
     )
     assert done.returncode == 2
-    assert "give --feedback on too" in done.stderr.splitlines()[-1]
+    assert "give --physics too" in done.stderr.splitlines()[-1]
     assert not (tmp_path / "r").exists()
