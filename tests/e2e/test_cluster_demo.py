@@ -63,14 +63,16 @@ def _same_but_execution(run: dict, local: dict, executor: str) -> None:
             assert run[section] == local[section], section
 
 
-def test_demo_through_a_dask_scheduler_equals_the_local_run(tmp_path, local_run, dask_address):
+def test_demo_through_a_dask_scheduler_equals_the_local_run(tmp_path, dask_address, request):
+    local_run = request.getfixturevalue("local_run")  # after the skip, if Dask is missing
     run = _demo(tmp_path / "run", "--executor", f"dask://{dask_address}")
     _same_but_execution(run, local_run, f"dask://{dask_address}")
 
 
-def test_demo_through_a_local_ray_equals_the_local_run(tmp_path, local_run):
+def test_demo_through_a_local_ray_equals_the_local_run(tmp_path, request):
     if importlib.util.find_spec("ray") is None:
         pytest.skip(f"Ray is not installed: {CLUSTER}")
+    local_run = request.getfixturevalue("local_run")
     run = _demo(tmp_path / "run", "--executor", "ray-local:2")
     _same_but_execution(run, local_run, "ray-local:2")
 
