@@ -22,6 +22,10 @@ Usage::
     python tools/reproduce_paper.py --slope-scale cell   # slope coded as in earlier tables
     python tools/reproduce_paper.py --methods learch maxent --out runs/maxent   # MaxEnt rows too
     python tools/reproduce_paper.py --seeds 5 --methods learch maxent   # over seeds 0-4
+    python tools/reproduce_paper.py --physics --executor dask-local:4   # physics-feedback rows too
+
+With ``--physics`` each LEARCH model is also trained with physics feedback (its drives on
+``--executor``: this machine's process pool, or a Dask or Ray cluster, docs/scale.md).
 
 Every cost function's held-out NLL under its MaxEnt path distribution (docs/formulation.md §8)
 is a column of the table; with ``--methods`` holding ``maxent`` a deep MaxEnt IRL model per
@@ -44,6 +48,7 @@ The full run writes its models and ``metrics.json`` to ``runs/reproduce/`` and i
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import logging
@@ -195,13 +200,18 @@ def rank_correlation(cost_maps: dict, truth: dict) -> float | None:
     return float(spearmanr(a[keep], b[keep]).statistic)
 
 
-def run(config: ExperimentConfig, out: Path, figures: Path) -> dict:
-    """The experiment of ``config``, its statistics and figures; writes ``out/metrics.json``."""
+def run(config: ExperimentConfig, out: Path, figures: Path, executor: str = "local") -> dict:
+    """The experiment of ``config``, its statistics and figures; writes ``out/metrics.json``.
+
+    With physics feedback (``config.feedback`` has ``on``) the drives run on ``executor``
+    (a :func:`sim.executors.parse_executor` spec: by default this machine's process pool).
+    """
     code = _code_version()  # before this run's own figures make the checkout dirty
     out.mkdir(parents=True, exist_ok=True)
     figures.mkdir(parents=True, exist_ok=True)
     clock = StageClock()
-    result = run_experiment(config, out / "models", clock=clock)
+    with _drives(config, executor) as drive_factory:
+        result = run_experiment(config, out / "models", clock=clock, drive_factory=drive_factory)
     evaluations, truth = result.evaluations, result.true_costs
     rows: dict[str, dict] = {}
     for name, space, rule, _ in config.models():
@@ -280,16 +290,17 @@ def seed_pairs(config: ExperimentConfig) -> list[tuple[str, str]]:
     return pairs
 
 
-def run_seeds(config: ExperimentConfig, n: int, out: Path) -> dict:
-    """:func:`run` for ``n`` seeds from ``config.seed``, each into ``out/seed-S/``; then the
-    statistics across seeds (written to ``out/seeds.json``)."""
+def run_seeds(config: ExperimentConfig, n: int, out: Path, executor: str = "local") -> dict:
+    """:func:`run` (physics-feedback drives on ``executor``) for ``n`` seeds from
+    ``config.seed``, each into ``out/seed-S/``; then the statistics across seeds (written to
+    ``out/seeds.json``)."""
     if n < 1:
         raise InputError(f"--seeds must be at least 1, got {n}")
     runs = []
     for seed in range(config.seed, config.seed + n):
         seeded = dataclasses.replace(config, seed=seed)
         folder = out / f"seed-{seed}"
-        runs.append(_reuse(seeded, folder) or run(seeded, folder, folder / "figures"))
+        runs.append(_reuse(seeded, folder) or run(seeded, folder, folder / "figures", executor))
         log.info("seed %d done (%d of %d)", seed, len(runs), n)
     per_seed = [seed_values(r) for r in runs]
     pairs = [(a, b) for a, b in seed_pairs(config) if a in per_seed[0] and b in per_seed[0]]
@@ -519,6 +530,20 @@ def generated_block(result: dict, command: str, figures_rel: str) -> str:
     )
 
 
+@contextlib.contextmanager
+def _drives(config: ExperimentConfig, executor: str):
+    """The physics-feedback drive factory on ``executor`` (None without feedback)."""
+    if "on" not in config.feedback:
+        yield None
+        return
+    from sim.executors import open_executor, parse_executor
+    from sim.feedback import physics_drive
+
+    spec = parse_executor(executor)
+    with open_executor(spec, None if spec.is_cluster else config.workers) as pool:
+        yield lambda worlds: physics_drive(worlds, config.cell_size, pool)
+
+
 def write_results(path: Path, block: str) -> None:
     """Replace the generated block of ``path`` (or create the file around it)."""
     text = path.read_text() if path.exists() else "# Results\n\n"
@@ -550,6 +575,15 @@ def main(argv: list[str] | None = None) -> int:
         help="learners: maxent adds a deep MaxEnt IRL model per feature space",
     )  # fmt: skip
     parser.add_argument(
+        "--physics", action="store_true",
+        help="also train each LEARCH model with physics feedback (its drives on --executor)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--executor", default="local", metavar="SPEC",
+        help="where physics feedback's drives run: local (default), dask://HOST:PORT, "
+        "dask-local:N, ray://HOST:PORT or ray-local:N (docs/scale.md)",
+    )  # fmt: skip
+    parser.add_argument(
         "--truth",
         choices=TRUTHS,
         default="calibrated",
@@ -570,8 +604,15 @@ def main(argv: list[str] | None = None) -> int:
         config = paper_config(
             args.quick, seed=args.seed, workers=args.workers, features=tuple(args.spaces),
             rules=tuple(args.rules), truth=args.truth, slope_scale=args.slope_scale,
-            methods=tuple(args.methods), **changes,
+            methods=tuple(args.methods), feedback=("off", "on") if args.physics else ("off",),
+            **changes,
         )  # fmt: skip
+        if "on" not in config.feedback and args.executor != "local":
+            raise InputError(f"--executor {args.executor} runs physics feedback's drives; "
+                             "give --physics too")  # fmt: skip
+        from sim.executors import parse_executor
+
+        parse_executor(args.executor)
     except InputError as exc:
         parser.error(str(exc))
     if args.seeds is not None and args.seeds < 1:
@@ -581,7 +622,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     if args.seeds is not None:
         out = args.out or ROOT / "runs" / "reproduce-seeds"
-        summary = run_seeds(config, args.seeds, out)
+        summary = run_seeds(config, args.seeds, out, args.executor)
         write_text(out / "results.md", "# Results over seeds\n\n" + seeds_block(summary, command))
         print(seeds_table(summary))
         print(f"wrote {out / 'results.md'} and {out / 'seeds.json'}, one folder per seed in {out}")
@@ -594,7 +635,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         out = ROOT / "runs" / "reproduce"
         figures, results = ROOT / "docs" / "figures", ROOT / "docs" / "results.md"
-    result = run(config, out, figures)
+    result = run(config, out, figures, args.executor)
     rel = Path(*(figures.relative_to(results.parent).parts)).as_posix()
     write_results(results, generated_block(result, command, rel))
     print(table(result))

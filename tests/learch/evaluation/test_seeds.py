@@ -142,7 +142,7 @@ def _tool():
     return module
 
 
-def _fake_run(config, folder, figures):
+def _fake_run(config, folder, figures, executor="local"):
     """Metrics of one seed in the shape of ``run``'s, with numbers that depend on the seed."""
     seed = config.seed
     names = [n for n, *_ in config.models()] + [n for n, _ in config.maxent_models()]
@@ -176,9 +176,9 @@ def test_a_sweep_runs_each_seed_once_compares_the_pairs_and_resumes(tmp_path, mo
     tool = _tool()
     calls = []
 
-    def counting_run(config, folder, figures):
+    def counting_run(config, folder, figures, executor="local"):
         calls.append(config.seed)
-        return _fake_run(config, folder, figures)
+        return _fake_run(config, folder, figures, executor)
 
     monkeypatch.setattr(tool, "run", counting_run)
     config = tool.paper_config(quick=True, seed=3, methods=("learch", "maxent"))
