@@ -48,7 +48,7 @@ import numpy as np
 from learch.errors import InputError, NoPathError
 from learch.grid import xy_to_cells
 from learch.planning.planner import cells_to_polyline, path_cost, plan
-from learch.terrain.annotate import Annotations
+from learch.terrain.annotate import ARRAY_FIELDS, Annotations
 from learch.terrain.cells import cell_grid
 from learch.terrain.pointcloud import PointCloud
 from learch.terrain.sensed import SensedConfig, annotate_cloud
@@ -63,18 +63,6 @@ __all__ = [
     "navigate",
     "prior_cost",
 ]
-
-_ANNOTATION_FIELDS = (
-    "vegetation",
-    "rubble",
-    "slope",
-    "plane_normal",
-    "plane_d",
-    "veg_center",
-    "veg_radius",
-    "rubble_center",
-    "rubble_radius",
-)
 
 
 def prior_cost(model: Any) -> float:
@@ -139,7 +127,7 @@ class SensedMap:
         """(R, C) int64: returns per cell so far."""
         self.fields: dict[str, np.ndarray] = {
             name: np.zeros((*self.shape, 3) if name.endswith(("center", "normal")) else self.shape)
-            for name in _ANNOTATION_FIELDS
+            for name in ARRAY_FIELDS
         }
         self.fields["plane_normal"][..., 2] = 1.0
         self._xyz: list[np.ndarray] = []
@@ -220,7 +208,7 @@ class SensedMap:
         inner[r0 - wr0 : r1 - wr0, c0 - wc0 : c1 - wc0] = True
         write = inner & ~report.sparse
         window = (slice(wr0, wr1), slice(wc0, wc1))
-        for name in _ANNOTATION_FIELDS:
+        for name in ARRAY_FIELDS:
             self.fields[name][window][write] = getattr(annotations, name)[write]
         self.known[window] |= write
         return window, annotations, write

@@ -56,7 +56,7 @@ LEGACY_SLOPE_SCALE = "cell"
 """The slope coding of an annotation file that does not record one (files written before the
 coding was recorded)."""
 
-_ARRAYS = (
+ARRAY_FIELDS = (
     "vegetation",
     "rubble",
     "slope",
@@ -67,6 +67,7 @@ _ARRAYS = (
     "rubble_center",
     "rubble_radius",
 )
+"""The per-cell array fields of :class:`Annotations`, in the order of the annotations file."""
 
 
 @dataclass(frozen=True)
@@ -143,7 +144,7 @@ class Annotations:
 
     def __post_init__(self) -> None:
         slope = check_array(self.slope, "Annotations.slope", shape=(None, None))
-        for name in _ARRAYS:
+        for name in ARRAY_FIELDS:
             want = (*slope.shape, 3) if name.endswith(("center", "normal")) else slope.shape
             value = check_array(getattr(self, name), f"Annotations.{name}", shape=want)
             value.setflags(write=False)
@@ -345,7 +346,7 @@ def save_annotations(annotations: Annotations, path: str | os.PathLike) -> None:
         "slope_scale": annotations.slope_scale,
         "units": {"length": "m", "angle": "rad", "density": "1"},
     }
-    save_npz(path, {name: getattr(annotations, name) for name in _ARRAYS}, meta)
+    save_npz(path, {name: getattr(annotations, name) for name in ARRAY_FIELDS}, meta)
 
 
 def load_annotations(path: str | os.PathLike) -> Annotations:
@@ -356,7 +357,7 @@ def load_annotations(path: str | os.PathLike) -> Annotations:
     """
     arrays, meta = load_npz(path)
     check_format(meta, ANNOTATIONS_FORMAT, ANNOTATIONS_VERSION, path, "annotations format")
-    missing = [name for name in _ARRAYS if name not in arrays]
+    missing = [name for name in ARRAY_FIELDS if name not in arrays]
     if missing:
         raise FormatError(f"{path}: field {missing[0]}: missing")
     scale = meta.get("slope_scale", LEGACY_SLOPE_SCALE)
@@ -366,7 +367,7 @@ def load_annotations(path: str | os.PathLike) -> Annotations:
         )
     try:
         return Annotations(
-            **{name: arrays[name] for name in _ARRAYS},
+            **{name: arrays[name] for name in ARRAY_FIELDS},
             cell_size=meta.get("cell_size", 4.0),
             origin=meta.get("origin", (0.0, 0.0)),
             world_id=meta.get("world_id", "world"),
