@@ -335,8 +335,11 @@ STEPS = st.lists(
 def test_gpx_round_trip_keeps_points_and_times(world, start, steps):
     xy = np.cumsum([[0.0, 0.0]] + [[dx, dy] for dx, dy, _ in steps], axis=0) + start
     xy = np.clip(xy, 0.5, 199.5) + ORIGIN
-    if not np.any(xy != xy[0]):
-        return  # a motionless track is not a demonstration
+    if np.abs(xy - xy[0]).max() < 1e-6:
+        # a motionless track is not a demonstration, and the projection to longitude and
+        # latitude and back moves points by up to about 1e-9 m, so a track that moves less
+        # than the precision asked below (1e-6 m) may come back motionless
+        return
     micros = np.cumsum([0] + [us for _, _, us in steps])
     times = np.datetime64("2024-05-01T10:00:00", "us") + micros.astype("m8[us]")
     demo = Demo("tx", xy, times=times)
