@@ -143,10 +143,11 @@ def _search(
     ``max_i |marks[goal, i] - marks[v, i]|`` (the triangle inequality on a symmetric graph), both
     consistent, so the result stays optimal.
 
-    A settled node is not skipped by a test of its own: its cost is already at most any new
-    one (Dijkstra, and A* with a consistent heuristic), so ``new < dist`` rejects it. Should
-    rounding ever make a settled node's cost drop, it goes back into the heap and is expanded
-    again, which keeps the result exact.
+    A settled node is tested only once a step offers it a lower cost than its own, which with
+    exact arithmetic never happens (Dijkstra, and A* with a consistent heuristic). In floating
+    point it does, by an ulp, where equally long paths sum their steps in another order (on
+    uniform costs, everywhere); such offers are refused, as the unframed kernel refused every
+    step into a settled node, so ties are broken exactly as before.
     """
     offset = np.empty(8, dtype=np.int64)
     step_len = np.empty(8, dtype=np.float64)
@@ -197,6 +198,8 @@ def _search(
             nd = du + step_len[k] * (cu + cv)
             if nd < node[v, 1]:
                 pv = pos[v]
+                if pv == -2:
+                    continue  # settled: rounding may offer it a lower cost, never a better path
                 node[v, 1] = nd
                 came[v] = k
                 key = nd

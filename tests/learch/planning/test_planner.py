@@ -370,3 +370,27 @@ def test_landmark_costs_are_the_costs_from_far_landmarks():
     np.testing.assert_array_equal(framed[:, 1], [0, 1, 2, 3, 4])
     np.testing.assert_array_equal(framed[:, 2], [2, 1, 0, 1, 2])
     assert np.all(np.isinf(marks.reshape(3, 7, 3)[0])), "the frame is never reached"
+
+
+def test_ties_are_broken_as_the_documented_runs_broke_them():
+    """On uniform costs every cell is reached by many equally long paths whose step costs sum
+    in other orders, so rounding offers settled cells lower costs by an ulp; the planner must
+    refuse them, or the path it returns among the tied ones changes and seeded results with
+    it. The digest is that of the planner the documented results were measured with."""
+    import hashlib
+
+    rng = np.random.default_rng(7)
+    digest = hashlib.sha256()
+    for cost in (
+        np.ones((40, 60)),
+        np.full((40, 60), 2.5),
+        np.where(rng.random((40, 60)) < 0.15, np.inf, 1.0),
+    ):
+        free = np.argwhere(np.isfinite(cost))
+        starts = free[rng.integers(0, len(free), 25)]
+        goals = free[rng.integers(0, len(free), 25)]
+        for heuristic in (True, False):
+            for found in plan_many(cost, starts, goals, heuristic=heuristic, workers=1):
+                cells = b"none" if found is None else found[0].astype(np.int64).tobytes()
+                digest.update(cells)
+    assert digest.hexdigest() == "7c11b0ab4ae97b476f1db870f42916ade04138902b301e03e6252cf69adbc25a"
