@@ -64,6 +64,25 @@ SHARED_WORLDS = 16
 
 EXTRA_HINT = "pip install 'roughnav[cluster]'"
 
+DASK_QUIET = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.admin.system-monitor.gil.enabled": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+"""Dask settings of the local clusters that take the workers' own periodic work off the cores
+the rollouts run on: no statistical profiler (it samples every thread's stack each 10 ms), the
+event loop's health check each 500 ms (not 20 ms), the system and memory monitors each 2 s and
+1 s (not 500 ms and 100 ms). Each is worth about 2-3 % of a 200 m rollout's CPU in a worker,
+7-8 % together (``docs/scale.md``, which gives them for a real cluster's workers too); none
+changes a result."""
+
+RAY_WORKER_NICENESS = 0
+"""How much nicer than the raylet the workers of ``ray-local:N`` run (Ray's default is 15).
+A running Ray cluster takes it from ``RAY_worker_niceness`` in the environment of
+``ray start`` (see ``docs/scale.md``)."""
+
 _SPEC = re.compile(r"^(dask|ray)(?:://(?P<host>[^:/\s]+):(?P<port>\d+)|-local:(?P<n>\d+))$")
 
 SPEC_HELP = "local, dask://HOST:PORT, dask-local:N, ray://HOST:PORT or ray-local:N"
@@ -304,6 +323,7 @@ def _dask(spec: ExecutorSpec) -> Iterator[DaskExecutor]:
                 "distributed.scheduler.active-memory-manager.start": False,  # keep the replicas
                 # One task at a time on a worker, so that a dying worker takes no queued one.
                 "distributed.scheduler.worker-saturation": 1.0,
+                **DASK_QUIET,
             }
             with dask.config.set(settings):
                 cluster = stack.enter_context(
@@ -334,7 +354,14 @@ def _ray(spec: ExecutorSpec) -> Iterator[RayExecutor]:
     if ray.is_initialized():
         raise InputError(f"--executor {spec}: this process is already connected to Ray")
     if spec.address is None:
-        options = {"address": "local", "num_cpus": spec.workers}
+        # Ray starts its workers 15 nicer than the raylet (``worker_niceness``), so that the
+        # driver and any other process on the machine run first; the local pool's workers run
+        # at this process's priority, and so do these.
+        options = {
+            "address": "local",
+            "num_cpus": spec.workers,
+            "_system_config": {"worker_niceness": RAY_WORKER_NICENESS},
+        }
     else:
         options = {"address": f"ray://{spec.address}"}
     try:

@@ -192,6 +192,22 @@ def test_a_cluster_gives_the_local_pool_s_rollouts(cluster, reference):
     assert cluster.share.puts - puts <= 1, "the world goes to the cluster once, not per rollout"
 
 
+def test_local_cluster_workers_run_at_the_driver_s_priority_and_quietly(cluster):
+    from sim.executors import DASK_QUIET, DaskExecutor
+
+    def settings():
+        import os as _os
+
+        import dask as _dask
+
+        return _os.nice(0), {key: _dask.config.get(key, None) for key in DASK_QUIET}
+
+    nice, config = cluster.submit(settings).result()
+    assert nice == os.nice(0), "Ray's default would start its workers 15 nicer"
+    if isinstance(cluster, DaskExecutor):
+        assert config == DASK_QUIET
+
+
 def test_killing_a_worker_mid_batch_loses_no_rollout(cluster, reference, tmp_path):
     retried: list = []
     sabotaged = Sabotaged(cluster, _kills_its_worker_once(str(tmp_path / "killed")))
