@@ -18,7 +18,8 @@ minus one: the share of a 200 m rollout that going through it adds (target: unde
 Where the overhead goes is measured apart, on each cluster with N workers: the time to start
 it, to put the world on it (``share``: Dask's scatter, Ray's put), the round trip of an empty
 task (the mean of 50), the round trip of a task that sends one 200 m rollout's result back (the
-mean of 20; on a cluster the rollout is shared first, so only the result travels), and the size
+mean of 20, after the warm-up; on a cluster the rollout is shared first, so only the result
+travels), and the size
 of that pickled result. These two round trips, times N, are the worker time a rollout pays for
 the executor, which the wall times of a shared machine are too noisy to resolve. So is the CPU
 time a worker process spends on one rollout (all its threads: the executor's own, such as Dask's
@@ -121,16 +122,18 @@ def run_one(kind: str, workers: int, world, paths: list, reference: list | None)
         for future in [executor.submit(_noop) for _ in range(50)]:
             future.result()
         parts["empty_task_ms"] = (time.perf_counter() - t0) / 50 * 1000 * workers
+        t0 = time.perf_counter()
+        drive_batch(world, paths[:workers], executor=executor)
+        parts["warm_up_s"] = time.perf_counter() - t0
         if reference is not None:  # a task that sends a 200 m rollout's result back
+            # After the warm-up, as in a batch: a worker's first task that takes or returns a
+            # rollout imports sim (about 1-2 s), which is no cost of the result's trip.
             share = getattr(executor, "share", None)
             sample = reference[0] if share is None else share("sample", reference[0])
             t0 = time.perf_counter()
             for future in [executor.submit(_echo, sample) for _ in range(20)]:
                 future.result()
             parts["result_task_ms"] = (time.perf_counter() - t0) / 20 * 1000 * workers
-        t0 = time.perf_counter()
-        drive_batch(world, paths[:workers], executor=executor)
-        parts["warm_up_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         rollouts = drive_batch(world, paths, executor=executor)
         wall = time.perf_counter() - t0
