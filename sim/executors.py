@@ -70,13 +70,17 @@ DASK_QUIET = {
     "distributed.admin.system-monitor.interval": "2s",
     "distributed.admin.system-monitor.gil.enabled": False,
     "distributed.worker.memory.monitor-interval": "1s",
+    # Workers forked from this process, as the local pool's are: a spawned worker spent about
+    # 8 % more CPU on a batch (a spawned local pool too, against a forked one).
+    "distributed.worker.multiprocessing-method": "fork",
 }
 """Dask settings of the local clusters that take the workers' own periodic work off the cores
 the rollouts run on: no statistical profiler (it samples every thread's stack each 10 ms), the
 event loop's health check each 500 ms (not 20 ms), the system and memory monitors each 2 s and
-1 s (not 500 ms and 100 ms). Each is worth about 2-3 % of a 200 m rollout's CPU in a worker,
-7-8 % together (``docs/scale.md``, which gives them for a real cluster's workers too); none
-changes a result."""
+1 s (not 500 ms and 100 ms), and worker processes forked, not spawned. Each of the first four
+is worth about 2-3 % of a 200 m rollout's CPU in a worker, 7-8 % together, the fork about 8 %
+of a batch's (``docs/scale.md``, which gives the settings for a real cluster's workers too);
+none changes a result."""
 
 RAY_WORKER_NICENESS = 0
 """How much nicer than the raylet the workers of ``ray-local:N`` run (Ray's default is 15).
