@@ -263,7 +263,7 @@ class _Navigator:
 
     def __init__(self, world, model, goal_xy, config: NavConfig, drive: DriveConfig, seed: int):
         from sim.lidar import MastScanner
-        from sim.local import obstacle_cost
+        from sim.rollout import world_fields
 
         self.world, self.model, self.cfg, self.drive = world, model, config, drive
         self.goal = np.asarray(goal_xy, dtype=np.float64)
@@ -286,7 +286,8 @@ class _Navigator:
         self.prior = config.unknown_cost * prior_cost(model)
         self.truth = None if config.perception == "sensed" else model.world_cost(world)
         self.cost = np.full(self.map.shape, self.prior)
-        self.fine = None if drive.local is None else obstacle_cost(world, drive.local)
+        # the local planner's obstacle cost, shared with the drive (computed once per world)
+        self.fine = world_fields(world, drive)[1]
         self.timings["plan"] += time.perf_counter() - started
         self.goal_cell = tuple(int(v) for v in xy_to_cells(self.goal, self.h, world.origin))
         self.route: np.ndarray | None = None

@@ -212,7 +212,7 @@ def drive(
             f"scene's terrain has {hfield.nrow[0]} x {hfield.ncol[0]} samples, the world "
             f"{world.shape[0]} x {world.shape[1]}: the scene was built from another world"
         )
-    field, cost = _world_fields(world, config)
+    field, cost = world_fields(world, config)
     path = prepare_path(world, xy, config, cost=cost)
     with _warnings_to_log():
         return _Run(model, ids, world, path, config, field, replan, replan_period).run()
@@ -231,10 +231,10 @@ def prepare_path(
 
 
 _FIELDS: dict[tuple, tuple] = {}
-"""Per-process cache of the world-wide fields of the last world driven (see _world_fields)."""
+"""Per-process cache of the world-wide fields of the last world driven (see world_fields)."""
 
 
-def _world_fields(world: World, config: DriveConfig) -> tuple[np.ndarray, np.ndarray | None]:
+def world_fields(world: World, config: DriveConfig) -> tuple[np.ndarray, np.ndarray | None]:
     """The vegetation resistance field of ``world`` and the local planner's obstacle cost
     (None without a local planner), computed once per world and settings in a process.
 
