@@ -113,7 +113,7 @@ def _start_demo(root: Path, logs: Path, name: str) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-m", "sim.cli", *FAULT_DEMO, "--out", str(root / "run")],
         cwd=root,
-        env=ENV,
+        env={**ENV, "PYTHONFAULTHANDLER": "1"},  # SIGABRT then prints every thread's stack
         stdin=subprocess.DEVNULL,
         stdout=open(logs / f"{name}.out", "wb"),
         stderr=open(logs / f"{name}.err", "wb"),
@@ -142,6 +142,15 @@ def _err(logs: Path, name: str) -> str:
     return (logs / f"{name}.err").read_bytes().decode(errors="replace")[-3000:]
 
 
+def _stacks(proc: subprocess.Popen, logs: Path) -> str:
+    """Where a hung run's threads are: SIGABRT makes its fault handler print them on stderr."""
+    with contextlib.suppress(ProcessLookupError):
+        os.kill(proc.pid, signal.SIGABRT)
+    with contextlib.suppress(subprocess.TimeoutExpired):
+        proc.wait(timeout=10)
+    return (logs / "a.err").read_bytes().decode(errors="replace")[-8000:]
+
+
 @pytest.fixture
 def demo_root(tmp_path):
     root, logs = tmp_path / "parent", tmp_path / "logs"
@@ -162,7 +171,8 @@ def test_slow_demo_terminated_during_its_drive_leaves_no_process_and_no_partial(
         try:
             code = demo.wait(timeout=60)
         except subprocess.TimeoutExpired:
-            pytest.fail(f"the demo did not end within 60 s of {signum.name}")
+            stacks = _stacks(demo, logs)
+            pytest.fail(f"the demo did not end within 60 s of {signum.name}:\n{stacks}")
         survivors = _survivors(seen | {demo.pid}, demo.pid)
         assert code > 0, f"{signum.name} was not handled: exit {code}\n{_err(logs, 'a')}"
         assert "Traceback" not in _err(logs, "a"), _err(logs, "a")
