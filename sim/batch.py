@@ -19,7 +19,7 @@ import hashlib
 import logging
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, Executor, wait
+from concurrent.futures import BrokenExecutor, Executor
 
 import mujoco
 import numpy as np
@@ -31,7 +31,7 @@ from sim import rollout
 from sim.control import check_path
 from sim.rollout import DriveConfig, Rollout, check_inside, error_rollout
 from sim.scene import build_scene
-from sim.workers import process_pool, stop_pool, worker_pool
+from sim.workers import Finished, process_pool, stop_pool, worker_pool
 
 __all__ = ["RETRIES", "drive_batch", "drive_jobs", "world_key"]
 
@@ -182,30 +182,29 @@ def drive_jobs(
 
     results: list[Rollout | None] = [None] * len(checked)
     broken: list[tuple[int, BaseException]] = []
-    finished = False
+    finished, done = False, Finished()
     try:
         pending = {}
         for i in range(len(checked)):
             try:
-                pending[executor.submit(_drive_task, *task(i))] = (i, 0)
+                pending[done.watch(executor.submit(_drive_task, *task(i)))] = (i, 0)
             except BrokenExecutor as exc:
                 broken.append((i, exc))
         while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                i, deaths = pending.pop(future)
-                try:
-                    results[i] = future.result()
-                except BrokenExecutor as exc:
-                    broken.append((i, exc))
-                except Exception as exc:
-                    if lost is None or not lost(exc):
-                        results[i] = _failure(exc)
-                    elif deaths < retries:
-                        retried(i, exc)
-                        pending[executor.submit(_drive_task, *task(i))] = (i, deaths + 1)
-                    else:
-                        results[i] = _failure(exc, deaths + 1)
+            future = done.next()
+            i, deaths = pending.pop(future)
+            try:
+                results[i] = future.result()
+            except BrokenExecutor as exc:
+                broken.append((i, exc))
+            except Exception as exc:
+                if lost is None or not lost(exc):
+                    results[i] = _failure(exc)
+                elif deaths < retries:
+                    retried(i, exc)
+                    pending[done.watch(executor.submit(_drive_task, *task(i)))] = (i, deaths + 1)
+                else:
+                    results[i] = _failure(exc, deaths + 1)
         finished = True
     finally:
         if own and finished:

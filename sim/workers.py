@@ -18,14 +18,15 @@ import contextlib
 import ctypes
 import multiprocessing
 import os
+import queue
 import signal
 import sys
 import threading
 import time
 from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 
-__all__ = ["process_pool", "stop_pool", "worker_pool"]
+__all__ = ["Finished", "process_pool", "stop_pool", "worker_pool"]
 
 _PR_SET_PDEATHSIG = 1
 _WATCH_S = 0.5
@@ -88,6 +89,36 @@ def stop_pool(pool: ProcessPoolExecutor) -> None:
     manager = getattr(pool, "_executor_manager_thread", None)
     if manager is not None:
         manager.join(timeout=5)
+
+
+class Finished:
+    """Futures handed back as they finish: each one's done-callback puts it in a queue.
+
+    This is ``concurrent.futures.wait(..., FIRST_COMPLETED)`` made safe for a thread that may be
+    interrupted. ``wait`` takes the lock of every future it watches, one after another, and an
+    interrupt (a signal handler raises wherever it lands) between two of them leaves the first
+    ones held, so the executor's threads block for ever when they settle those futures, and the
+    process cannot exit. ``SimpleQueue.get`` waits in C: an interrupt leaves nothing held.
+
+    >>> from concurrent.futures import ThreadPoolExecutor
+    >>> finished = Finished()
+    >>> with ThreadPoolExecutor(2) as pool:
+    ...     futures = {finished.watch(pool.submit(pow, 2, k)): k for k in range(3)}
+    ...     sorted(finished.next().result() for _ in futures)
+    [1, 2, 4]
+    """
+
+    def __init__(self) -> None:
+        self._done: queue.SimpleQueue[Future] = queue.SimpleQueue()
+
+    def watch(self, future: Future) -> Future:
+        """Hand ``future`` back from :meth:`next` once it is done; returns it."""
+        future.add_done_callback(self._done.put)
+        return future
+
+    def next(self) -> Future:
+        """The next watched future to finish (in the order they finished), waiting for one."""
+        return self._done.get()
 
 
 @contextlib.contextmanager

@@ -10,10 +10,14 @@ one: the error's text is folded onto one line, and the Python warnings a command
 ``RuntimeWarning`` s among them) are held back and logged at debug level, never printed before
 it. ``SIGTERM`` stops a command as ``SIGINT`` does: its cleanup runs (staged output removed,
 worker processes stopped), one line says so, and the exit status is 143 (130 for ``SIGINT``).
+Further ``SIGTERM`` s during that cleanup are ignored. An interrupt that Python could not raise
+where it landed (in a weak reference's callback or a ``__del__``) is raised again at once
+instead of being lost.
 """
 
 from __future__ import annotations
 
+import _thread
 import argparse
 import contextlib
 import importlib
@@ -22,6 +26,7 @@ import os
 import signal
 import sys
 import threading
+import time
 import warnings
 from collections.abc import Iterator
 from importlib.metadata import PackageNotFoundError, version
@@ -53,9 +58,79 @@ class Terminated(KeyboardInterrupt):
     """``SIGTERM``, raised as an interrupt so that every cleanup an interrupt runs runs too."""
 
 
-def _on_sigterm(signum: int, frame) -> None:
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # one is enough: let the cleanup finish
-    raise Terminated
+class _Interrupts:
+    """The state of :func:`_sigterm_as_interrupt` (see :func:`_on_signal`)."""
+
+    def __init__(self) -> None:
+        self.lock = threading.RLock()  # the handler may run while the main thread holds it
+        self.terminating = False
+        """A ``SIGTERM`` came: later ones are ignored while the cleanup runs."""
+        self.again: int | None = None
+        """The signal whose exception was lost, to be raised again."""
+        self.in_hook = False
+        """The main thread runs :func:`_on_unraisable`'s hook: nothing raised there propagates."""
+
+
+_interrupts = _Interrupts()
+_RETRY_S = 0.05
+
+
+def _on_signal(signum: int, frame) -> None:
+    """``SIGTERM`` raises :class:`Terminated` (once), ``SIGINT`` ``KeyboardInterrupt``."""
+    kind = Terminated if signum == signal.SIGTERM else KeyboardInterrupt
+    state = _interrupts
+    with state.lock:
+        if state.in_hook:  # it could not propagate: raise it once out of the hook
+            state.again = signum
+            return
+        if state.again == signum:  # raising again one that was lost
+            state.again = None
+            raise kind
+    if signum == signal.SIGTERM:
+        if state.terminating:  # one is enough: let the cleanup finish
+            return
+        state.terminating = True
+    raise kind
+
+
+def _raise_again() -> None:
+    """Signal the main thread until the lost interrupt has been raised there."""
+    while True:
+        time.sleep(_RETRY_S)
+        with _interrupts.lock:
+            if _interrupts.again is None:
+                return
+            _thread.interrupt_main(_interrupts.again)
+
+
+def _on_unraisable(previous):
+    """A ``sys.unraisablehook`` that raises lost interrupts again.
+
+    Python runs a signal handler wherever the main thread next checks for signals, and that may
+    be inside a weak reference's callback or a ``__del__``, where an exception cannot propagate:
+    Python prints it ("Exception ignored in ...") and goes on, and the run would ignore its
+    ``SIGTERM`` or ``SIGINT``. This hook takes such an interrupt instead and has it raised
+    again: another thread signals the main thread (``_thread.interrupt_main``) until the
+    handler has raised it where it propagates.
+    """
+
+    def hook(unraisable) -> None:
+        exc = unraisable.exc_value
+        if not isinstance(exc, KeyboardInterrupt):
+            previous(unraisable)
+            return
+        signum = signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT
+        state = _interrupts
+        with state.lock:
+            state.in_hook, state.again = True, signum
+        try:
+            log.debug("%s lost where it could not propagate; raising it again", signum.name)
+            threading.Thread(target=_raise_again, name="raise-again", daemon=True).start()
+        finally:
+            with state.lock:
+                state.in_hook = False
+
+    return hook
 
 
 @contextlib.contextmanager
@@ -63,11 +138,17 @@ def _sigterm_as_interrupt() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    state = _interrupts
+    state.terminating, state.again, state.in_hook = False, None, False
+    previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
+    previous_hook = sys.unraisablehook
+    sys.unraisablehook = _on_unraisable(previous_hook)
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        sys.unraisablehook = previous_hook
 
 
 def one_line(text: object) -> str:

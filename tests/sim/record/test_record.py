@@ -5,7 +5,6 @@ import shutil
 import subprocess
 import sys
 import threading
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -410,31 +409,24 @@ def test_lift_path_keeps_vertices_and_follows_the_ground(points, step):
         assert np.linalg.norm(np.diff(lifted[:, :2], axis=0), axis=1).max() <= step + 1e-4
 
 
-def test_recording_a_real_rollout_keeps_its_verdict_and_costs_little(tmp_path):
+def test_recording_a_real_rollout_keeps_its_verdict_and_trace(tmp_path):
+    """What recording costs against the drive is measured in ``tools/bench/record.py``."""
     from learch.world.generate import generate_world
     from sim.rollout import drive
 
     world = generate_world(seed=1, size_m=40, kind="flat")
     path_xy = np.array([[5.0, 5.0], [20.0, 12.0], [34.0, 30.0]])
-    record_run(tmp_path / "warm.rrd", world)  # one-time imports are not the recording's cost
-    drive_s, record_s = [], []
-    for k in range(2):
-        start = time.perf_counter()
-        rollout = drive(world, path_xy, seed=0)
-        drive_s.append(time.perf_counter() - start)
-        before = {key: np.array(v, copy=True) for key, v in rollout.trace.items()}
-        start = time.perf_counter()
-        out = record_run(tmp_path / f"{k}.rrd", world, rollouts={"flat": [rollout]})
-        record_s.append(time.perf_counter() - start)
-        for key, value in before.items():
-            np.testing.assert_array_equal(rollout.trace[key], value)
+    rollout = drive(world, path_xy, seed=0)
+    before = {key: np.array(v, copy=True) for key, v in rollout.trace.items()}
+    out = record_run(tmp_path / "run.rrd", world, rollouts={"flat": [rollout]})
+    for key, value in before.items():
+        np.testing.assert_array_equal(rollout.trace[key], value)
     assert rollout.verdict == "reached"
     again = drive(world, path_xy, seed=0)
     assert again.verdict == rollout.verdict and again.time_s == rollout.time_s
     marker = read_back(out)["/world/rollouts/flat/0/verdict"]
     assert marker.column("Points3D:labels").to_pylist()[0] == [rollout.verdict]
     assert seconds(marker).tolist() == [pytest.approx(rollout.time_s)]
-    assert min(record_s) < 0.2 * min(drive_s), (record_s, drive_s)
 
 
 def test_rollout_without_samples_logs_only_its_verdict(tmp_path):
