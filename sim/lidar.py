@@ -54,6 +54,7 @@ from learch.grid import inside, xy_to_cells
 from learch.terrain.cells import GRASS_HEIGHT
 from learch.terrain.pointcloud import HIT_GROUND, HIT_PLANT, HIT_ROCK, PointCloud
 from learch.world.world import World
+from sim import _march as _compiled
 from sim import constants as C
 from sim.configs import LidarConfig
 from sim.scene import scene_spec
@@ -64,7 +65,6 @@ GRASS_DEPTH = 1.0
 """Farthest a grass return moves back along its ray from the ground hit, metres."""
 
 _HIDDEN_GROUP = 5  # the terrain's geom group in a marching scanner: never cast by MuJoCo
-_MARCH_CHUNK = 16  # steps a ray is marched at a time
 
 
 class _Scanner:
@@ -178,46 +178,15 @@ def _march(world: World, origin: np.ndarray, dirs: np.ndarray, max_range: float)
     """Distance (m) along each unit ray ``dirs`` (n, 3) from ``origin`` (3,) to the bilinear
     ground of ``world`` (module docstring), -1 where it meets none within ``max_range``.
 
-    Rays are marched ``_MARCH_CHUNK`` steps at a time and dropped once they meet the ground,
-    leave the map or rise above its highest ground, so downward beams cost a few steps.
+    Each ray is marched until it meets the ground, leaves the map or rises above its highest
+    ground (:func:`sim._march.march`, compiled), so downward beams cost a few steps.
     """
-    h, (x0, y0) = world.resolution, world.origin
-    rows, cols = world.shape
-    step = h / 2
-    top = float(world.elevation.max())
-    out = np.full(len(dirs), -1.0)
-    live = np.arange(len(dirs))
-    prev_s = np.zeros(len(dirs))
-    prev_f = np.full(len(dirs), origin[2] - float(world.height_at(origin[:2])))
-    n_steps = math.ceil(max_range / step)
-    for first in range(1, n_steps + 1, _MARCH_CHUNK):
-        if not live.size:
-            break
-        s = np.minimum(np.arange(first, min(first + _MARCH_CHUNK, n_steps + 1)) * step, max_range)
-        d = dirs[live]
-        p = origin + s[None, :, None] * d[:, None, :]
-        fx = (p[..., 0] - x0) / h - 0.5
-        fy = (p[..., 1] - y0) / h - 0.5
-        off = (fx < 0) | (fx > cols - 1) | (fy < 0) | (fy > rows - 1)
-        f = p[..., 2] - world.height_at(p[..., :2])
-        # A ray that leaves the terrain meets nothing behind it.
-        inside = np.cumsum(off, axis=1) == 0
-        below = (f <= 0) & inside
-        hit = below.any(axis=1)
-        k = np.argmax(below, axis=1)
-        rows_hit = np.flatnonzero(hit)
-        kk = k[rows_hit]
-        f1 = f[rows_hit, kk]
-        f0 = np.where(kk > 0, f[rows_hit, kk - 1], prev_f[live[rows_hit]])
-        s0 = np.where(kk > 0, s[kk - 1], prev_s[live[rows_hit]])
-        frac = np.clip(f0 / np.maximum(f0 - f1, 1e-12), 0.0, 1.0)
-        out[live[rows_hit]] = s0 + frac * (s[kk] - s0)
-        over = (p[:, -1, 2] > top) & (d[:, 2] >= 0)
-        keep = ~hit & inside[:, -1] & ~over
-        prev_s[live] = s[-1]
-        prev_f[live] = f[:, -1]
-        live = live[keep]
-    return out
+    origin = np.ascontiguousarray(origin, dtype=np.float64)
+    start = float(origin[2] - world.height_at(origin[:2]))
+    x0, y0 = (float(v) for v in world.origin)
+    dirs = np.ascontiguousarray(dirs, dtype=np.float64)
+    h = float(world.resolution)
+    return _compiled.march(world.elevation, x0, y0, h, origin, dirs, float(max_range), start)
 
 
 class MastScanner:

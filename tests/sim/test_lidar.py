@@ -8,6 +8,7 @@ import pytest
 import cga
 from learch.errors import InputError
 from learch.terrain.pointcloud import HIT_GROUND, HIT_PLANT, HIT_ROCK
+from learch.world.generate import generate_world
 from learch.world.world import World
 from sim.lidar import LidarConfig, along, stations, survey
 
@@ -118,3 +119,68 @@ def test_stations_and_refusals():
     ):
         with pytest.raises(InputError, match=next(iter(bad))):
             LidarConfig(**bad)
+
+
+# -- the compiled march against the vectorised one it replaced -------------------------------
+
+CHUNK = 16
+
+
+def _vectorised_march(world, origin: np.ndarray, dirs: np.ndarray, max_range: float) -> np.ndarray:
+    """The march as it was first written, vectorised over rays and ``CHUNK`` steps at a time:
+    the oracle of the compiled one (the same distances, bit for bit)."""
+    h, (x0, y0) = world.resolution, world.origin
+    rows, cols = world.shape
+    step = h / 2
+    top = float(world.elevation.max())
+    out = np.full(len(dirs), -1.0)
+    live = np.arange(len(dirs))
+    prev_s = np.zeros(len(dirs))
+    prev_f = np.full(len(dirs), origin[2] - float(world.height_at(origin[:2])))
+    n_steps = math.ceil(max_range / step)
+    for first in range(1, n_steps + 1, CHUNK):
+        if not live.size:
+            break
+        s = np.minimum(np.arange(first, min(first + CHUNK, n_steps + 1)) * step, max_range)
+        d = dirs[live]
+        p = origin + s[None, :, None] * d[:, None, :]
+        fx = (p[..., 0] - x0) / h - 0.5
+        fy = (p[..., 1] - y0) / h - 0.5
+        off = (fx < 0) | (fx > cols - 1) | (fy < 0) | (fy > rows - 1)
+        f = p[..., 2] - world.height_at(p[..., :2])
+        # A ray that leaves the terrain meets nothing behind it.
+        inside = np.cumsum(off, axis=1) == 0
+        below = (f <= 0) & inside
+        hit = below.any(axis=1)
+        k = np.argmax(below, axis=1)
+        rows_hit = np.flatnonzero(hit)
+        kk = k[rows_hit]
+        f1 = f[rows_hit, kk]
+        f0 = np.where(kk > 0, f[rows_hit, kk - 1], prev_f[live[rows_hit]])
+        s0 = np.where(kk > 0, s[kk - 1], prev_s[live[rows_hit]])
+        frac = np.clip(f0 / np.maximum(f0 - f1, 1e-12), 0.0, 1.0)
+        out[live[rows_hit]] = s0 + frac * (s[kk] - s0)
+        over = (p[:, -1, 2] > top) & (d[:, 2] >= 0)
+        keep = ~hit & inside[:, -1] & ~over
+        prev_s[live] = s[-1]
+        prev_f[live] = f[:, -1]
+        live = live[keep]
+    return out
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_compiled_march_gives_the_vectorised_distances_bit_for_bit(seed):
+    from sim.lidar import _march
+
+    rng = np.random.default_rng(seed)
+    world = generate_world(seed, size_m=48.0, kind="mixed")
+    dirs = rng.normal(size=(4000, 3))
+    dirs[:, 2] = -np.abs(dirs[:, 2]) * rng.uniform(0.0, 1.0, 4000) + 0.1  # mostly downwards
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    for xy in rng.uniform(1.0, 47.0, size=(4, 2)):
+        origin = np.array([*xy, float(world.height_at(xy)) + rng.uniform(0.3, 3.0)])
+        for max_range in (5.0, 30.0, 80.0):
+            expected = _vectorised_march(world, origin, dirs, max_range)
+            got = _march(world, origin, dirs, max_range)
+            assert np.array_equal(got, expected)
+            assert (got >= 0).any() and (got < 0).any()
