@@ -125,6 +125,10 @@ class _Scanner:
             n,
             self.config.max_range,
         )
+        # The cutoff culls geoms wholly beyond it, not hits: a geom that reaches into the range
+        # (the height field always does) reports hits beyond it, which the sensor never sees.
+        far = dist > self.config.max_range
+        gid[far], dist[far] = -1, -1.0
         return gid, dist
 
     def cast(self, origin: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -39,6 +39,22 @@ def test_flat_mast_scan_returns_ground_below_the_mast():
     assert d == pytest.approx(near, abs=0.05)
 
 
+@pytest.mark.parametrize("max_range", [3.0, 8.0])
+def test_no_return_lies_beyond_the_range(max_range):
+    # Flat ground: beams at -5 to -25 degrees from a 1 m mast meet it 2.1-11.4 m away, so a
+    # short range must cut the far rings (MuJoCo's cutoff culls geoms, not hits).
+    world = World(elevation=np.zeros((80, 80)), resolution=0.5)
+    cfg = LidarConfig(
+        range_noise=0.0, elevation_max=math.radians(-5.0), channels=6, max_range=max_range
+    )
+    cloud = along(world, np.array([[20.0, 20.0]]), cfg)
+    origin = np.array([20.0, 20.0, 1.0])
+    reach = np.linalg.norm(cloud.xyz - origin, axis=1)
+    assert len(cloud) > 0 and reach.max() <= max_range + 1e-9
+    expected = [k for k in range(6) if 1.0 / math.sin(math.radians(25.0 - 4.0 * k)) <= max_range]
+    assert len(cloud) == len(expected) * round(2 * math.pi / cfg.angular_resolution + 0.5)
+
+
 def test_noise_and_dropout_follow_the_config():
     world = World(elevation=np.zeros((40, 40)), resolution=0.5)
     noisy = survey(world, LidarConfig(range_noise=0.05, dropout=0.5, seed=3))
