@@ -28,7 +28,9 @@ exists and is not empty, is refused unless `--force` is given; an output that is
 command's inputs (under any spelling, or a hard link of it), or a run folder that holds an input,
 is refused even with `--force`. A folder another run is writing is refused too (the run holds a
 lock on it). `SIGTERM` stops a command as `SIGINT` does (exit status 143, and 130 for `SIGINT`):
-its partial output and its worker processes go with it.
+its partial output and its worker processes go with it. Further `SIGTERM`s during that
+cleanup are ignored, and a signal that lands where Python cannot raise it (inside a weak
+reference's callback or a `__del__`) is raised again at once, not lost.
 """
 
 
