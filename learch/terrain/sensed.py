@@ -49,6 +49,7 @@ from scipy import ndimage
 import cga
 from learch.errors import InputError
 from learch.names import SLOPE_SCALE
+from learch.terrain._fill import fill as _compiled_fill
 from learch.terrain.annotate import (
     RUBBLE_MIN_COVER,
     RUBBLE_MIN_HEIGHT,
@@ -145,17 +146,9 @@ def _pixels(xy: np.ndarray, origin, pixel: float, shape) -> np.ndarray:
 
 
 def _fill(raster: np.ndarray) -> np.ndarray:
-    """NaN pixels filled inwards from their rims, each ring the mean of its known neighbours."""
-    out = raster.copy()
-    kernel = np.ones((3, 3))
-    while True:
-        known = np.isfinite(out)
-        if known.all() or not known.any():
-            return np.where(known, out, 0.0)
-        total = ndimage.convolve(np.where(known, out, 0.0), kernel, mode="nearest")
-        count = ndimage.convolve(known.astype(np.float64), kernel, mode="nearest")
-        ring = ~known & (count > 0)
-        out[ring] = total[ring] / count[ring]
+    """NaN pixels filled inwards from their rims, each ring the mean of its known neighbours
+    (:func:`learch.terrain._fill.fill`, compiled); a copy."""
+    return _compiled_fill(np.array(raster, dtype=np.float64, order="C"))
 
 
 def _bilinear(raster: np.ndarray, xy: np.ndarray, origin, pixel: float) -> np.ndarray:
