@@ -24,6 +24,7 @@ The model, built through :class:`mujoco.MjSpec`:
 
 from __future__ import annotations
 
+import functools
 import math
 import struct
 from pathlib import Path
@@ -244,6 +245,17 @@ def _add_terrain(spec: mujoco.MjSpec, world: World) -> None:
     )
 
 
+@functools.lru_cache(maxsize=4096)
+def _rock_arrays(radius: float, height: float, seed: int, sink: float):
+    """:func:`rock_mesh`'s vertices (float32) and faces (int32), read-only and kept per process:
+    a navigation builds the same world's scene twice (its LiDAR's and its drive's)."""
+    mesh = rock_mesh(radius, height, seed, sink=sink)
+    vertices = mesh.vertices.astype(np.float32).ravel()
+    faces = mesh.faces.astype(np.int32).ravel()
+    vertices.flags.writeable = faces.flags.writeable = False
+    return vertices, faces
+
+
 def _add_rocks(spec: mujoco.MjSpec, world: World, loose: np.ndarray) -> None:
     ring = np.linspace(0.0, 2.0 * math.pi, 8, endpoint=False)
     for i, (xy, radius, height, seed) in enumerate(
@@ -254,12 +266,8 @@ def _add_rocks(spec: mujoco.MjSpec, world: World, loose: np.ndarray) -> None:
         low, high = world.height_at(around).min(), world.height_at(around).max()
         name = C.rock_name(i)
         sink = 0.0 if loose[i] else ground - low + 0.03
-        mesh = rock_mesh(radius, height, seed, sink=sink)
-        spec.add_mesh(
-            name=name,
-            uservert=mesh.vertices.astype(np.float32).ravel(),
-            userface=mesh.faces.astype(np.int32).ravel(),
-        )
+        vertices, faces = _rock_arrays(float(radius), float(height), int(seed), float(sink))
+        spec.add_mesh(name=name, uservert=vertices, userface=faces)
         geom = dict(
             name=name,
             type=mujoco.mjtGeom.mjGEOM_MESH,

@@ -6,6 +6,7 @@ import pytest
 
 from learch.errors import InputError
 from learch.terrain.vegetation import VegetationDrag, vegetation_resistance
+from learch.world.generate import generate_world
 from learch.world.world import World
 from sim import constants as C
 from sim.robot import RobotIds, pose_on_ground
@@ -317,3 +318,20 @@ def test_every_constant_names_an_element_of_the_scene():
     ids = _place(model, data, World(np.zeros((N, N))))
     mujoco.mj_step(model, data, nstep=200)
     assert data.qpos[ids.qpos + 2] == pytest.approx(C.BASE_HEIGHT, abs=0.005)
+
+
+def test_a_scene_built_again_from_the_kept_rock_meshes_is_the_same():
+    import sim.scene as scene
+
+    world = generate_world(1, size_m=48.0, kind="mixed")
+    scene._rock_arrays.cache_clear()
+    first = build_scene(world)
+    assert scene._rock_arrays.cache_info().misses == len(world.rock_xy) > 0
+    again = build_scene(world)
+    assert scene._rock_arrays.cache_info().hits >= len(world.rock_xy)
+    for field in ("mesh_vert", "mesh_face", "geom_pos", "geom_size", "body_pos"):
+        assert np.array_equal(getattr(first, field), getattr(again, field)), field
+    vertices, faces = scene._rock_arrays(0.5, 0.4, 3, 0.1)
+    mesh = scene.rock_mesh(0.5, 0.4, 3, sink=0.1)
+    assert np.array_equal(vertices, mesh.vertices.astype(np.float32).ravel())
+    assert not vertices.flags.writeable and not faces.flags.writeable
