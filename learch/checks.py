@@ -346,7 +346,10 @@ def check_history(records: Any, name: str) -> list[dict]:
                 )
                 what = "a number or null"
             if not ok:
-                raise InputError(f"{name}[{i}].{key} must be {what}, got {shown(value)}")
+                # a key that is not a short plain name (a newline, a long string) is quoted, cut
+                plain = str(key).isidentifier() and len(str(key)) <= 40
+                field = f".{key}" if plain else f"[{shown(key, 40)}]"
+                raise InputError(f"{name}[{i}]{field} must be {what}, got {shown(value)}")
         out.append(dict(record))
     return out
 

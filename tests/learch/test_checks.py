@@ -396,3 +396,12 @@ def test_every_refusal_is_one_short_line(value):
             check(value)
         except InputError as exc:
             assert "\n" not in str(exc) and len(str(exc)) < 300, str(exc)
+
+
+@pytest.mark.parametrize("key", ["\n", "a b", "x" * 500, ""])
+def test_a_history_field_that_is_not_a_name_is_quoted_on_one_line(key):
+    with pytest.raises(InputError) as caught:
+        check_history([{key: False}], "history")
+    message = str(caught.value)
+    assert "\n" not in message and len(message) < 200, message
+    assert message.startswith("history[0][") and message.endswith("got False")
