@@ -23,10 +23,12 @@ extent, CRS and id, which fix the cell grid. The steps, all vectorised over the 
    (ground returns make more than ``veg_pass`` of the returns in its footprint), or its returns
    scatter in depth (median per-pixel spread of their distances from the fitted sphere above
    ``veg_scatter``), or they do not lie
-   on the fitted sphere (RMS residual above ``rock_residual`` of its radius), or its footprint
-   is wider than ``max_rock_area``, or its top stands lower than ``min_rock_height`` (ground
-   cover); else **rubble** (a rock is a closed surface
-   that stops every ray). Smaller clusters count as vegetation.
+   on the fitted sphere (RMS residual above ``rock_residual`` of its radius), or its top stands
+   lower than ``min_rock_height`` (ground cover), or lower than ``min_rock_aspect`` times the
+   radius of a disc of its footprint's area (a low, wide sheet: ground cover, a canopy, or
+   ground the filter lifted); else **rubble** (a rock is a closed surface that stops every
+   ray, and rocks stand about as tall as they are wide). A pile of touching rocks is one
+   cluster, as wide as the pile and rubble all the same. Smaller clusters count as vegetation.
 4. **Codes.** On the ``pixel`` raster, a rock column is the mean height of a pixel's rubble
    returns above the ground, a vegetation column the share of the pixel's returns that are
    vegetation times their highest height; the rubble flag, the rubble and vegetation spheres
@@ -101,12 +103,15 @@ class SensedConfig:
     rock_residual: float = 0.15
     """RMS distance of a cluster's returns from its fitted sphere, in radii, above which it
     is vegetation."""
-    max_rock_area: float = 9.0
-    """Largest footprint (m^2) of a rubble cluster: wider ones are sheets of ground cover or
-    canopy, not one rock."""
     min_rock_height: float = 0.3
     """Height above the ground (m) the top of a rubble cluster reaches at least; lower clusters
     are ground cover (vegetation)."""
+    min_rock_aspect: float = 0.3
+    """Height of a rubble cluster's top over the radius of a disc of its footprint's area, at
+    least. A rock of the generated worlds stands 0.6-1.25 times its base radius and a pile of
+    them less; the ground the filter lifts off knolls and ravine rims, and wide canopies that
+    stop every ray, stand about a quarter of it (chosen on the training worlds ``mixed-1`` and
+    ``mixed-2``, ``docs/sensing.md``)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -359,7 +364,7 @@ def _classify(xyz, height, above, origin, extent, config: SensedConfig) -> np.nd
         & (c.scatter <= config.veg_scatter)
         & (c.residual <= config.rock_residual)
         & (c.top >= config.min_rock_height)
-        & (c.area <= config.max_rock_area)
+        & (c.top >= config.min_rock_aspect * np.sqrt(c.area / np.pi))
     )
     rock[0] = False
     label[np.flatnonzero(above)[rock[c.of]]] = LABEL_RUBBLE

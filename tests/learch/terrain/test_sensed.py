@@ -13,6 +13,7 @@ from learch.terrain.pointcloud import PointCloud
 from learch.terrain.sensed import (
     LABEL_RUBBLE,
     LABEL_VEGETATION,
+    SensedConfig,
     _opening,
     annotate_cloud,
     fit_groups,
@@ -84,6 +85,42 @@ def test_a_rock_is_rubble_with_its_mass_sphere():
     assert ann.rubble_radius[0, 0] == pytest.approx(np.cbrt(3 * volume / (4 * np.pi)), rel=0.2)
     np.testing.assert_allclose(ann.rubble_center[0, 0], [0.0, 0.0, 0.4], atol=0.1)
     assert ann.vegetation[0, 0] < 0.05
+
+
+def _caps(centres, base, top):
+    """Heights of spherical-cap rocks (base radius ``base``, height ``top``) on level ground."""
+    rho = (base**2 + top**2) / (2 * top)
+
+    def z(x, y):
+        out = np.zeros_like(x)
+        for cx, cy in centres:
+            r2 = (x - cx) ** 2 + (y - cy) ** 2
+            out = np.maximum(out, np.sqrt(np.maximum(rho**2 - r2, 0.0)) - (rho - top))
+        return out
+
+    return z
+
+
+def test_a_pile_of_touching_rocks_wider_than_one_rock_is_rubble():
+    world = World(elevation=np.zeros((24, 24)), resolution=0.5)
+    pile = [(4.2, 4.2), (5.8, 4.2), (4.2, 5.8), (5.8, 5.8)]  # one cluster of about 11 m^2
+    xyz = _grid(world, 40, _caps(pile, 1.0, 0.9), noise=0.01)
+    ann, report = annotate_cloud(PointCloud(xyz), world, 4.0)
+    assert np.all(report.label[xyz[:, 2] > 0.2] == LABEL_RUBBLE)
+    assert ann.rubble.tolist() == [[1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 0.0]]
+
+
+def test_a_low_wide_dome_is_not_rubble_unless_the_aspect_test_is_off():
+    world = World(elevation=np.zeros((24, 24)), resolution=0.5)
+    xyz = _grid(world, 40, _caps([(6.0, 6.0)], 2.0, 0.45), noise=0.01)  # 0.45 m over 4 m
+    on_dome = xyz[:, 2] > 0.2
+    ann, report = annotate_cloud(PointCloud(xyz), world, 4.0)
+    assert np.all(report.label[on_dome] == LABEL_VEGETATION) and np.all(ann.rubble == 0)
+    # the same closed surface passes every other test of a rock
+    _, report = annotate_cloud(
+        PointCloud(xyz), world, 4.0, config=SensedConfig(min_rock_aspect=0.1)
+    )
+    assert np.all(report.label[on_dome] == LABEL_RUBBLE)
 
 
 def test_a_porous_canopy_is_vegetation_not_rubble():
