@@ -378,6 +378,11 @@ class NavConfig:
     """The robot leaves its route for a new one only if that costs less than ``1 -
     switch_margin`` times the rest of its route on the same map (hysteresis against
     flip-flopping between near-equal routes)."""
+    free_space: str = "carve"
+    """What a ray that crossed a pixel without meeting anything says of the ground there:
+    ``"carve"``, that it lies below the ray, so the far side of an edge the mast cannot see
+    down reads as the drop it at least is (:func:`learch.terrain.sensed.carve`, for the robot
+    slope coding); ``"ignore"``, nothing (the hole filling levels it)."""
 
     def __post_init__(self) -> None:
         for name in ("scan_period", "replan_period", "sensor_range", "unknown_cost"):
@@ -399,6 +404,10 @@ class NavConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise InputError(f"NavConfig.{name} must be an integer >= {low}, got {value!r}")
+        if self.free_space not in ("carve", "ignore"):
+            raise InputError(
+                f"NavConfig.free_space must be 'carve' or 'ignore', got {self.free_space!r}"
+            )
         if self.perception not in ("sensed", "truth"):
             raise InputError(
                 f"NavConfig.perception must be 'sensed' or 'truth', got {self.perception!r}"

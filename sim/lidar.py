@@ -235,13 +235,18 @@ class MastScanner:
         xyz : (m, 3) float64, metres
         hit : (m,) uint8, the hit class of each return
         """
+        return self._scanner.cast(self.station(xy), self.dirs)
+
+    def station(self, xy: np.ndarray) -> np.ndarray:
+        """The sensor's position (3,) when the robot stands at ``xy`` (2,): ``mast_height``
+        above the ground there, metres."""
         world = self._scanner.world
         x, y = (float(v) for v in np.asarray(xy, dtype=np.float64).reshape(2))
         xmin, ymin, xmax, ymax = world.bounds
         if not (xmin <= x <= xmax and ymin <= y <= ymax):
             raise InputError(f"scan station ({x:g}, {y:g}) lies off the map")
         z = float(world.height_at(np.array([x, y]))) + self._scanner.config.mast_height
-        return self._scanner.cast(np.array([x, y, z]), self.dirs)
+        return np.array([x, y, z])
 
 
 def _check_world(world: object) -> World:

@@ -51,7 +51,7 @@ from learch.planning.planner import cells_to_polyline, path_cost, plan
 from learch.terrain.annotate import ARRAY_FIELDS, Annotations
 from learch.terrain.cells import cell_grid
 from learch.terrain.pointcloud import PointCloud
-from learch.terrain.sensed import SensedConfig, annotate_cloud
+from learch.terrain.sensed import SensedConfig, annotate_cloud, carve
 from learch.world.world import World
 from sim.configs import DriveConfig, NavConfig
 
@@ -104,6 +104,9 @@ class SensedMap:
         A cell is coded again once its returns have grown this many times over since its
         last coding (and first once it holds ``config.min_ground_points``), so each cell is
         coded a few times at most.
+    carve : bool
+        Keep the free space of the rays (:func:`learch.terrain.sensed.carve`, from the
+        stations :meth:`add` is given) and code the robot slope with it.
     """
 
     def __init__(
@@ -115,6 +118,7 @@ class SensedMap:
         margin: int = 1,
         tile: int = 4,
         refresh: float = 2.0,
+        carve: bool = True,
     ) -> None:
         self.world, self.h, self.slope_scale = world, float(cell_size), slope_scale
         self.config = SensedConfig() if config is None else config
@@ -136,9 +140,16 @@ class SensedMap:
         self._dirty = np.zeros(self.shape, bool)
         self._annotated = np.zeros(self.shape, np.int64)  # returns at the last annotation
         self.tile, self.refresh = tile, refresh
+        self.kp = round(self.h / self.config.pixel)  # pixels of the ground raster per cell
+        self.ceiling = np.full((rows * self.kp, cols * self.kp), np.inf) if carve else None
+        """(H, W) float64 at ``config.pixel``, or None: the height the ground lies below, from
+        the rays that crossed each pixel (``inf`` where none did)."""
 
-    def add(self, xyz: np.ndarray, hit: np.ndarray) -> None:
-        """Store the returns ``xyz`` (n, 3) and their hit classes ``hit`` (n,) over the map."""
+    def add(self, xyz: np.ndarray, hit: np.ndarray, station: np.ndarray | None = None) -> None:
+        """Store the returns ``xyz`` (n, 3) and their hit classes ``hit`` (n,) over the map;
+        with the scan's ``station`` (3,), also the free space its rays crossed."""
+        if self.ceiling is not None and station is not None and len(xyz):
+            carve(self.ceiling, self.world.origin, self.config.pixel, station, xyz)
         cells = xy_to_cells(xyz[:, :2], self.h, self.world.origin)
         over = (cells >= 0).all(axis=1) & (cells < np.array(self.shape)).all(axis=1)
         if not over.any():
@@ -198,9 +209,18 @@ class SensedMap:
             crs=w.crs,
         )
         cloud = PointCloud(self._xyz[0][take], self._hit[0][take], w.crs)
+        ceiling = None
+        if self.ceiling is not None:
+            ceiling = self.ceiling[wr0 * self.kp : wr1 * self.kp, wc0 * self.kp : wc1 * self.kp]
         try:
             annotations, report = annotate_cloud(
-                cloud, extent, h, self.config, self.slope_scale, where="the fused scans"
+                cloud,
+                extent,
+                h,
+                self.config,
+                self.slope_scale,
+                where="the fused scans",
+                ceiling=ceiling,
             )
         except InputError:  # no cell of the window holds enough ground returns yet
             return None
@@ -280,6 +300,7 @@ class _Navigator:
             config.margin,
             config.tile,
             config.refresh,
+            config.free_space == "carve",
         )
         self.timings["scan"] += time.perf_counter() - started
         started = time.perf_counter()
@@ -303,7 +324,7 @@ class _Navigator:
 
     def _scan(self, xy: np.ndarray) -> None:
         started = time.perf_counter()
-        self.map.add(*self.scanner.scan(xy))
+        self.map.add(*self.scanner.scan(xy), self.scanner.station(xy))
         self.scans += 1
         self.timings["scan"] += time.perf_counter() - started
 

@@ -16,7 +16,12 @@ extent, CRS and id, which fix the cell grid. The steps, all vectorised over the 
    (origin at the cell centre and the mean ground height of its pixels), refitted once without
    the returns farther than ``2.5`` RMS (at least ``ground_tol``) from the first plane. The
    ``cell`` slope coding is its angle; the ``robot`` coding takes the steepest slope of the
-   ground raster in the cell (central differences), leaning the fitted plane's way.
+   ground raster in the cell (central differences), leaning the fitted plane's way. Where a
+   *ceiling* is given (:func:`carve`: the lowest height a ray passed at over each pixel), a
+   pixel without a ground return is lowered to it first: the ground there lies below the rays
+   that crossed it, so an edge whose drop the sensor could not see (the far side of a ravine's
+   rim, seen from the rim) reads as the drop it at least is, not as the level ground the hole
+   filling would make of it.
 3. **Objects.** The other returns are clustered: 8-connected components of the occupied
    ``cluster_pixel`` raster. Each cluster of at least ``min_cluster_points`` is fitted with
    ``cga.fit_sphere`` and classed from its geometry: **vegetation** if rays pass through it
@@ -51,6 +56,7 @@ from scipy import ndimage
 import cga
 from learch.errors import InputError
 from learch.names import SLOPE_SCALE
+from learch.terrain._carve import carve as _compiled_carve
 from learch.terrain._fill import fill as _compiled_fill
 from learch.terrain.annotate import (
     RUBBLE_MIN_COVER,
@@ -219,6 +225,54 @@ def ground_surface(
     return ground, xyz[:, 2] - _bilinear(ground, xyz[:, :2], origin, p)
 
 
+def carve(
+    ceiling: np.ndarray,
+    origin,
+    pixel: float,
+    station: np.ndarray,
+    ends: np.ndarray,
+    stop: float | None = None,
+) -> np.ndarray:
+    """Lower the ceiling raster under the rays of one scan: the free space the rays crossed.
+
+    Each ray runs from ``station`` to one of ``ends``; every pixel it passes over (sampled
+    every quarter pixel) gets the least of its ceiling and the ray's height there, except
+    within ``stop`` metres (horizontally, default one pixel) of the ray's end, where a grazing
+    ray runs within the range noise of the ground it meets.
+
+    Parameters
+    ----------
+    ceiling : (H, W) float64
+        Updated in place; ``inf`` where no ray has passed yet. Row 0 is the south edge.
+    origin : (2,) south-west corner of the raster, m
+    pixel : float
+        Pixel edge, m.
+    station : (3,) the sensor's position, m
+    ends : (n, 3) the rays' returns, m
+    stop : float, optional
+
+    Returns
+    -------
+    ceiling
+
+    Examples
+    --------
+    >>> c = np.full((1, 8), np.inf)
+    >>> ray = np.array([0.0, 0.25, 1.0]), np.array([[4.0, 0.25, 0.0]])  # z = 1 - x / 4
+    >>> carve(c, (0.0, 0.0), 0.5, *ray)[0]  # each pixel's last sample, x = 0.375, 0.875, ...
+    array([0.90625, 0.78125, 0.65625, 0.53125, 0.40625, 0.28125, 0.15625,
+               inf])
+    """
+    if ceiling.dtype != np.float64 or ceiling.ndim != 2 or not ceiling.flags.c_contiguous:
+        raise InputError("ceiling must be a C-contiguous 2-D float64 raster")
+    ends = np.ascontiguousarray(ends, dtype=np.float64).reshape(-1, 3)
+    station = np.ascontiguousarray(station, dtype=np.float64).reshape(3)
+    stop = float(pixel if stop is None else stop)
+    return _compiled_carve(
+        ceiling, float(origin[0]), float(origin[1]), float(pixel), station, ends, stop
+    )
+
+
 def fit_groups(points: np.ndarray, group: np.ndarray, n: int, fit, minimum: int) -> np.ndarray:
     """``fit`` (``cga.fit_plane`` or ``cga.fit_sphere``) of the points of each of ``n`` groups.
 
@@ -381,6 +435,7 @@ def annotate_cloud(
     config: SensedConfig | None = None,
     slope_scale: str = SLOPE_SCALE,
     where: str = "cloud",
+    ceiling: np.ndarray | None = None,
 ) -> tuple[Annotations, SensedReport]:
     """Code the cells of ``world``'s map from the returns of ``cloud`` (module docstring).
 
@@ -397,6 +452,10 @@ def annotate_cloud(
         How the slope and the ground plane are coded (as :func:`learch.terrain.annotate.annotate`).
     where : str
         Name of the cloud (its file) in error messages.
+    ceiling : (H, W) float64, optional
+        Over the map at ``config.pixel`` (row 0 south): the height the ground lies below,
+        from the rays that crossed each pixel (:func:`carve`; ``inf`` where none did). Used by
+        the ``robot`` slope coding only (module docstring, step 2).
 
     Returns
     -------
@@ -465,6 +524,13 @@ def annotate_cloud(
     normal, d = normal.reshape(rows, cols, 3), d.reshape(rows, cols)
     sparse = sparse.reshape(rows, cols)
     if slope_scale == "robot":
+        if ceiling is not None:
+            if np.shape(ceiling) != shape:
+                raise InputError(f"ceiling of shape {np.shape(ceiling)} is not the map's {shape}")
+            flat_px = _pixels(xyz[:, :2], origin, cfg.pixel, shape)
+            seen = np.bincount(flat_px[is_ground], minlength=shape[0] * shape[1]) > 0
+            low = ~seen.reshape(shape) & (ceiling < ground)
+            ground = np.where(low, ceiling, ground)
         gy, gx = np.gradient(ground, cfg.pixel)
         slope = _blocks(np.arctan(np.hypot(gx, gy)), k).max(axis=-1)
         normal = tilted_normal(slope, normal)

@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from learch.errors import InputError
 from learch.learning.costmodel import CostModel
@@ -111,6 +112,40 @@ def test_the_fused_map_by_tiles_is_close_to_one_annotation(world):
     assert close.mean() >= 0.9
 
 
+def test_the_rays_ceiling_lies_above_the_ground_they_crossed(world):
+    cfg = LidarConfig(max_range=20.0, range_noise=0.0, seed=0)
+    scanner = MastScanner(world, cfg)
+    fused = SensedMap(world, H, "robot")
+    for xy in (np.array([12.0, 20.0]), np.array([30.0, 26.0])):
+        fused.add(*scanner.scan(xy), scanner.station(xy))
+    ceiling = fused.ceiling
+    crossed = np.isfinite(ceiling)
+    assert crossed.mean() > 0.2
+    # the bilinear ground over a pixel (0.5 m, centred on one of the world's samples) lies
+    # between the samples around it, and below every ray that crossed the pixel
+    low = ndimage.minimum_filter(world.elevation, size=3, mode="nearest")
+    assert np.all(ceiling[crossed] >= low[crossed] - 1e-9)
+
+
+def test_one_tile_with_the_ceiling_is_one_annotation_with_it(world):
+    stations = [np.array([8.0 + 8.0 * k, 20.0 + 2.0 * k]) for k in range(5)]
+    scanner = MastScanner(world, LidarConfig(max_range=20.0, seed=0))
+    fused = SensedMap(world, H, "robot", margin=0, tile=100)
+    scans = [scanner.scan(xy) for xy in stations]
+    for xy, (xyz, hit) in zip(stations, scans, strict=True):
+        fused.add(xyz, hit, scanner.station(xy))
+    fused.fuse()
+    cloud = PointCloud(np.concatenate([a for a, _ in scans]), np.concatenate([b for _, b in scans]))
+    batch, _ = annotate_cloud(cloud, world, H, slope_scale="robot", ceiling=fused.ceiling)
+    plain, _ = annotate_cloud(cloud, world, H, slope_scale="robot")
+    k = fused.known
+    assert np.array_equal(fused.annotations().slope[k], batch.slope[k])
+    assert not np.array_equal(batch.slope[k], plain.slope[k])  # the rays did say something
+    ignoring = SensedMap(world, H, "robot", carve=False)
+    ignoring.add(*scans[0], scanner.station(stations[0]))
+    assert ignoring.ceiling is None
+
+
 def test_prior_is_the_models_cost_of_a_flat_empty_cell():
     assert prior_cost(linear_model(weights=(1.0, 2.0, 3.0))) == pytest.approx(1.0)
 
@@ -149,6 +184,7 @@ def test_drive_refuses_a_replan_period_under_the_control_period():
         ({"commit_distance": -1.0}, "commit_distance"),
         ({"tile": 0}, "tile"),
         ({"perception": "lidar"}, "perception"),
+        ({"free_space": "fill"}, "free_space"),
     ],
 )
 def test_nav_config_refusals(changes, message):
