@@ -74,6 +74,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             f"({d.unknown_cost:g})"
         ),
     )
+    p.add_argument(
+        "--free-space",
+        choices=("carve", "ignore"),
+        default=d.free_space,
+        help=(
+            "what a ray that met nothing over a pixel says of the ground there: carve, that it "
+            f"lies below the ray (a rim's hidden drop reads as a drop); ignore ({d.free_space})"
+        ),
+    )
     p.add_argument("--seed", type=int, default=0, help="LiDAR and scene seed (0)")
     p.add_argument("--no-compare", action="store_true", help="skip the full-map rollout")
     p.add_argument("--record", action="store_true", help="also write a rerun run.rrd")
@@ -98,6 +107,7 @@ def _config(args: argparse.Namespace):
         replan_period=args.replan_period,
         sensor_range=args.range,
         unknown_cost=args.unknown_cost,
+        free_space=args.free_space,
     )
 
 
@@ -150,6 +160,7 @@ def run(args: argparse.Namespace) -> int:
                 "replan_period_s": config.replan_period,
                 "sensor_range_m": config.sensor_range,
                 "unknown_cost": config.unknown_cost,
+                "free_space": config.free_space,
             },
             "navigation": result.to_json(),
         }

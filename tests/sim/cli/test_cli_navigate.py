@@ -45,6 +45,7 @@ def test_navigate_writes_the_run_folder(folder):
     assert summary["distance_ratio"] == pytest.approx(nav["distance_m"] / full["distance_m"])
     assert nav["replans"] >= 1 and 0 < nav["seen"] <= 1
     assert summary["config"]["sensor_range_m"] == 20.0
+    assert summary["config"]["free_space"] == "carve"
     with np.load(run / "history.npz") as h:
         assert len(h["t"]) == len(h["known"]) == len(h["route_start"])
         assert np.all(h["known"][1:] >= h["known"][:-1])
@@ -61,6 +62,7 @@ def test_navigate_writes_the_run_folder(folder):
         (("--range", "0"), "--range must be a finite number > 0"),
         (("--replan-period", "0.01"), "faster than the control rate"),
         (("--scan-period", "nan"), "--scan-period must be a finite number > 0"),
+        (("--free-space", "fill"), "argument --free-space: invalid choice: 'fill'"),
     ],
 )
 def test_refusals_exit_2_with_one_line_and_write_nothing(folder, args, message):
