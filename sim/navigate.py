@@ -12,7 +12,10 @@ with no map; while it drives (one :func:`sim.rollout.drive`, through its replann
    (:func:`learch.terrain.sensed.annotate_cloud`, the sensed entities of ``roughnav world
    annotate --cloud``), and the learned cost is computed for that window alone. A cell is
    **known** once it has held ``min_ground_points`` ground returns (it stays known); only
-   the tile's cells are written back, the ring is context.
+   the tile's cells are written back, the ring is context. With ``free_space="carve"`` the
+   store also keeps the lowest height each pixel was crossed at by a ray
+   (:func:`learch.terrain.sensed.carve`), and the robot slope coding lowers the unseen ground
+   to it, so a rim whose drop the mast cannot see reads as a drop.
 3. **Price.** Known cells cost what the model says of their sensed features; unknown cells
    cost the **prior**: ``unknown_cost`` times the model's cost of a flat, empty cell (level
    ground, no rubble, no vegetation), so ``unknown_cost = 1`` is optimistic ("free space").
