@@ -332,7 +332,10 @@ def along(world: World, path_xy: np.ndarray, config: LidarConfig | None = None) 
     """
     world = _check_world(world)
     cfg = LidarConfig() if config is None else config
-    paths = [path_xy] if np.ndim(path_xy) == 2 else list(path_xy)
+    if isinstance(path_xy, np.ndarray) and path_xy.ndim == 2:
+        paths = [path_xy]
+    else:  # a sequence of paths, of any lengths (np.ndim of a ragged list would raise)
+        paths = [np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in path_xy]
     if not paths:
         raise InputError("along needs at least one path")
     where = np.vstack([stations(p, cfg.station_spacing) for p in paths])

@@ -39,6 +39,19 @@ def test_flat_mast_scan_returns_ground_below_the_mast():
     assert d == pytest.approx(near, abs=0.05)
 
 
+def test_paths_of_different_lengths_are_scanned_as_their_stations():
+    world = World(elevation=np.full((60, 60), -1.0), resolution=0.5)
+    cfg = LidarConfig(range_noise=0.0, channels=2, elevation_max=math.radians(-5.0))
+    short, long = (
+        np.array([[5.0, 5.0], [9.0, 5.0]]),
+        np.array([[5.0, 20.0], [9.0, 20.0], [9.0, 24.0]]),
+    )
+    both = along(world, [short, long], cfg)
+    apart = [along(world, p, cfg) for p in (short, long)]
+    assert len(both) == sum(len(c) for c in apart) > 0
+    np.testing.assert_array_equal(both.xyz, np.vstack([c.xyz for c in apart]))
+
+
 @pytest.mark.parametrize("max_range", [3.0, 8.0])
 def test_no_return_lies_beyond_the_range(max_range):
     # Flat ground: beams at -5 to -25 degrees from a 1 m mast meet it 2.1-11.4 m away, so a
