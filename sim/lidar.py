@@ -30,12 +30,13 @@ Two modes:
   ``elevation_max`` swept through 360 degrees in steps of ``angular_resolution``.
 
 A third, :class:`MastScanner`, is the same mast sensor scanning one station at a time, where
-the robot stands (receding-horizon navigation, :mod:`sim.navigate`). It meets the ground by
+the robot stands (receding-horizon navigation, :mod:`sim.navigate`). The mast sensor (both
+:func:`along` and :class:`MastScanner`) meets the ground by
 **marching** each ray over the elevation grid (steps of half a sample, the crossing found by
 the secant between the last step above the ground and the first below; the surface between
 samples is bilinear) instead of MuJoCo's height-field ray test, whose cost grows with the
-map rather than the range (about 0.4 ms a near-horizontal ray on a 200 m map): rocks and
-plants are still cast in MuJoCo. The two surfaces, bilinear and MuJoCo's two triangles per
+map rather than the range (about 0.4 ms a near-horizontal ray on a 200 m map; the survey's
+steep rays from above keep MuJoCo's test): rocks and plants are still cast in MuJoCo. The two surfaces, bilinear and MuJoCo's two triangles per
 sample square, differ by a few centimetres on rough ground.
 
 Every return carries the class of what its ray hit (:data:`learch.terrain.pointcloud.HIT_CLASSES`),
@@ -349,7 +350,7 @@ def along(world: World, path_xy: np.ndarray, config: LidarConfig | None = None) 
     elevation = np.linspace(cfg.elevation_min, cfg.elevation_max, cfg.channels)
     az, el = (a.ravel() for a in np.meshgrid(azimuth, elevation))
     dirs = np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-    scanner = _Scanner(world, cfg)
+    scanner = _Scanner(world, cfg, march=True)
     ground = world.height_at(where)
     parts = [
         scanner.cast(np.array([x, y, z + cfg.mast_height]), dirs)
