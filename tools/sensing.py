@@ -23,6 +23,13 @@ so the planes compared are the fitted ones):
 Run: ``python tools/sensing.py [--seeds 2] [--size 100] [--densities 5 10 20 40]
 [--noises 0.02 0.05] [--out tools/bench/results/sensing.json] [--figure PNG]``; it prints one
 row per setting and writes JSON (``--plot JSON --figure PNG`` redraws the figure from one).
+
+``--mast K`` measures the mast LiDAR instead (:func:`sim.lidar.along`, the default
+:class:`sim.configs.LidarConfig` at each ``--noises``): on each held-out world, ``K`` paths
+planned on the calibrated true cost between seeded cells at least half the map apart are
+scanned from the robot's mast, and the same metrics are taken over the cells with enough points
+(``enough_points`` is then the share of the map's cells the mast saw well enough), with
+``returns_per_m2`` the mean returns per square metre of those cells.
 """
 
 from __future__ import annotations
@@ -42,7 +49,7 @@ from learch.terrain.pointcloud import HIT_PLANT, HIT_ROCK
 from learch.terrain.sensed import LABEL_GROUND, LABEL_RUBBLE, LABEL_VEGETATION, annotate_cloud
 from learch.world.generate import generate_world
 from sim.configs import LidarConfig
-from sim.lidar import survey
+from sim.lidar import along, survey
 
 HELD_OUT_SEED = 9001
 BIG_ROCK = 0.3
@@ -59,10 +66,41 @@ def _commit() -> str:
         return "unknown"
 
 
-def measure(world, density: float, noise: float, seed: int, cell_size: float = 4.0) -> dict:
-    """The metrics of the module docstring for one world and one scan setting."""
+def mast_paths(world, n: int, seed: int, cell_size: float = 4.0) -> list[np.ndarray]:
+    """``n`` paths (world metres) planned on the calibrated true cost between seeded passable
+    cells at least half the map's edge apart."""
+    from learch.errors import NoPathError
+    from learch.planning.planner import cells_to_polyline, plan
+    from learch.terrain.truecost import true_cost
+
+    cost = true_cost(world, cell_size)
+    rng = np.random.default_rng(seed)
+    free = np.argwhere(np.isfinite(cost))
+    paths: list[np.ndarray] = []
+    while len(paths) < n:
+        a, b = free[rng.integers(len(free), size=2)]
+        if np.hypot(*(a - b)) * cell_size < 0.5 * cost.shape[0] * cell_size:
+            continue
+        try:
+            cells, _ = plan(cost, a, b, cell_size)
+        except NoPathError:  # none between them: draw again
+            continue
+        paths.append(cells_to_polyline(cells, cell_size, world.origin))
+    return paths
+
+
+def measure(
+    world, density: float, noise: float, seed: int, cell_size: float = 4.0, mast: int = 0
+) -> dict:
+    """The metrics of the module docstring for one world and one scan setting (``mast``: the
+    number of mast paths, 0 for the aerial survey)."""
     start = time.perf_counter()
-    cloud = survey(world, LidarConfig(density=density, range_noise=noise, seed=seed))
+    if mast:
+        cloud = along(
+            world, mast_paths(world, mast, seed), LidarConfig(range_noise=noise, seed=seed)
+        )
+    else:
+        cloud = survey(world, LidarConfig(density=density, range_noise=noise, seed=seed))
     scan_s = time.perf_counter() - start
     start = time.perf_counter()
     sensed, report = annotate_cloud(cloud, world, cell_size, slope_scale="cell")
@@ -106,6 +144,7 @@ def measure(world, density: float, noise: float, seed: int, cell_size: float = 4
         "cell_rubble_accuracy": float(np.mean(sensed.rubble == truth.rubble)),
         "vegetation_error": median(np.abs(sensed.vegetation - truth.vegetation)[ok]),
         "enough_points": float(ok.mean()),
+        "returns_per_m2": float(report.points[ok].mean() / cell_size**2) if ok.any() else None,
         "scan_s": scan_s,
         "fit_s": fit_s,
     }
@@ -160,6 +199,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--plot", default=None, metavar="JSON", help="only draw --figure from a written JSON"
     )
+    parser.add_argument(
+        "--mast", type=int, default=0, metavar="K", help="scan K paths a world from the mast"
+    )
     args = parser.parse_args(argv)
     if args.plot is not None:
         from learch.fileio import read_json
@@ -170,17 +212,22 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     keys = ("normal_error_deg", "center_error_m", "radius_error", "class_accuracy")
     keys += ("class_balanced_accuracy",)
-    keys += ("cell_rubble_accuracy", "enough_points")
-    for density in args.densities:
+    keys += ("cell_rubble_accuracy", "enough_points", "returns_per_m2")
+    for density in [None] if args.mast else args.densities:
         for noise in args.noises:
-            runs = [measure(w, density, noise, seed=i) for i, w in enumerate(worlds)]
+            runs = [
+                measure(w, density, noise, seed=i, mast=args.mast) for i, w in enumerate(worlds)
+            ]
             row = {"density": density, "noise": noise, "worlds": [w.world_id for w in worlds]}
+            if args.mast:
+                row["scan"] = f"mast, {args.mast} paths a world"
             for key in runs[0]:
                 values = [r[key] for r in runs if r[key] is not None]
                 row[key] = float(np.mean(values)) if values else None
             rows.append(row)
             shown = "  ".join(f"{k} {row[k]:.3f}" if row[k] is not None else f"{k} -" for k in keys)
-            print(f"density {density:g}/m2 noise {noise:g} m: {shown}", flush=True)
+            what = f"mast ({args.mast} paths)" if args.mast else f"density {density:g}/m2"
+            print(f"{what} noise {noise:g} m: {shown}", flush=True)
     write_json(
         Path(args.out),
         {
@@ -199,7 +246,7 @@ def main(argv: list[str] | None = None) -> int:
         },
     )
     print(f"wrote {args.out}")
-    if args.figure:
+    if args.figure and not args.mast:
         figure(rows, args.figure)
     return 0
 
