@@ -31,13 +31,13 @@ Two modes:
 
 A third, :class:`MastScanner`, is the same mast sensor scanning one station at a time, where
 the robot stands (receding-horizon navigation, :mod:`sim.navigate`). The mast sensor (both
-:func:`along` and :class:`MastScanner`) meets the ground by
-**marching** each ray over the elevation grid (steps of half a sample, the crossing found by
-the secant between the last step above the ground and the first below; the surface between
-samples is bilinear) instead of MuJoCo's height-field ray test, whose cost grows with the
-map rather than the range (about 0.4 ms a near-horizontal ray on a 200 m map; the survey's
-steep rays from above keep MuJoCo's test): rocks and plants are still cast in MuJoCo. The two surfaces, bilinear and MuJoCo's two triangles per
-sample square, differ by a few centimetres on rough ground.
+:func:`along` and :class:`MastScanner`) meets the ground by **marching** each ray over the
+elevation grid (steps of half a sample, the crossing found by the secant between the last step
+above the ground and the first below; the surface between samples is bilinear) instead of
+MuJoCo's height-field ray test, whose cost grows with the map rather than the range (about
+0.4 ms a near-horizontal ray on a 200 m map; the survey's steep rays from above keep MuJoCo's
+test): rocks and plants are still cast in MuJoCo. The two surfaces, bilinear and MuJoCo's two
+triangles per sample square, differ by a few centimetres on rough ground.
 
 Every return carries the class of what its ray hit (:data:`learch.terrain.pointcloud.HIT_CLASSES`),
 for evaluation only.
