@@ -340,6 +340,10 @@ class LidarConfig:
         return 2.0 * self.altitude * math.tan(self.half_scan_angle)
 
 
+FREE_SPACE = ("carve", "ignore")
+"""Values of :attr:`NavConfig.free_space`."""
+
+
 @dataclass(frozen=True)
 class NavConfig:
     """How the robot senses and replans while it navigates. Times in s, lengths in m."""
@@ -404,7 +408,7 @@ class NavConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise InputError(f"NavConfig.{name} must be an integer >= {low}, got {value!r}")
-        if self.free_space not in ("carve", "ignore"):
+        if self.free_space not in FREE_SPACE:
             raise InputError(
                 f"NavConfig.free_space must be 'carve' or 'ignore', got {self.free_space!r}"
             )

@@ -523,22 +523,21 @@ def annotate_cloud(
         normal, d = normal[take], d[take]
     normal, d = normal.reshape(rows, cols, 3), d.reshape(rows, cols)
     sparse = sparse.reshape(rows, cols)
+    n_pix = shape[0] * shape[1]
+    flat = _pixels(xyz[:, :2], origin, cfg.pixel, shape)
     if slope_scale == "robot":
+        surface = ground
         if ceiling is not None:
             if np.shape(ceiling) != shape:
                 raise InputError(f"ceiling of shape {np.shape(ceiling)} is not the map's {shape}")
-            flat_px = _pixels(xyz[:, :2], origin, cfg.pixel, shape)
-            seen = np.bincount(flat_px[is_ground], minlength=shape[0] * shape[1]) > 0
-            low = ~seen.reshape(shape) & (ceiling < ground)
-            ground = np.where(low, ceiling, ground)
-        gy, gx = np.gradient(ground, cfg.pixel)
+            seen = np.bincount(flat[is_ground], minlength=n_pix).reshape(shape) > 0
+            surface = np.where(~seen & (ceiling < ground), ceiling, ground)
+        gy, gx = np.gradient(surface, cfg.pixel)
         slope = _blocks(np.arctan(np.hypot(gx, gy)), k).max(axis=-1)
         normal = tilted_normal(slope, normal)
     else:
         slope = np.arctan2(np.hypot(normal[..., 0], normal[..., 1]), normal[..., 2])
 
-    n_pix = shape[0] * shape[1]
-    flat = _pixels(xyz[:, :2], origin, cfg.pixel, shape)
     returns = np.bincount(flat, minlength=n_pix).astype(np.float64)
     rock = label == LABEL_RUBBLE
     rock_n = np.bincount(flat[rock], minlength=n_pix)

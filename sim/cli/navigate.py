@@ -32,7 +32,7 @@ from learch.errors import InputError
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``navigate`` command."""
-    from sim.configs import NavConfig
+    from sim.configs import FREE_SPACE, NavConfig
 
     d = NavConfig()
     p = subparsers.add_parser(
@@ -76,7 +76,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--free-space",
-        choices=("carve", "ignore"),
+        choices=FREE_SPACE,
         default=d.free_space,
         help=(
             "what a ray that met nothing over a pixel says of the ground there: carve, that it "
