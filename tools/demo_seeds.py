@@ -27,6 +27,10 @@ import json
 import sys
 from pathlib import Path
 
+from learch.numerics import pin_at_startup
+
+pin_at_startup()  # the CLI's numeric kernels, set before numpy loads (learch.numerics)
+
 from learch.errors import InputError
 from learch.evaluation.metrics import wilson_interval
 from learch.evaluation.seeds import (

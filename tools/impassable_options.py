@@ -35,9 +35,12 @@ import sys
 import time
 from pathlib import Path
 
+from learch.numerics import pin_at_startup
+
+pin_at_startup()  # the CLI's numeric kernels, set before numpy loads (learch.numerics)
+
 import numpy as np
 
-import sim  # noqa: F401  (pins the numeric kernels first)
 from learch.evaluation.metrics import cost_ratio, precision_within_one
 from learch.experiment import ExperimentConfig
 from learch.experiment.data import make_demos, make_worlds

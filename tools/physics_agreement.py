@@ -33,9 +33,12 @@ import tempfile
 import time
 from pathlib import Path
 
+from learch.numerics import pin_at_startup
+
+pin_at_startup()  # the CLI's numeric kernels, set before numpy loads (learch.numerics)
+
 import numpy as np
 
-import sim  # noqa: F401  (pins the numeric kernels first)
 from learch.evaluation.metrics import wilson_interval
 from learch.experiment import run_experiment
 from learch.fileio import write_json

@@ -32,9 +32,12 @@ import sys
 import time
 from pathlib import Path
 
+from learch.numerics import pin_at_startup
+
+pin_at_startup()  # the CLI's numeric kernels, set before numpy loads (learch.numerics)
+
 import numpy as np
 
-import sim  # noqa: F401  (pins the numeric kernels first)
 from learch.evaluation.evaluate import evaluate_model
 from learch.evaluation.metrics import wilson_interval
 from learch.experiment import CodedCost, ExperimentConfig, feature_maps

@@ -40,6 +40,10 @@ import subprocess
 import time
 from pathlib import Path
 
+from learch.numerics import pin_at_startup
+
+pin_at_startup()  # the CLI's numeric kernels, set before numpy loads (learch.numerics)
+
 import numpy as np
 
 from learch.fileio import write_json

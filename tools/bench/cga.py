@@ -55,19 +55,19 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__)
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-import argparse  # noqa: E402
-import ctypes  # noqa: E402
-import ctypes.util  # noqa: E402
-import platform  # noqa: E402
-import time  # noqa: E402
-from collections.abc import Callable  # noqa: E402
-from importlib.metadata import version  # noqa: E402
+import argparse
+import ctypes
+import ctypes.util
+import platform
+import time
+from collections.abc import Callable
+from importlib.metadata import version
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-import cga  # noqa: E402
-from cga import graded  # noqa: E402
-from learch.fileio import write_json  # noqa: E402
+import cga
+from cga import graded
+from learch.fileio import write_json
 
 HERE = Path(__file__).resolve().parent
 CLIFFORD_SAMPLE = 2000

@@ -37,9 +37,9 @@ HERE = Path(__file__).resolve().parent
 if str(HERE) in sys.path:  # this folder's names must not shadow the packages
     sys.path.remove(str(HERE))
 
-from learch.checks import MAX_IMPORT_SAMPLES  # noqa: E402
-from learch.fileio import write_json  # noqa: E402
-from learch.world.dem import import_heightmap, read_source  # noqa: E402
+from learch.checks import MAX_IMPORT_SAMPLES
+from learch.fileio import write_json
+from learch.world.dem import import_heightmap, read_source
 
 ORIGIN = (500000.0, 4000000.0)
 """North-west corner of the file, EPSG:32614 metres."""

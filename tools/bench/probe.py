@@ -42,9 +42,12 @@ from pathlib import Path
 if sys.path and Path(sys.path[0] or ".").resolve() == Path(__file__).resolve().parent:
     sys.path.pop(0)
 
+from learch.numerics import pin_at_startup
+
+pin_at_startup()  # the CLI's numeric kernels, set before numpy loads (learch.numerics)
+
 import numpy as np
 
-import sim  # noqa: F401  (pins the numeric kernels before numpy's work starts)
 from learch.evaluation.metrics import wilson_interval
 from learch.experiment.config import ExperimentConfig
 from learch.experiment.data import make_worlds

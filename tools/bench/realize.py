@@ -24,18 +24,18 @@ import os
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-import argparse  # noqa: E402
-import platform  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import argparse
+import platform
+import time
+from pathlib import Path
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from learch.fileio import write_json  # noqa: E402
-from learch.terrain.annotate import RUBBLE_MIN_COVER, RUBBLE_MIN_HEIGHT, annotate  # noqa: E402
-from learch.terrain.annotation_io import CellCodes  # noqa: E402
-from learch.world.realize import RealizeConfig, realize  # noqa: E402
-from learch.world.world import World  # noqa: E402
+from learch.fileio import write_json
+from learch.terrain.annotate import RUBBLE_MIN_COVER, RUBBLE_MIN_HEIGHT, annotate
+from learch.terrain.annotation_io import CellCodes
+from learch.world.realize import RealizeConfig, realize
+from learch.world.world import World
 
 HERE = Path(__file__).resolve().parent
 CELL = 4.0

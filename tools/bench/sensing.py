@@ -27,18 +27,22 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__)
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "2")
 
-import numpy as np  # noqa: E402
+from learch.numerics import pin_at_startup
 
-import cga  # noqa: E402
-from learch.fileio import write_json  # noqa: E402
-from learch.terrain.sensed import (  # noqa: E402
+pin_at_startup()  # the CLI's numeric kernels, set before numpy loads (learch.numerics)
+
+import numpy as np
+
+import cga
+from learch.fileio import write_json
+from learch.terrain.sensed import (
     LABEL_GROUND,
     SensedConfig,
     annotate_cloud,
     fit_groups,
 )
-from learch.world.generate import generate_world  # noqa: E402
-from sim.lidar import survey  # noqa: E402
+from learch.world.generate import generate_world
+from sim.lidar import survey
 
 
 def numpy_planes(local: np.ndarray, cell: np.ndarray, n: int) -> np.ndarray:

@@ -42,23 +42,27 @@ from pathlib import Path
 # tools/bench holds cga.py: drop this folder from the path so it cannot shadow the package.
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
-import argparse  # noqa: E402
-import os  # noqa: E402
-import platform  # noqa: E402
-import resource  # noqa: E402
-import time  # noqa: E402
-from importlib.metadata import version  # noqa: E402
+import argparse
+import os
+import platform
+import resource
+import time
+from importlib.metadata import version
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from scipy.optimize import least_squares  # noqa: E402
+from learch.numerics import pin_at_startup
 
-from learch.demonstrations.expert import generate_demos  # noqa: E402
-from learch.fileio import write_json  # noqa: E402
-from learch.learning.lm import LMConfig, fit_module, flat_parameters  # noqa: E402
-from learch.learning.regressors import MLPConfig, MLPRegressor  # noqa: E402
-from learch.learning.train import FeatureMap, TrainConfig, train  # noqa: E402
-from learch.world.generate import generate_world  # noqa: E402
+pin_at_startup()  # the CLI's numeric kernels, set before numpy loads (learch.numerics)
+
+import numpy as np
+import torch
+from scipy.optimize import least_squares
+
+from learch.demonstrations.expert import generate_demos
+from learch.fileio import write_json
+from learch.learning.lm import LMConfig, fit_module, flat_parameters
+from learch.learning.regressors import MLPConfig, MLPRegressor
+from learch.learning.train import FeatureMap, TrainConfig, train
+from learch.world.generate import generate_world
 
 HERE = Path(__file__).resolve().parent
 WORKLOADS = ("lm_vs_scipy", "paper_scale", "grid_512", "physics_feedback", "maxent")
