@@ -22,7 +22,7 @@ from cga.entities import (
     sphere_through,
     up,
 )
-from cga.fit import fit_plane, fit_sphere
+from cga.fit import fit_plane, fit_plane_groups, fit_sphere
 from cga.versors import apply, rotor, translator
 
 __all__ = [
@@ -33,6 +33,7 @@ __all__ = [
     "down",
     "dual",
     "fit_plane",
+    "fit_plane_groups",
     "fit_sphere",
     "from_null_basis",
     "gp",

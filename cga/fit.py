@@ -175,7 +175,70 @@ def fit_plane(points: np.ndarray) -> np.ndarray:
     pts = _point_sets(points, "points", 3)
     centroid = pts.mean(axis=-2)
     centred = pts - centroid[..., None, :]
-    scatter = np.matmul(np.swapaxes(centred, -1, -2), centred)
+    return _pca_plane(np.matmul(np.swapaxes(centred, -1, -2), centred), centroid)
+
+
+def fit_plane_groups(points: np.ndarray, group: np.ndarray, n: int) -> np.ndarray:
+    """:func:`fit_plane` of each group of a labelled point set, all groups in one pass.
+
+    The same PCA as :func:`fit_plane`, from per-group sums instead of a batch of equal-sized
+    sets, so groups of any sizes cost one eigendecomposition call between them. It agrees with
+    :func:`fit_plane` of each group's points up to rounding (the sums run in another order).
+
+    Parameters
+    ----------
+    points : (N, 3) float64
+        Metres.
+    group : (N,) int in [0, n)
+        The group of each point.
+    n : int
+        Number of groups.
+
+    Returns
+    -------
+    (n, 32) float64
+        The IPNS planes, as :func:`fit_plane`; zeros for a group of fewer than 3 points.
+
+    Raises
+    ------
+    ValueError
+        If ``points`` is not (N, 3) and finite, or ``group`` is not N labels in [0, n).
+
+    Examples
+    --------
+    >>> import numpy as np, cga
+    >>> pts = np.array([[0, 0, 1.0], [1, 0, 1.0], [0, 1, 1.0], [5, 5, 5.0]])
+    >>> planes = cga.fit_plane_groups(pts, np.array([0, 0, 0, 1]), 2)
+    >>> float(np.round(cga.plane_params(planes[0])[1], 12)), bool(planes[1].any())
+    (1.0, False)
+    """
+    pts = as_float_array(points, "points")
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"points must have shape (N, 3), got shape {pts.shape}")
+    group = np.asarray(group)
+    if group.shape != (len(pts),) or not np.issubdtype(group.dtype, np.integer):
+        raise ValueError(f"group must hold one integer label per point, got {group.shape}")
+    if len(group) and not (group.min() >= 0 and group.max() < n):
+        raise ValueError(f"group labels must lie in [0, {n}), got [{group.min()}, {group.max()}]")
+    count = np.bincount(group, minlength=n).astype(np.float64)
+    centroid = (
+        np.column_stack([np.bincount(group, weights=pts[:, i], minlength=n) for i in range(3)])
+        / np.maximum(count, 1.0)[:, None]
+    )
+    centred = pts - centroid[group]
+    scatter = np.empty((n, 3, 3))
+    for i in range(3):
+        for j in range(i, 3):
+            w = np.bincount(group, weights=centred[:, i] * centred[:, j], minlength=n)
+            scatter[:, i, j] = scatter[:, j, i] = w
+    out = np.zeros((n, 32))
+    fitted = count >= 3
+    out[fitted] = _pca_plane(scatter[fitted], centroid[fitted])
+    return out
+
+
+def _pca_plane(scatter: np.ndarray, centroid: np.ndarray) -> np.ndarray:
+    """IPNS planes from the scatter matrices (..., 3, 3) and centroids (..., 3) of point sets."""
     _, vectors = np.linalg.eigh(scatter)
     n = vectors[..., :, 0]
     # Orient: first nonzero of (n_z, n_y, n_x) positive.

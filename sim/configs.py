@@ -365,10 +365,11 @@ class NavConfig:
     """How returns become annotations: a :class:`learch.terrain.sensed.SensedConfig`, or None
     for its defaults."""
     margin: int = 1
-    """Cells of context around a re-annotated tile (the ground filter reaches about one 4 m
-    cell)."""
+    """Cells of context around a window of re-annotated tiles (the ground filter reaches about
+    one 4 m cell)."""
     tile: int = 4
-    """Edge of the tiles of cells re-annotated one at a time, cells."""
+    """Edge of the tiles by which cells are re-annotated, cells; due tiles that touch are
+    coded together, in one window."""
     refresh: float = 2.0
     """A cell is coded again once its returns have grown this many times over."""
     perception: str = "sensed"

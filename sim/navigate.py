@@ -8,14 +8,15 @@ with no map; while it drives (one :func:`sim.rollout.drive`, through its replann
 2. **Fuse.** The returns join a growing store (:class:`SensedMap`). At each replanning, the
    map is coded again in square tiles of ``tile`` cells: a tile is due when one of its cells
    has ``refresh`` times the returns of its last coding (and at least ``min_ground_points``).
-   It is coded from *all* the returns over it and a ring of ``margin`` cells
+   Due tiles that touch (8-connected) are coded together, in one window: the box around them
+   and a ring of ``margin`` cells, from *all* the returns over it
    (:func:`learch.terrain.sensed.annotate_cloud`, the sensed entities of ``roughnav world
    annotate --cloud``), and the learned cost is computed for that window alone. A cell is
    **known** once it has held ``min_ground_points`` ground returns (it stays known); only
-   the tile's cells are written back, the ring is context. With ``free_space="carve"`` the
-   store also keeps the lowest height each pixel was crossed at by a ray
-   (:func:`learch.terrain.sensed.carve`), and the robot slope coding lowers the unseen ground
-   to it, so a rim whose drop the mast cannot see reads as a drop.
+   the group's cells are written back, the rest of the window is context. With
+   ``free_space="carve"`` the store also keeps the lowest height each pixel was crossed at by
+   a ray (:func:`learch.terrain.sensed.carve`), and the robot slope coding lowers the unseen
+   ground to it, so a rim whose drop the mast cannot see reads as a drop.
 3. **Price.** Known cells cost what the model says of their sensed features; unknown cells
    cost the **prior**: ``unknown_cost`` times the model's cost of a flat, empty cell (level
    ground, no rubble, no vegetation), so ``unknown_cost = 1`` is optimistic ("free space").
@@ -47,6 +48,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+from scipy import ndimage
 
 from learch.errors import InputError, NoPathError
 from learch.grid import xy_to_cells
@@ -100,9 +102,10 @@ class SensedMap:
         The slope coding of the annotations (the model's).
     config : SensedConfig, optional
     margin : int
-        Cells of context around each re-annotated tile.
+        Cells of context around each window of re-annotated tiles.
     tile : int
-        Edge of the square tiles (cells) that are re-annotated one at a time.
+        Edge of the square tiles (cells) by which cells are re-annotated; due tiles that
+        touch are coded together in one window.
     refresh : float
         A cell is coded again once its returns have grown this many times over since its
         last coding (and first once it holds ``config.min_ground_points``), so each cell is
@@ -171,8 +174,8 @@ class SensedMap:
         Returns
         -------
         list of ((rows, cols), Annotations, (r, c) bool)
-            Per tile annotated: its window's slices of the map (the tile and its ring), the
-            window's annotations and the mask of the window's cells written back.
+            Per window annotated (a group of touching due tiles): its slices of the map (the
+            group's box and its ring), its annotations and the mask of its cells written back.
         """
         enough = np.maximum(self.refresh * self._annotated, self.config.min_ground_points)
         due = self._dirty & (self.points >= enough)
@@ -183,20 +186,26 @@ class SensedMap:
             self._hit = [np.concatenate(self._hit)]
             self._cell = [np.concatenate(self._cell)]
         t, (n_rows, n_cols) = self.tile, self.shape
-        tiles = np.unique(np.argwhere(due) // t, axis=0)
+        tiles = np.zeros((-(-n_rows // t), -(-n_cols // t)), bool)
+        tiles[tuple((np.argwhere(due) // t).T)] = True
+        # Due tiles that touch are coded together: one window, one call, more context.
+        groups, _ = ndimage.label(tiles, structure=np.ones((3, 3), bool))
         cell_r, cell_c = np.divmod(self._cell[0], n_cols)
         out = []
-        for tr, tc in tiles.tolist():
-            r0, c0 = tr * t, tc * t
-            r1, c1 = min(r0 + t, n_rows), min(c0 + t, n_cols)
-            fused = self._fuse_window(r0, r1, c0, c1, cell_r, cell_c)
+        for label, (rows, cols) in enumerate(ndimage.find_objects(groups), start=1):
+            r0, r1 = rows.start * t, min(rows.stop * t, n_rows)
+            c0, c1 = cols.start * t, min(cols.stop * t, n_cols)
+            member = np.kron(groups[rows, cols] == label, np.ones((t, t), bool))
+            member = member[: r1 - r0, : c1 - c0]
+            fused = self._fuse_window(r0, r1, c0, c1, member, cell_r, cell_c)
             if fused is not None:
                 out.append(fused)
-            self._dirty[r0:r1, c0:c1] = False
-            self._annotated[r0:r1, c0:c1] = self.points[r0:r1, c0:c1]
+            block = (slice(r0, r1), slice(c0, c1))
+            self._dirty[block][member] = False
+            self._annotated[block][member] = self.points[block][member]
         return out
 
-    def _fuse_window(self, r0, r1, c0, c1, cell_r, cell_c):
+    def _fuse_window(self, r0, r1, c0, c1, member, cell_r, cell_c):
         m, (n_rows, n_cols) = self.margin, self.shape
         wr0, wr1 = max(r0 - m, 0), min(r1 + m, n_rows)
         wc0, wc1 = max(c0 - m, 0), min(c1 + m, n_cols)
@@ -228,7 +237,7 @@ class SensedMap:
         except InputError:  # no cell of the window holds enough ground returns yet
             return None
         inner = np.zeros((wr1 - wr0, wc1 - wc0), bool)
-        inner[r0 - wr0 : r1 - wr0, c0 - wc0 : c1 - wc0] = True
+        inner[r0 - wr0 : r1 - wr0, c0 - wc0 : c1 - wc0] = member
         write = inner & ~report.sparse
         window = (slice(wr0, wr1), slice(wc0, wc1))
         for name in ARRAY_FIELDS:

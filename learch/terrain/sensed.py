@@ -276,8 +276,9 @@ def carve(
 def fit_groups(points: np.ndarray, group: np.ndarray, n: int, fit, minimum: int) -> np.ndarray:
     """``fit`` (``cga.fit_plane`` or ``cga.fit_sphere``) of the points of each of ``n`` groups.
 
-    Groups of equal size are fitted in one batched call; a group of more than 256 points is
-    fitted on an evenly spaced subset of 256.
+    Planes are fitted in one pass over all groups (:func:`cga.fit_plane_groups`), spheres in
+    one batched call per group size; a group of more than 256 points is fitted on an evenly
+    spaced subset of 256.
 
     Parameters
     ----------
@@ -307,6 +308,14 @@ def fit_groups(points: np.ndarray, group: np.ndarray, n: int, fit, minimum: int)
     starts = np.r_[0, np.cumsum(counts)[:-1]]
     take = np.minimum(counts, _FIT_MAX)
     out = np.zeros((n, 32))
+    if fit is cga.fit_plane:  # one pass over every group, whatever their sizes
+        ids = np.flatnonzero(counts >= minimum)
+        k = take[ids]
+        owner = np.repeat(np.arange(len(ids)), k)
+        rank = np.arange(len(owner)) - np.repeat(np.cumsum(k) - k, k)
+        index = starts[ids][owner] + (rank * counts[ids][owner]) // k[owner]
+        out[ids] = cga.fit_plane_groups(sorted_points[index], owner, len(ids))
+        return out
     for k in np.unique(take[counts >= minimum]):
         ids = np.flatnonzero((counts >= minimum) & (take == k))
         index = starts[ids, None] + (np.arange(k)[None, :] * counts[ids, None]) // k

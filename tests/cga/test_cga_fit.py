@@ -1,6 +1,8 @@
 import numpy as np
 import pytest
 import scipy.linalg
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import cga
 
@@ -150,3 +152,30 @@ def test_fits_reject_bad_input_naming_argument(func, minimum):
     bad[1, 2] = np.nan
     with pytest.raises(ValueError, match=r"^points must be finite"):
         func(bad)
+
+
+@settings(max_examples=40, deadline=None)
+@given(sizes=st.lists(st.integers(0, 40), min_size=1, max_size=8), seed=st.integers(0, 2**32 - 1))
+def test_grouped_plane_fit_is_the_plane_fit_of_each_group(sizes, seed):
+    rng = np.random.default_rng(seed)
+    group = rng.permutation(np.repeat(np.arange(len(sizes)), sizes))  # groups interleaved
+    normal = rng.normal(size=3)
+    pts = rng.normal(scale=5.0, size=(len(group), 3))
+    pts -= np.outer(pts @ normal / (normal @ normal), normal) * 0.9  # flattened: a clear plane
+    got = cga.fit_plane_groups(pts, group, len(sizes))
+    for g, k in enumerate(sizes):
+        if k < 3:
+            assert not got[g].any()
+            continue
+        want = cga.fit_plane(pts[group == g])
+        np.testing.assert_allclose(got[g], want, rtol=0, atol=1e-9 * (1 + np.abs(want).max()))
+
+
+def test_grouped_plane_fit_rejects_bad_labels():
+    pts = np.zeros((4, 3))
+    with pytest.raises(ValueError, match=r"lie in \[0, 2\)"):
+        cga.fit_plane_groups(pts, np.array([0, 1, 2, 0]), 2)
+    with pytest.raises(ValueError, match="one integer label per point"):
+        cga.fit_plane_groups(pts, np.array([0.0, 1, 1, 0]), 2)
+    with pytest.raises(ValueError, match=r"shape \(N, 3\)"):
+        cga.fit_plane_groups(np.zeros((4, 2)), np.zeros(4, int), 1)

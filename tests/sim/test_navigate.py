@@ -112,6 +112,27 @@ def test_the_fused_map_by_tiles_is_close_to_one_annotation(world):
     assert close.mean() >= 0.9
 
 
+def _flat_returns(cells, per_cell=64, seed=0):
+    """Returns on level ground (z = 0) spread over each (row, col) cell of ``cells``."""
+    rng = np.random.default_rng(seed)
+    xy = np.concatenate([(np.array([c, r]) + rng.random((per_cell, 2))) * H for r, c in cells])
+    return np.column_stack([xy, np.zeros(len(xy))]), np.zeros(len(xy), np.int64)
+
+
+def test_touching_due_tiles_are_coded_together_in_one_window(world):
+    fused = SensedMap(world, H, "robot", margin=1, tile=2, refresh=1.0)
+    # tiles (0, 0) and (1, 1) touch at a corner; tile (0, 4) stands apart
+    fused.add(*_flat_returns([(0, 0), (1, 1), (2, 2), (0, 8), (1, 9)]))
+    windows = sorted(
+        ((w[0].start, w[0].stop, w[1].start, w[1].stop), write.sum())
+        for w, _, write in fused.fuse()
+    )
+    # each group's box and a ring of one cell (clipped at the map's edge); its cells written
+    assert windows == [((0, 3, 7, 11), 2), ((0, 5, 0, 5), 3)]
+    assert fused.known.sum() == 5
+    assert fused.fuse() == []  # nothing new: nothing is due
+
+
 def test_the_rays_ceiling_lies_above_the_ground_they_crossed(world):
     cfg = LidarConfig(max_range=20.0, range_noise=0.0, seed=0)
     scanner = MastScanner(world, cfg)
