@@ -389,7 +389,22 @@ class NavConfig:
     down reads as the drop it at least is (:func:`learch.terrain.sensed.carve`, for the robot
     slope coding); ``"ignore"``, nothing (the hole filling levels it)."""
 
+    lethal_slope: float | None = 40.0
+    """Sensed slope (degrees) above which a known cell is impassable whatever the learned cost
+    says: the robot's own limit (the bundled calibration passes 35° at every heading) with a
+    margin for the sensed slope's error (median about 4°); None: no such limit. Chosen on the
+    demo's held-out pairs (``docs/navigation.md``)."""
+
     def __post_init__(self) -> None:
+        if self.lethal_slope is not None and not (
+            isinstance(self.lethal_slope, int | float)
+            and not isinstance(self.lethal_slope, bool)
+            and 0 < self.lethal_slope < 90
+        ):
+            raise InputError(
+                f"NavConfig.lethal_slope must be None or degrees in (0, 90), got "
+                f"{self.lethal_slope!r}"
+            )
         for name in ("scan_period", "replan_period", "sensor_range", "unknown_cost"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float):

@@ -42,6 +42,7 @@ reports the replans, the share of the map seen and the distance driven.
 from __future__ import annotations
 
 import contextlib
+import math
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
@@ -52,6 +53,7 @@ from scipy import ndimage
 
 from learch.errors import InputError, NoPathError
 from learch.grid import xy_to_cells
+from learch.planning.paths import cells_to_xy
 from learch.planning.planner import cells_to_polyline, path_cost, plan
 from learch.terrain.annotate import ARRAY_FIELDS, Annotations
 from learch.terrain.cells import cell_grid
@@ -319,6 +321,7 @@ class _Navigator:
         self.prior = config.unknown_cost * prior_cost(model)
         self.truth = None if config.perception == "sensed" else model.world_cost(world)
         self.cost = np.full(self.map.shape, self.prior)
+        self.blocked = np.zeros(self.map.shape, bool)  # known cells steeper than lethal_slope
         # the local planner's obstacle cost, shared with the drive (computed once per world)
         self.fine = world_fields(world, drive)[1]
         self.timings["plan"] += time.perf_counter() - started
@@ -352,6 +355,12 @@ class _Navigator:
                 if not np.array_equal(view[write], cost[write]):
                     view[write] = cost[write]
                     self.changed = True
+                if self.cfg.lethal_slope is not None:
+                    steep = coded.slope > math.radians(self.cfg.lethal_slope)
+                    view = self.blocked[window]
+                    if not np.array_equal(view[write], steep[write]):
+                        view[write] = steep[write]
+                        self.changed = True
         self.timings["fuse"] += time.perf_counter() - started
 
     def _replan(self, t: float, xy: np.ndarray):
@@ -359,6 +368,8 @@ class _Navigator:
         kept = np.zeros((0, 2))
         if self.polyline is not None and self.cfg.commit_distance > 0:
             kept = _ahead(self.polyline, xy, self.cfg.commit_distance)
+        if len(kept) and self._crosses_blocked(np.vstack([xy, kept])):
+            kept = np.zeros((0, 2))  # no commitment onto ground now known to be lethal
         anchor = kept[-1] if len(kept) else xy
         here = tuple(int(v) for v in xy_to_cells(anchor, self.h, self.world.origin))
         on_route = -1
@@ -366,16 +377,17 @@ class _Navigator:
             hits = np.flatnonzero((self.route == here).all(axis=1))
             on_route = int(hits[0]) if hits.size else -1
         new_path = None
+        priced = self._priced(here)
         if self.changed or on_route < 0:
             self.replans += 1
             self.changed = False
             try:
-                cells, total = plan(self.cost, here, self.goal_cell, self.h, heuristic=True)
+                cells, total = plan(priced, here, self.goal_cell, self.h, heuristic=True)
             except (NoPathError, InputError):
                 cells = None  # the robot's or the goal's cell priced impassable: keep going
             if cells is not None and on_route >= 0:
                 # Hysteresis: keep the route unless the new one is clearly cheaper.
-                rest = path_cost(self.cost, self.route[on_route:], self.h)
+                rest = path_cost(priced, self.route[on_route:], self.h)
                 if not total < (1.0 - self.cfg.switch_margin) * rest:
                     cells = None
             if cells is not None:
@@ -391,10 +403,39 @@ class _Navigator:
         self.history["t"].append(t)
         self.history["pose"].append(np.array(xy, dtype=np.float64))
         self.history["known"].append(self.map.known.copy())
-        self.history["cost"].append(self.cost.copy())
-        route = self.route if self.route is not None else np.array([here, self.goal_cell])
-        self.history["route"].append(cells_to_polyline(route, self.h, self.world.origin))
+        self.history["cost"].append(priced.copy())
+        if self.route is not None:
+            route = cells_to_polyline(self.route, self.h, self.world.origin)
+        else:  # no route yet: the straight line to the goal
+            route = cells_to_xy(np.array([here, self.goal_cell]), self.h, self.world.origin)
+        self.history["route"].append(route)
         return new_path
+
+    def _crosses_blocked(self, polyline: np.ndarray, step: float = 0.5) -> bool:
+        """Whether ``polyline`` (K, 2), sampled every ``step`` metres, enters a blocked cell
+        other than the one it starts in."""
+        if not self.blocked.any():
+            return False
+        a, b = polyline[:-1], polyline[1:]
+        n = np.maximum(np.ceil(np.hypot(*(b - a).T) / step), 1).astype(np.int64)
+        seg = np.repeat(np.arange(len(n)), n)
+        u = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n) + 1) / n[seg]
+        points = a[seg] + u[:, None] * (b - a)[seg]
+        cells = xy_to_cells(points, self.h, self.world.origin)
+        first = xy_to_cells(polyline[0], self.h, self.world.origin)
+        away = np.any(cells != first, axis=1)
+        return bool(self.blocked[cells[away, 0], cells[away, 1]].any())
+
+    def _priced(self, here: tuple[int, int]) -> np.ndarray:
+        """The map the search runs on: the cost, and ``inf`` on the cells steeper than
+        ``lethal_slope`` except the robot's and the goal's own (it must leave the one and may
+        enter the other)."""
+        if not self.blocked.any():
+            return self.cost
+        priced = np.where(self.blocked, np.inf, self.cost)
+        for cell in (here, self.goal_cell):
+            priced[cell] = self.cost[cell]
+        return priced
 
     def start(self, xy: np.ndarray) -> np.ndarray:
         """The first path (a polyline): scan, fuse and plan from the start, before it moves."""

@@ -83,6 +83,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             f"lies below the ray (a rim's hidden drop reads as a drop); ignore ({d.free_space})"
         ),
     )
+    p.add_argument(
+        "--lethal-slope",
+        type=_degrees_or_none,
+        metavar="DEG|none",
+        default=d.lethal_slope,
+        help=(
+            "sensed slope, degrees, above which a cell is impassable whatever the learned cost "
+            f"says; none for no such limit ({_shown(d.lethal_slope)})"
+        ),
+    )
     p.add_argument("--seed", type=int, default=0, help="LiDAR and scene seed (0)")
     p.add_argument("--no-compare", action="store_true", help="skip the full-map rollout")
     p.add_argument("--record", action="store_true", help="also write a rerun run.rrd")
@@ -102,13 +112,31 @@ def _config(args: argparse.Namespace):
         value = getattr(args, name)
         if not (math.isfinite(value) and value > 0):
             raise InputError(f"{option} must be a finite number > 0, got {value:g}")
+    if args.lethal_slope is not None and not 0 < args.lethal_slope < 90:
+        raise InputError(
+            f"--lethal-slope must be degrees in (0, 90) or none, got {args.lethal_slope:g}"
+        )
     return NavConfig(
         scan_period=args.scan_period,
         replan_period=args.replan_period,
         sensor_range=args.range,
         unknown_cost=args.unknown_cost,
         free_space=args.free_space,
+        lethal_slope=args.lethal_slope,
     )
+
+
+def _degrees_or_none(text: str) -> float | None:
+    if text.strip().lower() == "none":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected degrees or none, got {text!r}") from None
+
+
+def _shown(value: float | None) -> str:
+    return "none" if value is None else f"{value:g}"
 
 
 def _inside(world, xy, option: str) -> None:
@@ -161,6 +189,7 @@ def run(args: argparse.Namespace) -> int:
                 "sensor_range_m": config.sensor_range,
                 "unknown_cost": config.unknown_cost,
                 "free_space": config.free_space,
+                "lethal_slope_deg": config.lethal_slope,
             },
             "navigation": result.to_json(),
         }

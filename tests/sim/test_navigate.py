@@ -206,6 +206,9 @@ def test_drive_refuses_a_replan_period_under_the_control_period():
         ({"tile": 0}, "tile"),
         ({"perception": "lidar"}, "perception"),
         ({"free_space": "fill"}, "free_space"),
+        ({"lethal_slope": 0.0}, "lethal_slope"),
+        ({"lethal_slope": 90}, "lethal_slope"),
+        ({"lethal_slope": True}, "lethal_slope"),
     ],
 )
 def test_nav_config_refusals(changes, message):
@@ -269,3 +272,29 @@ def test_known_cells_are_priced_by_perception_and_unknown_ones_by_the_prior(worl
         else model.annotations_cost(nav.map.annotations())
     )
     assert np.allclose(nav.cost[known], expected[known])
+
+
+def test_known_cells_steeper_than_the_lethal_slope_are_impassable_but_the_robots_own(world):
+    from sim.navigate import _Navigator
+
+    model = linear_model()
+    config = NavConfig(sensor_range=20.0, lethal_slope=25.0)
+    goal = np.array([40.0, 38.0])
+    nav = _Navigator(world, model, goal, config, DriveConfig(), seed=0)
+    nav.start(np.array([10.0, 10.0]))
+    steep = nav.map.known & (nav.map.annotations().slope > math.radians(25.0))
+    assert steep.any() and np.array_equal(nav.blocked, steep)
+    assert np.all(np.isfinite(nav.cost))  # the learned cost itself is left as it was
+    here = (1, 1)
+    nav.blocked[here] = True  # the robot stands on a steep cell: it may still leave it
+    priced = nav._priced(here)
+    others = steep.copy()
+    others[here] = others[nav.goal_cell] = False
+    assert np.all(np.isinf(priced[others])) and np.isfinite(priced[here])
+    assert np.array_equal(priced[~steep], nav.cost[~steep])
+    # the stretch the robot commits to may leave a blocked cell, never enter one
+    nav.blocked[:] = False
+    nav.blocked[1, 1] = True  # x, y in [4, 8) m
+    assert nav._crosses_blocked(np.array([[2.0, 6.0], [10.0, 6.0]]))
+    assert not nav._crosses_blocked(np.array([[6.0, 6.0], [6.0, 14.0]]))
+    assert not nav._crosses_blocked(np.array([[2.0, 2.0], [10.0, 2.0]]))

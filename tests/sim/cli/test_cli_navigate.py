@@ -13,6 +13,7 @@ from learch.learning.regressors import LinearRegressor
 from learch.terrain.features import Normalizer
 from learch.world.generate import generate_world
 from learch.world.world import save_world
+from sim.configs import NavConfig
 
 
 def _run(folder, *args):
@@ -46,6 +47,7 @@ def test_navigate_writes_the_run_folder(folder):
     assert nav["replans"] >= 1 and 0 < nav["seen"] <= 1
     assert summary["config"]["sensor_range_m"] == 20.0
     assert summary["config"]["free_space"] == "carve"
+    assert summary["config"]["lethal_slope_deg"] == NavConfig().lethal_slope
     with np.load(run / "history.npz") as h:
         assert len(h["t"]) == len(h["known"]) == len(h["route_start"])
         assert np.all(h["known"][1:] >= h["known"][:-1])
@@ -63,6 +65,8 @@ def test_navigate_writes_the_run_folder(folder):
         (("--replan-period", "0.01"), "faster than the control rate"),
         (("--scan-period", "nan"), "--scan-period must be a finite number > 0"),
         (("--free-space", "fill"), "argument --free-space: invalid choice: 'fill'"),
+        (("--lethal-slope", "95"), "--lethal-slope must be degrees in (0, 90) or none, got 95"),
+        (("--lethal-slope", "steep"), "argument --lethal-slope: expected degrees or none"),
     ],
 )
 def test_refusals_exit_2_with_one_line_and_write_nothing(folder, args, message):
