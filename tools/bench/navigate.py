@@ -13,7 +13,7 @@ map is driven (a plain rollout), then the robot navigates between the same cells
   navigation (the physics, the rollout's own work), and the wall time per simulated second of
   navigation against the plain rollout's;
 - ``--variants`` runs the same pairs with other settings (``unknown_cost=2``,
-  ``replan_period=4``, ...) to measure their effect.
+  ``replan_period=4``, ``lethal_slope=none``, ...) to measure their effect.
 
     PYTHONPATH=$PWD python tools/bench/navigate.py --run runs/demo --models geometric \\
         --pairs 10 --variants unknown_cost=2 replan_period=4
@@ -66,9 +66,9 @@ def _variant(text: str):
 
     key, _, value = text.partition("=")
     try:
-        parsed: float | str = float(value)
+        parsed: float | str | None = float(value)
     except ValueError:
-        parsed = value
+        parsed = None if value == "none" else value
     return text, replace(NavConfig(), **{key: parsed})
 
 
