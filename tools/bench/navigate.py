@@ -13,7 +13,8 @@ map is driven (a plain rollout), then the robot navigates between the same cells
   navigation (the physics, the rollout's own work), and the wall time per simulated second of
   navigation against the plain rollout's;
 - ``--variants`` runs the same pairs with other settings (``unknown_cost=2``,
-  ``replan_period=4``, ``lethal_slope=none``, ...) to measure their effect.
+  ``replan_period=4``, ``lethal_slope=none``, ``tile=1,max_window=8``, ...) to measure their
+  effect.
 
     PYTHONPATH=$PWD python tools/bench/navigate.py --run runs/demo --models geometric \\
         --pairs 10 --variants unknown_cost=2 replan_period=4
@@ -62,14 +63,20 @@ def _centre(xy, h, origin):
 
 
 def _variant(text: str):
+    """``field=value[,field=value...]``: NavConfig's defaults with these fields changed."""
     from sim.navigate import NavConfig
 
-    key, _, value = text.partition("=")
-    try:
-        parsed: float | str | None = float(value)
-    except ValueError:
-        parsed = None if value == "none" else value
-    return text, replace(NavConfig(), **{key: parsed})
+    changes: dict[str, int | float | str | None] = {}
+    for part in text.split(","):
+        key, _, value = part.partition("=")
+        try:
+            changes[key] = int(value)
+        except ValueError:
+            try:
+                changes[key] = float(value)
+            except ValueError:
+                changes[key] = None if value == "none" else value
+    return text, replace(NavConfig(), **changes)
 
 
 def main() -> None:
