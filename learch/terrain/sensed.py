@@ -38,7 +38,9 @@ extent, CRS and id, which fix the cell grid. The steps, all vectorised over the 
    returns above the ground, a vegetation column the share of the pixel's returns that are
    vegetation times their highest height; the rubble flag, the rubble and vegetation spheres
    and the vegetation density follow from the columns exactly as
-   :func:`learch.terrain.cells.cell_stats` derives them from the truth.
+   :func:`learch.terrain.cells.cell_stats` derives them from the truth, except that a cell's
+   vegetation is measured over its pixels that hold a return: a pixel no ray reached (behind
+   a canopy, seen from a mast) is unknown, not bare.
 
 Cells with fewer than ``min_ground_points`` ground returns are *sparse*: they get the ground
 plane of the nearest cell that is not, no rubble and no vegetation (the features then read them
@@ -565,7 +567,11 @@ def annotate_cloud(
     rubble = (rock_cover >= RUBBLE_MIN_COVER) | (rock_height_max >= RUBBLE_MIN_HEIGHT)
     rubble &= ~sparse
     rubble_center, rubble_radius = mass_sphere(rh, rock_height_max, zrel, u, v, cfg.pixel)
-    dens, vh = _blocks(veg_share, k), _blocks(veg_top, k)
+    # A pixel no return reached (behind a canopy, seen from a mast) is unknown, not bare: the
+    # foliage of a cell is measured over the pixels seen and stands for the whole cell.
+    seen_pixels = _blocks(returns.reshape(shape) > 0, k).sum(axis=-1)
+    dens = _blocks(veg_share, k) * (k * k / np.maximum(seen_pixels, 1))[..., None]
+    vh = _blocks(veg_top, k)
     mass = dens.sum(axis=-1)
     vegetation = np.where(sparse, 0.0, np.clip(mass / (k * k), 0.0, 1.0))
     veg_height = np.where(mass > 0, (dens * vh).sum(axis=-1) / np.where(mass > 0, mass, 1.0), 0.0)

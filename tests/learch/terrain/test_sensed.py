@@ -138,6 +138,27 @@ def test_a_porous_canopy_is_vegetation_not_rubble():
     assert ann.vegetation[0, 0] == 0
 
 
+def test_pixels_no_ray_reached_leave_the_vegetation_density_as_it_was():
+    """A mast sees a canopy's front, not the ground behind it: unseen pixels are unknown, so
+    a cell's foliage is measured over the pixels that hold a return, not diluted by the rest."""
+    world = World(elevation=np.zeros((16, 16)), resolution=0.5)
+    ground = _grid(world, 40, lambda x, y: 0 * x)
+    near = np.hypot(ground[:, 0] - 6.0, ground[:, 1] - 6.0) < 1.5
+    stops = near & (RNG.random(len(ground)) < 0.5)
+    canopy = ground[stops].copy()
+    canopy[:, 2] = RNG.uniform(0.8, 2.2, stops.sum())
+    xyz = np.vstack([ground[~stops], canopy])
+    full, _ = annotate_cloud(PointCloud(xyz), world, 4.0)
+    # every other 0.5 m pixel of the canopy's cell in a checkerboard: no return there at all
+    col, row = (xyz[:, 0] // 0.5).astype(int), (xyz[:, 1] // 0.5).astype(int)
+    in_cell = (xyz[:, 0] >= 4) & (xyz[:, 0] < 8) & (xyz[:, 1] >= 4) & (xyz[:, 1] < 8)
+    hidden = in_cell & ((row + col) % 2 == 0)
+    half, _ = annotate_cloud(PointCloud(xyz[~hidden]), world, 4.0)
+    assert full.vegetation[1, 1] > 0.05
+    assert half.vegetation[1, 1] == pytest.approx(full.vegetation[1, 1], rel=0.25)
+    assert half.veg_radius[1, 1] == pytest.approx(full.veg_radius[1, 1], rel=0.25)
+
+
 def test_sparse_cells_are_marked_and_take_a_neighbours_plane():
     world = World(elevation=np.zeros((16, 16)), resolution=0.5)
     g = np.tan(np.radians(10.0))
