@@ -202,7 +202,8 @@ def fit_plane_groups(points: np.ndarray, group: np.ndarray, n: int) -> np.ndarra
     Raises
     ------
     ValueError
-        If ``points`` is not (N, 3) and finite, or ``group`` is not N labels in [0, n).
+        If ``points`` is not (N, 3) and finite, ``group`` is not N labels in [0, n), or ``n`` is
+        not a whole number >= 0.
 
     Examples
     --------
@@ -212,6 +213,8 @@ def fit_plane_groups(points: np.ndarray, group: np.ndarray, n: int) -> np.ndarra
     >>> float(np.round(cga.plane_params(planes[0])[1], 12)), bool(planes[1].any())
     (1.0, False)
     """
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
+        raise ValueError(f"n must be a number of groups >= 0, got {n!r}")
     pts = as_float_array(points, "points")
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise ValueError(f"points must have shape (N, 3), got shape {pts.shape}")

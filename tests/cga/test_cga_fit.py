@@ -179,3 +179,8 @@ def test_grouped_plane_fit_rejects_bad_labels():
         cga.fit_plane_groups(pts, np.array([0.0, 1, 1, 0]), 2)
     with pytest.raises(ValueError, match=r"shape \(N, 3\)"):
         cga.fit_plane_groups(np.zeros((4, 2)), np.zeros(4, int), 1)
+    with pytest.raises(ValueError, match="number of groups"):
+        cga.fit_plane_groups(pts, np.zeros(4, int), 2.5)
+    with pytest.raises(ValueError, match="points must be finite"):
+        cga.fit_plane_groups(np.full((4, 3), np.nan), np.zeros(4, int), 1)
+    assert cga.fit_plane_groups(np.zeros((0, 3)), np.zeros(0, int), 0).shape == (0, 32)
