@@ -69,11 +69,13 @@ from learch.terrain.vegetation import vegetation_resistance
 from learch.world.world import World
 
 __all__ = [
+    "AXES",
     "BLOCK_REASONS",
     "SIDES",
     "CalibratedTruth",
     "TrueCostConfig",
     "TruthMap",
+    "blocked_axes",
     "calibrated_truth",
     "cost_from_stats",
     "crossing_sides",
@@ -268,13 +270,11 @@ SIDES = ("south", "north", "west", "east")
 """The sides of a cell, in the bit order of :attr:`TruthMap.sides` (bit 0: south)."""
 
 
-def crossing_sides(free: np.ndarray, k: int, margin: int = 0) -> np.ndarray:
-    """Per cell, the sides of its window touched by the one 4-connected region of ``free``
-    samples in the window that touches the most of them: a bit mask over :data:`SIDES`,
-    ``(R, C)`` int64 (15: all four).
+def _window_regions(free: np.ndarray, k: int, margin: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """The 4-connected regions of ``free`` in each cell's window (see :func:`crossing_sides`).
 
-    A cell's window is its ``k x k`` samples and ``margin`` samples more on every side (beyond
-    the map's edge, the edge sample repeated); regions do not link across windows.
+    Returns ``(sides, window_of, cells)``: per region (label 1 on; entry 0 is no region) the bit
+    mask over :data:`SIDES` of the window sides it touches, and the flat index of its window.
     """
     rows, cols = free.shape[0] // k, free.shape[1] // k
     n = k + 2 * margin
@@ -290,12 +290,49 @@ def crossing_sides(free: np.ndarray, k: int, margin: int = 0) -> np.ndarray:
     ):
         mask |= (np.bincount(side.ravel(), minlength=count + 1) > 0).astype(np.int64) << bit
     mask[0] = 0
-    touched = np.array([bin(m).count("1") for m in range(16)])[mask]
     window_of = np.zeros(count + 1, dtype=np.int64)
     window_of[labels.ravel()] = np.repeat(np.arange(rows * cols), n * n)
-    best = np.zeros(rows * cols, dtype=np.int64)  # the most sides first, then the larger mask
+    return mask, window_of, rows * cols
+
+
+def crossing_sides(free: np.ndarray, k: int, margin: int = 0) -> np.ndarray:
+    """Per cell, the sides of its window touched by the one 4-connected region of ``free``
+    samples in the window that touches the most of them: a bit mask over :data:`SIDES`,
+    ``(R, C)`` int64 (15: all four).
+
+    A cell's window is its ``k x k`` samples and ``margin`` samples more on every side (beyond
+    the map's edge, the edge sample repeated); regions do not link across windows.
+    """
+    mask, window_of, cells = _window_regions(free, k, margin)
+    touched = np.array([bin(m).count("1") for m in range(16)])[mask]
+    best = np.zeros(cells, dtype=np.int64)  # the most sides first, then the larger mask
     np.maximum.at(best, window_of[1:], 16 * touched[1:] + mask[1:])
-    return (best % 16).reshape(rows, cols)
+    return (best % 16).reshape(free.shape[0] // k, free.shape[1] // k)
+
+
+AXES = ("south-north", "west-east")
+"""The two crossings of a cell's window, in the bit order of :func:`blocked_axes`."""
+
+
+def blocked_axes(free: np.ndarray, k: int, margin: int = 0) -> np.ndarray:
+    """Per cell, the crossings of its window that no one 4-connected region of ``free``
+    samples makes: a bit mask over :data:`AXES`, ``(R, C)`` int64 (0: both are open).
+
+    Bit 0 is set where no region joins the window's south and north sides, bit 1 where none
+    joins its west and east sides; the window is that of :func:`crossing_sides`. A region that
+    joins south to north and one that joins west to east must meet, so both crossings are open
+    exactly where one region touches all four sides (``crossing_sides == 15``): an impassable
+    cell is one that at least one of the two crossings cannot get across.
+
+    >>> free = np.ones((4, 4), dtype=bool)
+    >>> free[2, :] = False  # a wall from west to east: no way from south to north
+    >>> blocked_axes(free, 4).tolist()
+    [[1]]
+    """
+    mask, window_of, cells = _window_regions(free, k, margin)
+    open_ = np.zeros(cells, dtype=np.int64)
+    np.bitwise_or.at(open_, window_of[1:], ((mask[1:] & 3) == 3) | (((mask[1:] & 12) == 12) << 1))
+    return (3 & ~open_).reshape(free.shape[0] // k, free.shape[1] // k)
 
 
 def vegetation_limit(calibration: RobotCalibration, slope_deg: np.ndarray) -> np.ndarray:

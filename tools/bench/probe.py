@@ -3,7 +3,7 @@ others?
 
 Usage::
 
-    python tools/bench/probe.py [--seed 0] [--cells 600] [--workers 2]
+    python tools/bench/probe.py [--seed 0] [--cells 600] [--workers 2] [--heading axis|swath]
                                 [--out tools/bench/results/probe.json]
 
 The held-out worlds of the full demo's configuration (``ExperimentConfig(seed=--seed)``, its
@@ -12,11 +12,20 @@ among those it calls passable and half among those it calls impassable (seeded, 
 map's edge). Each cell is probed by a short straight drive across it, through its centre, from
 1 m before it to 1 m beyond it, at its *worst heading*:
 
-- where the cell holds samples too steep to drive (or, without any, where its ground plane is
-  tilted by more than 10 deg), along the fall line of that ground, uphill or downhill or across,
-  whichever the calibration's limits make hardest (the least limit);
+- where the cell holds samples too steep to drive, along the fall line of that ground, uphill
+  or downhill or across, whichever the calibration's limits make hardest (the least limit);
+- otherwise, where the truth finds a crossing of the cell's window that no free region makes
+  (:func:`learch.terrain.truecost.blocked_axes`: a wall of rocks or a thicket from side to
+  side), across it: north or south where nothing joins the south and north sides, east or west
+  where nothing joins the west and east sides;
+- otherwise, where the cell's ground plane is tilted by more than 10 deg, along its fall line
+  as above;
 - otherwise the one of eight compass headings whose robot-wide swath through the cell meets the
   most blocked samples (rocks and vegetation beyond the limits), east on a tie.
+
+``--heading swath`` keeps the rule of earlier runs, for comparison: no crossing test, so a cell
+blocked by rocks or vegetation is probed along the swath that meets the most blocked samples,
+which runs along a wall rather than across it.
 
 The drive is the demo's own (:func:`sim.batch.drive_batch`, the local planner on): a cell that
 the robot can get round inside its corridor counts as crossed. A probe succeeds when the
@@ -52,7 +61,7 @@ from learch.evaluation.metrics import wilson_interval
 from learch.experiment.config import ExperimentConfig
 from learch.experiment.data import make_worlds
 from learch.fileio import write_json
-from learch.terrain.truecost import BLOCK_REASONS, calibrated_truth, true_cost
+from learch.terrain.truecost import BLOCK_REASONS, blocked_axes, calibrated_truth, true_cost
 from sim.batch import drive_batch
 from sim.workers import worker_pool
 
@@ -62,16 +71,27 @@ TILTED_DEG = 10.0
 """A cell whose ground plane is tilted more than this is probed along its fall line."""
 
 
-def worst_heading(truth, gradient, r: int, c: int, k: int, res: float, limits: dict) -> float:
+HEADING_RULES = ("swath", "axis")
+"""How :func:`worst_heading` picks the heading of a cell without steep samples."""
+
+_ACROSS = {1: (2, 6), 2: (0, 4), 3: (0, 2, 4, 6)}
+"""Compass headings (multiples of 45 deg) across each :func:`blocked_axes` code."""
+
+
+def worst_heading(
+    truth, gradient, r: int, c: int, k: int, res: float, limits: dict, axes: int = 0
+) -> float:
     """The heading (rad) of the probe of cell ``(r, c)``; see the module docstring.
 
-    ``gradient`` is ``(gy, gx)``, the ground's slope along y and x at each sample.
+    ``gradient`` is ``(gy, gx)``, the ground's slope along y and x at each sample; ``axes`` the
+    cell's :func:`learch.terrain.truecost.blocked_axes` code (0 with ``--heading swath``).
     """
     rows = slice(r * k, (r + 1) * k)
     cols = slice(c * k, (c + 1) * k)
     steep = truth.sample_slope_deg[rows, cols] > limits["slope_deg"]
     gy, gx = gradient[0][rows, cols], gradient[1][rows, cols]
-    if steep.any() or math.degrees(math.atan(math.hypot(gx.mean(), gy.mean()))) > TILTED_DEG:
+    tilted = math.degrees(math.atan(math.hypot(gx.mean(), gy.mean()))) > TILTED_DEG
+    if steep.any() or (tilted and not axes):
         pick = steep if steep.any() else np.ones_like(steep)
         downhill = math.atan2(-gy[pick].mean(), -gx[pick].mean())
         hardest = min(("climb_deg", "descend_deg", "cross_deg"), key=lambda n: limits[n])
@@ -81,7 +101,7 @@ def worst_heading(truth, gradient, r: int, c: int, k: int, res: float, limits: d
     ys, xs = np.mgrid[0:k, 0:k]
     u, v = (xs + 0.5) * res - k * res / 2, (ys + 0.5) * res - k * res / 2
     best, heading = -1, 0.0
-    for i in range(8):
+    for i in _ACROSS.get(axes, range(8)):
         a = i * math.pi / 4
         across = np.abs(-math.sin(a) * u + math.cos(a) * v)
         hits = int(np.count_nonzero(blocked & (across <= 0.5)))
@@ -118,6 +138,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--cells", type=int, default=600)
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    parser.add_argument(
+        "--heading", choices=HEADING_RULES, default="swath", help="the rule of worst headings"
+    )
     parser.add_argument("--out", type=Path, default=Path("tools/bench/results/probe.json"))
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
@@ -136,7 +159,11 @@ def main(argv: list[str] | None = None) -> int:
     for wi, world in enumerate(worlds):
         truth = calibrated_truth(world, h, model)
         gradient = np.gradient(world.elevation, world.resolution)
-        maps[world.world_id] = (truth, gradient, true_cost(world, h, "handset"))
+        margin = round(model.around_m / world.resolution)
+        axes = blocked_axes(~truth.sample_blocked, round(h / world.resolution), margin)
+        if args.heading == "swath":
+            axes[:] = 0
+        maps[world.world_id] = (truth, gradient, true_cost(world, h, "handset"), axes)
         rows, cols = truth.cost.shape
         inner = np.zeros((rows, cols), dtype=bool)
         inner[1:-1, 1:-1] = True
@@ -155,8 +182,8 @@ def main(argv: list[str] | None = None) -> int:
     probes = []
     for label, wi, r, c in chosen:
         world = worlds[wi]
-        truth, gradient, handset = maps[world.world_id]
-        heading = worst_heading(truth, gradient, r, c, k, world.resolution, limits)
+        truth, gradient, handset, axes = maps[world.world_id]
+        heading = worst_heading(truth, gradient, r, c, k, world.resolution, limits, int(axes[r, c]))
         centre = np.array(world.origin) + (np.array([c, r]) + 0.5) * h
         d = np.array([math.cos(heading), math.sin(heading)])
         ends = _free_ends(truth, world, centre, d, h)
@@ -173,6 +200,7 @@ def main(argv: list[str] | None = None) -> int:
                 "handset": "passable" if np.isfinite(handset[r, c]) else "impassable",
                 "heading_deg": math.degrees(heading) % 360.0,
                 "sides": int(truth.sides[r, c]),
+                "blocked_axes": int(axes[r, c]),
                 "free": float(truth.free[r, c]),
                 "ends_free": on_free,
                 "path": ends,
@@ -215,6 +243,7 @@ def main(argv: list[str] | None = None) -> int:
     result = {
         "benchmark": "probe",
         "seed": args.seed,
+        "heading": args.heading,
         "worlds": [w.world_id for w in worlds],
         "cells": len(probes),
         "free_ends": score("truth", free_ends=True),

@@ -13,6 +13,7 @@ from learch.terrain.truecost import (
     BLOCK_REASONS,
     CalibratedTruth,
     TrueCostConfig,
+    blocked_axes,
     calibrated_truth,
     crossing_sides,
     true_cost,
@@ -200,6 +201,33 @@ def test_crossing_sides_by_hand():
     # cell 0's wall ends at its east side: a window a sample wider goes round it; cell 1's wall
     # runs across the whole map
     assert wider[0, 0] == 15 and wider[0, 1] != 15
+
+
+def test_blocked_axes_by_hand():
+    free = np.ones((4, 12), dtype=bool)
+    free[1, 0:4] = False  # cell 0: a wall from west to east, so no way from south to north
+    free[:, 6] = False  # cell 1: a wall from south to north, so no way from west to east
+    free[2, 8:12] = False  # cell 2: both walls, four corners apart
+    free[:, 10] = False
+    # bit 0: south-north blocked, bit 1: west-east blocked
+    assert blocked_axes(free, 4).tolist() == [[1, 2, 3]]
+    assert blocked_axes(np.ones((4, 4), dtype=bool), 4).tolist() == [[0]]
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.integers(1, 3),
+    st.integers(0, 2),
+    st.floats(0.0, 0.6),
+    st.integers(0, 2**32 - 1),
+)
+def test_both_crossings_open_exactly_where_one_region_touches_every_side(k, margin, p, seed):
+    # A south-north and a west-east 4-connected path must share a sample, so the cell's two
+    # crossings are open exactly where crossing_sides finds one region on all four sides.
+    free = np.random.default_rng(seed).random((3 * k, 4 * k)) >= p
+    axes = blocked_axes(free, k, margin)
+    assert axes.shape == (3, 4) and set(np.unique(axes)) <= {0, 1, 2, 3}
+    np.testing.assert_array_equal(axes == 0, crossing_sides(free, k, margin) == 15)
 
 
 def test_vegetation_the_robot_pushes_through_falls_uphill():
