@@ -125,6 +125,21 @@ def grid_512(iterations: int) -> dict:
     }
 
 
+def _warm_up(drive, world, cell_size: float) -> float:
+    """Pay the one-off costs before anything is timed: the first ``torch.func`` fit of the
+    process and the pool's workers' start (a short drive on each); returns the seconds spent."""
+    from learch.learning.feedback import Stretch
+
+    t0 = time.perf_counter()
+    x = torch.zeros((50, 3), dtype=torch.float64)
+    y = torch.ones(50, dtype=torch.float64)
+    fit_module(MLPRegressor(3, seed=1).net, x, y, y / 50, LMConfig(max_iterations=2))
+    r, c = (n // 2 for n in world.elevation.shape)
+    r, c = int(r * world.resolution // cell_size), int(c * world.resolution // cell_size)
+    drive([Stretch(world.world_id, 0, np.array([[r, c], [r, c + 1]]))] * 2)
+    return time.perf_counter() - t0
+
+
 def physics_feedback() -> dict:
     from learch.experiment import ExperimentConfig
     from learch.experiment.data import make_demos, make_worlds
@@ -136,30 +151,38 @@ def physics_feedback() -> dict:
     worlds = make_worlds(config, "train")
     demos = make_demos(config, "train", worlds)
     out: dict = {"demos": len(demos), "feedback_every": config.feedback_every,
-                 "feedback_drives": config.feedback_drives}  # fmt: skip
+                 "feedback_drives": config.feedback_drives,
+                 "order": "off, on, on, off per feature space, after a warm-up"}  # fmt: skip
     with worker_pool(max_workers=2) as pool:
         drive = physics_drive(worlds, config.cell_size, pool)
+        out["warm_up_seconds"] = _warm_up(drive, worlds[0], config.cell_size)
         for space in config.features:
             maps = feature_maps(config, worlds, space)
-            row = {}
-            for label, fn in (("off", None), ("on", drive)):
+            runs: dict[str, list] = {"off": [], "on": []}
+            # off, on, on, off: a load that drifts during the run weighs on both alike
+            for label in ("off", "on", "on", "off"):
                 t0 = time.perf_counter()
+                fn = drive if label == "on" else None
                 model = train_model(config, space, "exponentiated", maps, demos, drive=fn)
                 hist = model.history
-                row[label] = {
+                runs[label].append({
                     "seconds": time.perf_counter() - t0,
                     "iterations_run": len(hist),
                     "terms": model.n_terms,
                     "drives": sum(h["drives"] for h in hist),
                     "drive_failures": sum(h["drive_failures"] for h in hist),
                     "drive_seconds": sum(h["drive_seconds"] for h in hist),
-                }
+                })  # fmt: skip
+            row = {label: {**r[0], "seconds": float(np.mean([x["seconds"] for x in r])),
+                           "seconds_runs": [x["seconds"] for x in r],
+                           "drive_seconds": float(np.mean([x["drive_seconds"] for x in r]))}
+                   for label, r in runs.items()}  # fmt: skip
             row["ratio"] = row["on"]["seconds"] / row["off"]["seconds"]
             out[space] = row
             print(f"physics feedback, {space}: {row['off']['seconds']:.1f} s without, "
                   f"{row['on']['seconds']:.1f} s with ({row['on']['drives']} drives, "
-                  f"{row['on']['drive_failures']} failed): ratio {row['ratio']:.2f} "
-                  "(target <= 2)")  # fmt: skip
+                  f"{row['on']['drive_failures']} failed; mean of two runs each): ratio "
+                  f"{row['ratio']:.2f} (target <= 2)")  # fmt: skip
     return out
 
 
