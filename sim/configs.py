@@ -135,8 +135,14 @@ class LocalConfig:
     vegetation_scale: float = 100.0
     """Vegetation resistance that adds a cost of 1, newtons."""
     vegetation_limit: float = 700.0
-    """Vegetation resistance from which the robot stalls, costed as an obstacle, newtons (it
-    pushes about 390 N; 600 N of resistance slows it 3.5x, 700 N stops it)."""
+    """Vegetation resistance from which the robot stalls on level ground, costed as an
+    obstacle, newtons (it pushes about 390 N; 600 N of resistance slows it 3.5x, 700 N stops
+    it)."""
+    traction_angle: float | None = math.radians(35.0)
+    """With an angle (rad), the vegetation limit falls with the ground's slope ``σ`` as the
+    wheels' traction left for pushing does, ``sin(traction_angle - σ) / sin(traction_angle)``
+    (:func:`learch.terrain.truecost.vegetation_limit`'s law, read as if every slope were
+    climbed), down to 0 at ``traction_angle``; None keeps the level-ground limit everywhere."""
     deviation_cost: float = 1.0
     """Cost added at the corridor's edge; ``deviation_cost * (d / corridor)^2`` at distance ``d``
     from the global path."""
@@ -164,6 +170,15 @@ class LocalConfig:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise InputError(f"LocalConfig.{name} must be a finite number >= 0, got {value!r}")
+        angle = self.traction_angle
+        if angle is not None and (
+            isinstance(angle, bool)
+            or not (isinstance(angle, int | float) and 0 < angle < math.pi / 2)
+        ):
+            raise InputError(
+                f"LocalConfig.traction_angle must lie in (0, pi/2) rad or be None, "
+                f"got {self.traction_angle!r}"
+            )
         if not self.max_slope < math.pi / 2:
             raise InputError(f"LocalConfig.max_slope must be < pi/2 rad, got {self.max_slope}")
         if not (math.isfinite(self.edge_margin) and self.edge_margin >= 0):

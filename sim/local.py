@@ -101,8 +101,13 @@ def obstacle_cost(world: World, config: LocalConfig | None = None) -> np.ndarray
         ramp = np.clip((reach - clearance) / config.buffer, 0.0, 1.0)
         cost += config.buffer_cost * ramp
     gy, gx = np.gradient(world.elevation, world.resolution)
-    steep = np.hypot(gx, gy) > math.tan(config.max_slope)
-    lethal = steep | (clearance <= config.half_width) | (resistance >= config.vegetation_limit)
+    grade = np.hypot(gx, gy)
+    steep = grade > math.tan(config.max_slope)
+    stall = config.vegetation_limit
+    if config.traction_angle is not None:
+        sigma = np.minimum(np.arctan(grade), config.traction_angle)
+        stall = stall * np.sin(config.traction_angle - sigma) / math.sin(config.traction_angle)
+    lethal = steep | (clearance <= config.half_width) | (resistance >= stall)
     cost[lethal] = np.maximum(cost[lethal], config.obstacle_cost)
     return cost
 

@@ -80,6 +80,30 @@ def test_obstacle_cost_of_slopes_and_vegetation():
     np.testing.assert_allclose(grass, 1.0 + 0.5 * 40.0 / 100.0)  # 20 N of grass at 100 N / unit
 
 
+def test_the_vegetation_limit_falls_with_the_slope_under_a_traction_angle():
+    # 500 N of vegetation everywhere (a dense canopy 0.5 m tall), on level ground and on a
+    # 15 deg ramp. Level: under the 700 N limit either way. On the ramp the wheels have
+    # sin(35 - 15) / sin(35) of their traction left to push with: a limit of 417 N.
+    x = (np.arange(N) + 0.5) * 0.5
+    canopy = {
+        "plant_xy": [[15.0, 15.0]],
+        "plant_radius": [40.0],
+        "plant_height": [0.5],
+        "plant_density": [1.0],
+    }
+    level = FLAT.replace(**canopy)
+    ramp = level.replace(elevation=np.tile(math.tan(math.radians(15.0)) * x, (N, 1)))
+    np.testing.assert_allclose(vegetation_resistance(ramp)[5:-5, 5:-5], 500.0)
+    traction = LocalConfig(traction_angle=math.radians(35.0))
+    flat_limit = LocalConfig(traction_angle=None)
+    inner = (slice(5, -5), slice(5, -5))
+    assert np.all(obstacle_cost(level, traction)[inner] == 1.0 + 500.0 / 100.0)
+    assert np.all(obstacle_cost(ramp, flat_limit)[inner] == 1.0 + 500.0 / 100.0)
+    assert np.all(obstacle_cost(ramp, traction)[inner] == traction.obstacle_cost)
+    limit = 700.0 * math.sin(math.radians(20.0)) / math.sin(math.radians(35.0))
+    assert 416.0 < limit < 418.0
+
+
 def test_a_bush_that_stalls_the_robot_is_dodged():
     # A dense bush 1.2 m tall of radius 1 m: 1200 N at its centre, past the 700 N stall limit.
     bush = FLAT.replace(
@@ -177,6 +201,9 @@ def test_bad_inputs_are_rejected():
         LocalConfig(corridor=0.0)
     with pytest.raises(InputError, match=r"LocalConfig\.max_slope"):
         LocalConfig(max_slope=2.0)
+    for angle in (0.0, -0.1, math.pi / 2, math.nan, "35", True):
+        with pytest.raises(InputError, match=r"LocalConfig\.traction_angle"):
+            LocalConfig(traction_angle=angle)
     with pytest.raises(InputError, match=r"DriveConfig\.local"):
         DriveConfig(local=3.0)
     with pytest.raises(InputError, match="outside"):
