@@ -139,10 +139,11 @@ class LocalConfig:
     obstacle, newtons (it pushes about 390 N; 600 N of resistance slows it 3.5x, 700 N stops
     it)."""
     traction_angle: float | None = math.radians(35.0)
-    """With an angle (rad), the vegetation limit falls with the ground's slope ``σ`` as the
-    wheels' traction left for pushing does, ``sin(traction_angle - σ) / sin(traction_angle)``
+    """Slope at which the wheels' traction is used up, rad; None keeps the vegetation limit of
+    level ground everywhere. The limit falls with the ground's slope ``σ`` as the traction left
+    for pushing does, by ``sin(traction_angle - σ) / sin(traction_angle)``
     (:func:`learch.terrain.truecost.vegetation_limit`'s law, read as if every slope were
-    climbed), down to 0 at ``traction_angle``; None keeps the level-ground limit everywhere."""
+    climbed)."""
     deviation_cost: float = 1.0
     """Cost added at the corridor's edge; ``deviation_cost * (d / corridor)^2`` at distance ``d``
     from the global path."""
@@ -175,9 +176,12 @@ class LocalConfig:
             isinstance(angle, bool)
             or not (isinstance(angle, int | float) and 0 < angle < math.pi / 2)
         ):
+            shown = f"{angle!r}"
+            if isinstance(angle, int | float) and not isinstance(angle, bool):
+                shown = f"{angle:g} rad ({math.degrees(angle):g} degrees)"
             raise InputError(
-                f"LocalConfig.traction_angle must lie in (0, pi/2) rad or be None, "
-                f"got {self.traction_angle!r}"
+                "LocalConfig.traction_angle must be an angle in (0, pi/2) rad (0 to 90 degrees) "
+                f"or None, got {shown}"
             )
         if not self.max_slope < math.pi / 2:
             raise InputError(f"LocalConfig.max_slope must be < pi/2 rad, got {self.max_slope}")

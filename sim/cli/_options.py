@@ -193,7 +193,7 @@ def add_config_options(
         degrees = bool(_RAD.search(doc)) and hint is float
         text = doc.split(". ")[0].rstrip(".")
         if degrees:
-            text = _RAD.sub("degrees", text)
+            text = _RAD.sub(", degrees", text)
         shown = "required" if path in required else f"default: {_shown(default, degrees)}"
         common = {"dest": f"{_DEST}{path}", "help": f"{text} ({shown})".replace("%", "%%")}
         if path not in required:
