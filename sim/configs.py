@@ -142,7 +142,7 @@ class LocalConfig:
     """Slope at which the wheels' traction is used up, rad; None keeps the vegetation limit of
     level ground everywhere. The limit falls with the ground's slope ``σ`` as the traction left
     for pushing does, by ``sin(traction_angle - σ) / sin(traction_angle)``
-    (:func:`learch.terrain.truecost.vegetation_limit`'s law, read as if every slope were
+    (:func:`learch.terrain.vegetation.traction_limit`, read as if every slope were
     climbed)."""
     deviation_cost: float = 1.0
     """Cost added at the corridor's edge; ``deviation_cost * (d / corridor)^2`` at distance ``d``
@@ -172,13 +172,9 @@ class LocalConfig:
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise InputError(f"LocalConfig.{name} must be a finite number >= 0, got {value!r}")
         angle = self.traction_angle
-        if angle is not None and (
-            isinstance(angle, bool)
-            or not (isinstance(angle, int | float) and 0 < angle < math.pi / 2)
-        ):
-            shown = f"{angle!r}"
-            if isinstance(angle, int | float) and not isinstance(angle, bool):
-                shown = f"{angle:g} rad ({math.degrees(angle):g} degrees)"
+        number = isinstance(angle, int | float) and not isinstance(angle, bool)
+        if angle is not None and not (number and 0 < angle < math.pi / 2):
+            shown = f"{angle:g} rad ({math.degrees(angle):g} degrees)" if number else repr(angle)
             raise InputError(
                 "LocalConfig.traction_angle must be an angle in (0, pi/2) rad (0 to 90 degrees) "
                 f"or None, got {shown}"

@@ -43,7 +43,7 @@ from learch.errors import InputError, NoPathError
 from learch.grid import disc_window, xy_to_cells
 from learch.planning.paths import cells_to_polyline, polyline_to_cells
 from learch.planning.planner import plan
-from learch.terrain.vegetation import vegetation_resistance
+from learch.terrain.vegetation import traction_limit, vegetation_resistance
 from learch.world.world import World
 from sim.configs import LocalConfig
 from sim.control import check_path
@@ -106,7 +106,7 @@ def obstacle_cost(world: World, config: LocalConfig | None = None) -> np.ndarray
     stall = config.vegetation_limit
     if config.traction_angle is not None:
         sigma = np.minimum(np.arctan(grade), config.traction_angle)
-        stall = stall * np.sin(config.traction_angle - sigma) / math.sin(config.traction_angle)
+        stall = traction_limit(stall, sigma, config.traction_angle)
     lethal = steep | (clearance <= config.half_width) | (resistance >= stall)
     cost[lethal] = np.maximum(cost[lethal], config.obstacle_cost)
     return cost

@@ -65,7 +65,7 @@ from learch.errors import InputError
 from learch.names import TRUTHS
 from learch.terrain.calibration import DEFAULT_CALIBRATION, RobotCalibration, load_calibration
 from learch.terrain.cells import CellStats, blocks, cell_grid, cell_stats, surface_layers
-from learch.terrain.vegetation import vegetation_resistance
+from learch.terrain.vegetation import traction_limit, vegetation_resistance
 from learch.world.world import World
 
 __all__ = [
@@ -341,7 +341,7 @@ def vegetation_limit(calibration: RobotCalibration, slope_deg: np.ndarray) -> np
     On flat ground it is the calibrated ``vegetation_n``; at the climb limit ``θ_c`` nothing is
     left. In between, the wheels' Coulomb traction on a slope ``σ``, ``m g (μ cos σ - sin σ)``
     with ``μ = tan θ_c`` (the climb limit read as the friction angle), scales it by
-    ``sin(θ_c - σ) / sin θ_c``.
+    ``sin(θ_c - σ) / sin θ_c`` (:func:`learch.terrain.vegetation.traction_limit`).
 
     >>> cal_like = type("C", (), {"limit": lambda self, n: {"climb_deg": 30.0,
     ...                                                      "vegetation_n": 600.0}[n]})()
@@ -350,7 +350,7 @@ def vegetation_limit(calibration: RobotCalibration, slope_deg: np.ndarray) -> np
     """
     climb = math.radians(calibration.limit("climb_deg"))
     sigma = np.radians(np.clip(slope_deg, 0.0, math.degrees(climb)))
-    return calibration.limit("vegetation_n") * np.sin(climb - sigma) / math.sin(climb)
+    return traction_limit(calibration.limit("vegetation_n"), sigma, climb)
 
 
 def calibrated_truth(

@@ -8,6 +8,7 @@ so plants are visual only for contact, and their effect is a resistance field
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +18,7 @@ from learch.errors import InputError
 from learch.grid import disc_window
 from learch.world.world import World
 
-__all__ = ["VegetationDrag", "vegetation_resistance"]
+__all__ = ["VegetationDrag", "traction_limit", "vegetation_resistance"]
 
 
 @dataclass(frozen=True)
@@ -122,3 +123,18 @@ def vegetation_resistance(world: World, drag: VegetationDrag | None = None) -> n
     if size > 1:
         field = ndimage.uniform_filter(field, size=size, mode="nearest")
     return np.minimum(field, drag.max_force)
+
+
+def traction_limit(level: float, sigma: np.ndarray, angle: float) -> np.ndarray:
+    """What the robot pushes through on a slope ``sigma`` (rad, in ``[0, angle]``), given
+    ``level`` on level ground and the slope ``angle`` (rad) at which its wheels' traction is
+    used up: ``level * sin(angle - sigma) / sin(angle)``.
+
+    The wheels' Coulomb traction uphill, ``m g (mu cos sigma - sin sigma)`` with ``mu = tan
+    angle``, is ``m g sin(angle - sigma) / cos(angle)``: it falls in that ratio from level
+    ground. The calibrated truth and the local planner both scale their vegetation limits by it.
+
+    >>> traction_limit(600.0, np.radians([0.0, 15.0, 30.0]), np.radians(30.0)).round(6).tolist()
+    [600.0, 310.582854, 0.0]
+    """
+    return level * np.sin(angle - sigma) / math.sin(angle)

@@ -159,10 +159,11 @@ def main(argv: list[str] | None = None) -> int:
     for wi, world in enumerate(worlds):
         truth = calibrated_truth(world, h, model)
         gradient = np.gradient(world.elevation, world.resolution)
-        margin = round(model.around_m / world.resolution)
-        axes = blocked_axes(~truth.sample_blocked, round(h / world.resolution), margin)
-        if args.heading == "swath":
-            axes[:] = 0
+        if args.heading == "axis":
+            margin = round(model.around_m / world.resolution)
+            axes = blocked_axes(~truth.sample_blocked, round(h / world.resolution), margin)
+        else:
+            axes = np.zeros(truth.cost.shape, dtype=np.int64)
         maps[world.world_id] = (truth, gradient, true_cost(world, h, "handset"), axes)
         rows, cols = truth.cost.shape
         inner = np.zeros((rows, cols), dtype=bool)
