@@ -7,9 +7,10 @@ The model, built through :class:`mujoco.MjSpec`:
   spans ``(W - 1) h`` by ``(H - 1) h`` and is inset by ``h / 2`` from the world's bounds. The data
   are normalised to [0, 1], the elevation range goes in ``size[2]`` and the geom sits at the
   minimum height (otherwise MuJoCo silently misses contacts).
-- **Rubble.** Each rock is the convex hull (trimesh) of random points seeded by its
-  ``rock_seed``, scaled to its radius and height. It stands at its world position with its top
-  ``rock_height`` above the ground and its base sunk to below the lowest ground of its footprint.
+- **Rubble.** Each rock is the convex hull (:func:`convex_hull`, trimesh's mesh) of random
+  points seeded by its ``rock_seed``, scaled to its radius and height. It stands at its world
+  position with its top ``rock_height`` above the ground and its base sunk to below the lowest
+  ground of its footprint.
   A fraction ``loose_rocks`` of them become free bodies of granite density.
 - **Physics settings.** :class:`sim.configs.PhysicsConfig` (default: the reference) sets the
   timestep, the solver's iterations and tolerance, the sensors, and the wheels' contact with
@@ -32,6 +33,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import trimesh
+from scipy.spatial import ConvexHull, QhullError
 
 from learch.errors import InputError
 from learch.fileio import atomic_write, write_text
@@ -51,31 +53,8 @@ FRICTION = (0.8, 0.005, 0.0001)
 _ROCK_POINTS = 24
 
 
-def rock_mesh(radius: float, height: float, seed: int, sink: float = 0.0) -> trimesh.Trimesh:
-    """A convex rock: the hull of seeded random points scaled to ``radius`` and ``height``.
-
-    Parameters
-    ----------
-    radius : float, metres
-        Horizontal half-extent: the farthest vertex lies exactly this far from the z axis.
-    height : float, metres
-        Height of the top above the rock's origin (the ground).
-    seed : int
-        Seed of the points; the same seed gives the same rock.
-    sink : float, metres
-        Depth of the base below the origin, to bury the rock on uneven ground.
-
-    Returns
-    -------
-    trimesh.Trimesh
-        A watertight convex mesh in the rock's frame (z up, origin on the ground).
-
-    Examples
-    --------
-    >>> m = rock_mesh(0.5, 0.4, seed=3, sink=0.1)
-    >>> m.is_convex, m.is_watertight, m.bounds[:, 2].round(6).tolist()
-    (True, True, [-0.1, 0.4])
-    """
+def rock_points(radius: float, height: float, seed: int, sink: float = 0.0) -> np.ndarray:
+    """The seeded random points whose convex hull is a rock (:func:`rock_mesh`), (32, 3) m."""
     for name, value in (("radius", radius), ("height", height)):
         if not (math.isfinite(value) and value > 0):
             raise InputError(f"rock {name} must be a finite number > 0 m, got {value!r}")
@@ -93,7 +72,83 @@ def rock_mesh(radius: float, height: float, seed: int, sink: float = 0.0) -> tri
     ring_az = np.linspace(0.0, 2.0 * math.pi, 8, endpoint=False) + rng.uniform(0, 0.7)
     ring_r = radius * rng.uniform(0.75, 0.95, 8)
     base = np.column_stack([ring_r * np.cos(ring_az), ring_r * np.sin(ring_az), np.full(8, -sink)])
-    return trimesh.convex.convex_hull(np.vstack([top, base]))
+    return np.vstack([top, base])
+
+
+def convex_hull(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The convex hull of ``points`` (n, 3) as the vertices (m, 3) and outward-wound faces
+    (k, 3) that ``trimesh.convex.convex_hull`` gives, about 5x faster.
+
+    The same qhull call and the same steps (hull vertices in input order, each face turned to
+    face away from the area-weighted centroid of the faces), without building a
+    ``trimesh.Trimesh``. Where that leaves a face of no area or a winding that is not closed
+    and consistent, trimesh's own repair decides: its hull is returned.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    try:
+        hull = ConvexHull(points, qhull_options="QbB Pp Qt")
+    except QhullError:
+        hull = None
+    if hull is not None:
+        vid = np.sort(hull.vertices)
+        index = np.zeros(len(points), dtype=np.int64)
+        index[vid] = np.arange(len(vid))
+        faces = index[hull.simplices]
+        vertices = points[vid]
+        tri = vertices[faces]
+        cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        area = 0.5 * np.sqrt((cross * cross).sum(axis=1))
+        centre = tri.mean(axis=1)
+        if area.min() > 1e-12:
+            centroid = (centre * area[:, None]).sum(axis=0) / area.sum()
+            backwards = (cross * (centre - centroid)).sum(axis=1) < 0.0
+            faces[backwards] = faces[backwards, ::-1]
+            if _closed_outward(vertices, faces):
+                return vertices, faces
+    mesh = trimesh.convex.convex_hull(points)
+    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
+
+
+def _closed_outward(vertices: np.ndarray, faces: np.ndarray) -> bool:
+    """Whether every directed edge of ``faces`` occurs once and its reverse once (closed and
+    consistently wound) and the enclosed volume is positive (wound outward)."""
+    n = len(vertices)
+    a, b = faces.ravel(), np.roll(faces, -1, axis=1).ravel()
+    edges = np.sort(a * n + b)
+    if np.any(edges[1:] == edges[:-1]) or not np.array_equal(edges, np.sort(b * n + a)):
+        return False
+    v = vertices[faces]
+    return float(np.einsum("ij,ij->", v[:, 0], np.cross(v[:, 1], v[:, 2]))) > 0.0
+
+
+def rock_mesh(radius: float, height: float, seed: int, sink: float = 0.0) -> trimesh.Trimesh:
+    """A convex rock: the hull of seeded random points scaled to ``radius`` and ``height``.
+
+    Parameters
+    ----------
+    radius : float, metres
+        Horizontal half-extent: the farthest vertex lies exactly this far from the z axis.
+    height : float, metres
+        Height of the top above the rock's origin (the ground).
+    seed : int
+        Seed of the points; the same seed gives the same rock.
+    sink : float, metres
+        Depth of the base below the origin, to bury the rock on uneven ground.
+
+    Returns
+    -------
+    trimesh.Trimesh
+        A watertight convex mesh in the rock's frame (z up, origin on the ground): the hull of
+        :func:`rock_points` (:func:`convex_hull`, the same mesh as trimesh's own hull).
+
+    Examples
+    --------
+    >>> m = rock_mesh(0.5, 0.4, seed=3, sink=0.1)
+    >>> m.is_convex, m.is_watertight, m.bounds[:, 2].round(6).tolist()
+    (True, True, [-0.1, 0.4])
+    """
+    vertices, faces = convex_hull(rock_points(radius, height, seed, sink))
+    return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
 
 
 def scene_spec(
@@ -249,21 +304,24 @@ def _add_terrain(spec: mujoco.MjSpec, world: World) -> None:
 def _rock_arrays(radius: float, height: float, seed: int, sink: float):
     """:func:`rock_mesh`'s vertices (float32) and faces (int32), read-only and kept per process:
     a navigation builds the same world's scene twice (its LiDAR's and its drive's)."""
-    mesh = rock_mesh(radius, height, seed, sink=sink)
-    vertices = mesh.vertices.astype(np.float32).ravel()
-    faces = mesh.faces.astype(np.int32).ravel()
+    vertices, faces = convex_hull(rock_points(radius, height, seed, sink))
+    vertices = vertices.astype(np.float32).ravel()
+    faces = faces.astype(np.int32).ravel()
     vertices.flags.writeable = faces.flags.writeable = False
     return vertices, faces
 
 
 def _add_rocks(spec: mujoco.MjSpec, world: World, loose: np.ndarray) -> None:
     ring = np.linspace(0.0, 2.0 * math.pi, 8, endpoint=False)
+    unit = np.column_stack([np.cos(ring), np.sin(ring)])
+    # The ground under each rock and around its footprint, for all rocks in one call each.
+    grounds = world.height_at(world.rock_xy)
+    rims = world.height_at(world.rock_xy[:, None, :] + world.rock_radius[:, None, None] * unit)
     for i, (xy, radius, height, seed) in enumerate(
         zip(world.rock_xy, world.rock_radius, world.rock_height, world.rock_seed, strict=True)
     ):
-        around = xy + radius * np.column_stack([np.cos(ring), np.sin(ring)])
-        ground = float(world.height_at(xy))
-        low, high = world.height_at(around).min(), world.height_at(around).max()
+        ground = float(grounds[i])
+        low, high = rims[i].min(), rims[i].max()
         name = C.rock_name(i)
         sink = 0.0 if loose[i] else ground - low + 0.03
         vertices, faces = _rock_arrays(float(radius), float(height), int(seed), float(sink))

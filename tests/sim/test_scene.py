@@ -3,6 +3,9 @@ import math
 import mujoco
 import numpy as np
 import pytest
+import trimesh
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from learch.errors import InputError
 from learch.terrain.vegetation import VegetationDrag, vegetation_resistance
@@ -10,7 +13,7 @@ from learch.world.generate import generate_world
 from learch.world.world import World
 from sim import constants as C
 from sim.robot import RobotIds, pose_on_ground
-from sim.scene import build_scene, export_scene, rock_mesh, terrain_extent
+from sim.scene import build_scene, convex_hull, export_scene, rock_mesh, rock_points, terrain_extent
 
 N = 60  # 30 m at 0.5 m
 
@@ -170,6 +173,44 @@ def test_rock_mesh_is_convex_seeded_and_scaled():
         assert np.hypot(m.vertices[:, 0], m.vertices[:, 1]).max() == pytest.approx(0.5)
         assert m.vertices[:, 2].max() == pytest.approx(0.3)
         assert m.vertices[:, 2].min() == pytest.approx(0.0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    radius=st.floats(0.05, 1.5),
+    height=st.floats(0.05, 1.5),
+    seed=st.integers(0, 2**32 - 1),
+    sink=st.one_of(st.just(0.0), st.floats(0.0, 1.0)),
+)
+def test_rock_hull_is_trimeshs_hull(radius, height, seed, sink):
+    # The peer: trimesh's own convex hull of the same points, vertex for vertex, face for face.
+    points = rock_points(radius, height, seed, sink)
+    vertices, faces = convex_hull(points)
+    peer = trimesh.convex.convex_hull(points)
+    np.testing.assert_array_equal(vertices, peer.vertices)
+    np.testing.assert_array_equal(faces, peer.faces)
+
+
+@settings(max_examples=100, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(4, 40))
+def test_convex_hull_of_any_cloud_is_trimeshs_hull(seed, n):
+    rng = np.random.default_rng(seed)
+    points = rng.normal(size=(n, 3)) * rng.uniform(0.01, 10.0, 3)
+    vertices, faces = convex_hull(points)
+    peer = trimesh.convex.convex_hull(points)
+    np.testing.assert_array_equal(vertices, peer.vertices)
+    np.testing.assert_array_equal(faces, peer.faces)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # trimesh: a flat hull has no volume
+def test_a_flat_cloud_gets_trimeshs_repaired_hull():
+    # qhull refuses coplanar points; trimesh then joggles them, and so does convex_hull.
+    xy = np.random.default_rng(0).uniform(size=(12, 2))
+    points = np.column_stack([xy, np.zeros(12)])
+    vertices, faces = convex_hull(points)
+    peer = trimesh.convex.convex_hull(points)
+    np.testing.assert_array_equal(vertices, peer.vertices)
+    np.testing.assert_array_equal(faces, peer.faces)
 
 
 def test_rocks_stand_on_the_ground_at_their_height():
