@@ -64,6 +64,17 @@ def test_the_realize_benchmark_checks_its_round_trip_and_writes_the_ratio(tmp_pa
     assert "x the vectorised realize" in done.stdout
 
 
+def test_the_scene_benchmark_builds_the_same_model_with_either_hull(tmp_path):
+    out = tmp_path / "scene.json"
+    args = ["--seeds", "1", "--size-m", "48", "--rounds", "1", "--out", str(out)]
+    done = _tool(str(ROOT / "tools/bench/scene.py"), *args, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    (row,) = json.loads(out.read_text())["worlds"]
+    assert row["rocks"] > 0 and row["models_equal"] is True
+    assert row["hull_speedup"] > 0 and row["build_speedup"] > 0
+    assert "the same compiled model" in done.stdout
+
+
 def test_the_geotiff_import_benchmark_times_the_import_beside_its_peer(tmp_path):
     out = tmp_path / "geotiff.json"
     done = _tool(
