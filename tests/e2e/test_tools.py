@@ -23,13 +23,22 @@ def _tool(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 def test_the_probe_benchmark_scores_both_truths_on_the_same_drives(tmp_path):
     out = tmp_path / "probe.json"
     done = _tool(
-        str(ROOT / "tools/bench/probe.py"), "--cells", "4", "--out", str(out), cwd=tmp_path
+        str(ROOT / "tools/bench/probe.py"),
+        *("--cells", "4", "--offsets", "0", "0.1", "--out", str(out)),
+        cwd=tmp_path,
     )
     assert done.returncode == 0, done.stderr[-2000:]
     result = json.loads(out.read_text())
     assert result["cells"] == len(result["probes"]) == 4
     assert {p["truth"] for p in result["probes"]} == {"passable", "impassable"}
     assert all(p["verdict"] in VERDICTS for p in result["probes"])
+    # every cell driven at each offset, the first offset's verdict scored
+    assert all(
+        len(p["verdicts"]) == 2 and p["verdicts"][0] == p["verdict"] for p in result["probes"]
+    )
+    repeat = result["repeatability"]
+    assert sum(r["cells"] for r in repeat.values()) == 4
+    assert all(0.5 <= r["label_ceiling"] <= 1.0 for r in repeat.values())
     for truth in ("calibrated", "handset"):
         scored = result[truth]
         assert sum(s["cells"] for s in scored.values()) == 4

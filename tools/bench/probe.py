@@ -4,7 +4,7 @@ others?
 Usage::
 
     python tools/bench/probe.py [--seed 0] [--cells 600] [--workers 2] [--heading axis|swath]
-                                [--out tools/bench/results/probe.json]
+                                [--offsets 0 0.1 -0.1] [--out tools/bench/results/probe.json]
 
 The held-out worlds of the full demo's configuration (``ExperimentConfig(seed=--seed)``, its
 ``test`` split) are costed by the calibrated truth. ``--cells`` cells are drawn from them, half
@@ -31,6 +31,13 @@ The drive is the demo's own (:func:`sim.batch.drive_batch`, the local planner on
 the robot can get round inside its corridor counts as crossed. A probe succeeds when the
 verdict is ``reached``. The peer, side by side on the same cells and drives, is the hand-set
 truth (``handset``): each truth's labels are scored against the same verdicts.
+
+``--offsets`` (metres, default ``0``) drives every probe again with its line moved sideways by
+each offset, the heading and the ends' rule unchanged. The scores are those of the first offset;
+beside them the benchmark reports how often the verdicts of one cell agree across the offsets
+(*repeatability*): a cell whose verdict changes when the line moves 10 cm is one whose outcome
+no label of the cell can predict, so the share of such cells bounds how well *any* cell-level
+truth can agree with the probe.
 
 Targets (issue: physics-grounded truth): a cell called passable is crossed >= 98 % of the time,
 one called impassable fails >= 95 % of the time, on >= 500 cells.
@@ -133,6 +140,30 @@ def _free_ends(truth, world, centre, d, h) -> np.ndarray | None:
     return np.array(ends)
 
 
+def repeatability(probes: list[dict], offsets: list[float]) -> dict:
+    """Per truth label: cells whose verdicts agree at every offset, and the best share of
+    verdicts (over all cells and offsets) that one label per cell could agree with.
+
+    >>> ps = [{"truth": "passable", "verdicts": ["reached", "reached"]},
+    ...       {"truth": "passable", "verdicts": ["reached", "stuck"]}]
+    >>> r = repeatability(ps, [0.0, 0.1])["passable"]
+    >>> r["same_at_every_offset"], r["label_ceiling"]
+    (1, 0.75)
+    """
+    out = {}
+    for label in ("passable", "impassable"):
+        group = [p for p in probes if p["truth"] == label]
+        reached = [sum(v == "reached" for v in p["verdicts"]) / len(offsets) for p in group]
+        out[label] = {
+            "cells": len(group),
+            "same_at_every_offset": sum(f in (0.0, 1.0) for f in reached),
+            "label_ceiling": float(np.mean([max(f, 1.0 - f) for f in reached]))
+            if group
+            else math.nan,
+        }
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seed", type=int, default=0)
@@ -141,8 +172,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--heading", choices=HEADING_RULES, default="swath", help="the rule of worst headings"
     )
+    parser.add_argument(
+        "--offsets",
+        type=float,
+        nargs="+",
+        default=[0.0],
+        help="sideways shifts of every probe's line, metres (the first is scored; 0)",
+    )
     parser.add_argument("--out", type=Path, default=Path("tools/bench/results/probe.json"))
     args = parser.parse_args(argv)
+    if not all(math.isfinite(o) and abs(o) <= LEAD_M for o in args.offsets):
+        parser.error(f"--offsets must be finite shifts of at most {LEAD_M} m")
     logging.basicConfig(level=logging.WARNING)
 
     config = ExperimentConfig(seed=args.seed)
@@ -185,13 +225,18 @@ def main(argv: list[str] | None = None) -> int:
         world = worlds[wi]
         truth, gradient, handset, axes = maps[world.world_id]
         heading = worst_heading(truth, gradient, r, c, k, world.resolution, limits, int(axes[r, c]))
-        centre = np.array(world.origin) + (np.array([c, r]) + 0.5) * h
+        middle = np.array(world.origin) + (np.array([c, r]) + 0.5) * h
         d = np.array([math.cos(heading), math.sin(heading)])
-        ends = _free_ends(truth, world, centre, d, h)
-        on_free = ends is not None
-        if not on_free:
-            reach = h / 2 + LEAD_M
-            ends = np.array([centre - reach * d, centre + reach * d])
+        lines, free_ends = [], []
+        for offset in args.offsets:
+            centre = middle + offset * np.array([-d[1], d[0]])
+            ends = _free_ends(truth, world, centre, d, h)
+            free_ends.append(ends is not None)
+            if ends is None:
+                reach = h / 2 + LEAD_M
+                ends = np.array([centre - reach * d, centre + reach * d])
+            lines.append(ends)
+        on_free, ends = free_ends[0], lines[0]
         probes.append(
             {
                 "world": world.world_id,
@@ -205,14 +250,17 @@ def main(argv: list[str] | None = None) -> int:
                 "free": float(truth.free[r, c]),
                 "ends_free": on_free,
                 "path": ends,
+                "lines": lines,
             }
         )
     with worker_pool(max_workers=args.workers) as pool:
         for world in worlds:
             mine = [p for p in probes if p["world"] == world.world_id]
-            rollouts = drive_batch(world, [p["path"] for p in mine], executor=pool)
-            for p, rollout in zip(mine, rollouts, strict=True):
-                p["verdict"] = rollout.verdict
+            paths = [line for p in mine for line in p.pop("lines")]
+            rollouts = iter(drive_batch(world, paths, executor=pool))
+            for p in mine:
+                p["verdicts"] = [next(rollouts).verdict for _ in args.offsets]
+                p["verdict"] = p["verdicts"][0]
                 p["path"] = p["path"].tolist()
     wall = time.perf_counter() - started
 
@@ -237,6 +285,7 @@ def main(argv: list[str] | None = None) -> int:
                 "cells": len(group),
                 "failed": sum(p["verdict"] != "reached" for p in group),
             }
+    repeat = repeatability(probes, args.offsets)
     verdicts = {}
     for p in probes:
         verdicts.setdefault(p["truth"], {}).setdefault(p["verdict"], 0)
@@ -252,6 +301,8 @@ def main(argv: list[str] | None = None) -> int:
         "handset": score("handset"),
         "impassable_by_reason": by_reason,
         "verdicts": verdicts,
+        "offsets_m": list(args.offsets),
+        "repeatability": repeat,
         "wall_s": wall,
         "workers": args.workers,
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
@@ -268,6 +319,13 @@ def main(argv: list[str] | None = None) -> int:
             f"({s['impassable']['rate']:.1%})"
         )
     print(f"by reason: {by_reason}")
+    if len(args.offsets) > 1:
+        for label, r in repeat.items():
+            print(
+                f"repeatability, {label}: the same verdict at every offset on "
+                f"{r['same_at_every_offset']}/{r['cells']} cells; best agreement any label of "
+                f"these cells could reach {r['label_ceiling']:.1%}"
+            )
     print(f"verdicts: {verdicts}")
     print(f"{len(probes)} probes in {wall:.0f} s on {args.workers} workers; wrote {args.out}")
     return 0
