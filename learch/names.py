@@ -45,9 +45,11 @@ WORLD_KINDS = ("flat", "slopes", "rubble", "vegetation", "mixed")
 ACTIVATIONS = ("tanh", "logistic")
 """Hidden-unit nonlinearities of :class:`learch.learning.regressors.MLPRegressor`."""
 
-TRUTHS = ("calibrated", "handset")
-"""The hidden true costs of :mod:`learch.terrain.truecost`: measured in physics (the default), or
-the hand-set formula that earlier results were made with."""
+TRUTHS = ("calibrated", "calibrated-footprint", "handset")
+"""The hidden true costs of :mod:`learch.terrain.truecost`: measured in physics (the default);
+the same with hazards grown by the robot's footprint instead of a whole block of samples
+(``CalibratedTruth(inflation="footprint")``); or the hand-set formula that earlier results were
+made with."""
 
 FEEDBACK = ("off", "on")
 """Physics feedback in training (docs/formulation.md §6): without it, LEARCH learns from the

@@ -86,8 +86,9 @@ class ExperimentConfig:
     """Held-out demonstrations, shared evenly over the held-out worlds."""
     truth: str = "calibrated"
     """The hidden true cost the expert plans on and paths are scored against (see
-    :data:`learch.names.TRUTHS`): ``calibrated`` from the robot's calibration, or ``handset``, the
-    formula of earlier results."""
+    :data:`learch.names.TRUTHS`): ``calibrated`` from the robot's calibration,
+    ``calibrated-footprint`` the same with hazards grown by the robot's footprint, or
+    ``handset``, the formula of earlier results."""
     calibration: str | None = None
     """The robot's calibration file (JSON) behind the calibrated truth; None for the bundled
     ``assets/husky_calibration.json``."""

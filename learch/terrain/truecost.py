@@ -2,7 +2,7 @@
 
 The expert of :mod:`learch.demonstrations.expert` plans on a true cost; no feature space reads it
 (features come from :mod:`learch.terrain.annotate`, the true cost straight from the physical
-world). Two truths are available by name (:data:`learch.names.TRUTHS`).
+world). Three truths are available by name (:data:`learch.names.TRUTHS`).
 
 **calibrated** (the default) is the robot's expected time to cross a metre of the cell, relative
 to flat open ground, from what :mod:`learch.terrain.calibration` measured in physics. It is
@@ -16,6 +16,9 @@ decided at the scale of the robot, the world's 0.5 m samples, not only the 4 m p
    that ground (:func:`vegetation_limit`: the calibrated limit on flat ground, shrinking uphill
    with the wheels' traction).
 2. Hazards are inflated by half the robot's width: the rest is where its centre can stand.
+   ``calibrated`` grows each hazard sample to its whole 3 x 3 block of samples (at 0.5 m);
+   ``calibrated-footprint`` only to the samples whose centre lies within half the robot's width
+   of the hazard sample's square (:func:`inflation_element`), everything else the same.
 3. A cell is **impassable** unless, in its *window* (the cell and ``around_m`` = 1 m beyond each
    side: the local planner's 3 m corridor about a path through the cell's centre reaches that
    far past a 4 m cell), one 4-connected region of free samples touches all four sides of the
@@ -71,6 +74,7 @@ from learch.world.world import World
 __all__ = [
     "AXES",
     "BLOCK_REASONS",
+    "INFLATIONS",
     "SIDES",
     "CalibratedTruth",
     "TrueCostConfig",
@@ -80,6 +84,7 @@ __all__ = [
     "cost_from_stats",
     "crossing_sides",
     "default_calibration",
+    "inflation_element",
     "true_cost",
     "truth_named",
     "vegetation_limit",
@@ -200,6 +205,12 @@ class CalibratedTruth:
     around_m: float = 1.0
     """How far beyond a cell the robot may go round what blocks it, m: the window whose
     crossing decides the cell reaches this far (the local planner's corridor reaches 3 m)."""
+    inflation: str = "square"
+    """How hazards grow by ``half_width`` (:data:`INFLATIONS`): ``square``, every sample up
+    to ``ceil(half_width / resolution)`` samples away along both axes (at 0.5 m, the 3 x 3
+    block: 0.5 m along the axes, 0.71 m diagonally); ``footprint``, the samples whose centre
+    lies within ``half_width`` of a hazard sample's square (at 0.5 m, the four axis
+    neighbours: a diagonal neighbour's centre is 0.354 m from the square's corner)."""
 
     def __post_init__(self) -> None:
         if self.calibration is not None and not isinstance(self.calibration, RobotCalibration):
@@ -212,6 +223,10 @@ class CalibratedTruth:
             raise InputError(f"around_m must be a length in [0, 10] m, got {self.around_m!r}")
         if not 0.0 < self.limit_margin <= 1.0:
             raise InputError(f"limit_margin must lie in (0, 1], got {self.limit_margin!r}")
+        if self.inflation not in INFLATIONS:
+            raise InputError(
+                f"inflation must be one of {', '.join(INFLATIONS)}, got {self.inflation!r}"
+            )
 
     @property
     def robot(self) -> RobotCalibration:
@@ -353,6 +368,31 @@ def vegetation_limit(calibration: RobotCalibration, slope_deg: np.ndarray) -> np
     return traction_limit(calibration.limit("vegetation_n"), sigma, climb)
 
 
+INFLATIONS = ("square", "footprint")
+"""How :class:`CalibratedTruth` grows hazards by half the robot's width."""
+
+
+def inflation_element(half_width: float, resolution: float, rule: str) -> np.ndarray | None:
+    """The structuring element that grows a hazard mask by ``half_width`` (m) on samples of
+    ``resolution`` (m) by ``rule`` (:data:`INFLATIONS`); None where nothing grows.
+
+    >>> inflation_element(0.335, 0.5, "square").astype(int).tolist()
+    [[1, 1, 1], [1, 1, 1], [1, 1, 1]]
+    >>> inflation_element(0.335, 0.5, "footprint").astype(int).tolist()
+    [[0, 1, 0], [1, 1, 1], [0, 1, 0]]
+    """
+    if rule not in INFLATIONS:
+        raise InputError(f"inflation must be one of {', '.join(INFLATIONS)}, got {rule!r}")
+    reach = math.ceil(half_width / resolution - 1e-9)
+    if reach <= 0:
+        return None
+    if rule == "square":
+        return np.ones((2 * reach + 1,) * 2, dtype=bool)
+    # distance from a sample's centre to the square of the hazard sample at the origin
+    gap = np.maximum(np.abs(np.arange(-reach, reach + 1)) * resolution - resolution / 2, 0.0)
+    return np.hypot(gap[:, None], gap[None, :]) < half_width
+
+
 def calibrated_truth(
     world: World, cell_size: float = 4.0, truth: CalibratedTruth | None = None
 ) -> TruthMap:
@@ -375,11 +415,10 @@ def calibrated_truth(
         "vegetation": resistance > truth.limit_margin * vegetation_limit(cal, slope_deg),
     }
     margin = round(truth.around_m / res)
-    reach = math.ceil(truth.half_width / res - 1e-9)
-    grow = np.ones((2 * reach + 1,) * 2, dtype=bool) if reach else None
+    grow = inflation_element(truth.half_width, res, truth.inflation)
 
     def inflate(mask: np.ndarray) -> np.ndarray:
-        return ndimage.binary_dilation(mask, structure=grow) if reach else mask
+        return ndimage.binary_dilation(mask, structure=grow) if grow is not None else mask
 
     blocked = inflate(hazards["slope"] | hazards["rock"] | hazards["vegetation"])
     free = ~blocked
@@ -439,10 +478,11 @@ def truth_named(truth: str | Truth | None, calibration: str | None = None) -> Tr
         if calibration is not None:
             raise InputError("a calibration file applies to the calibrated truth, not to handset")
         return TrueCostConfig()
+    inflation = "footprint" if truth == "calibrated-footprint" else "square"
     if calibration is None:
         default_calibration()  # a missing or stale bundled file fails here, not mid-run
-        return CalibratedTruth()
-    return CalibratedTruth(calibration=load_calibration(calibration))
+        return CalibratedTruth(inflation=inflation)
+    return CalibratedTruth(calibration=load_calibration(calibration), inflation=inflation)
 
 
 def true_cost(world: World, cell_size: float = 4.0, truth: str | Truth | None = None) -> np.ndarray:
@@ -453,9 +493,9 @@ def true_cost(world: World, cell_size: float = 4.0, truth: str | Truth | None = 
     world : World
     cell_size : float
         Cell edge, metres; a whole multiple of the world resolution that divides the map.
-    truth : {"calibrated", "handset"}, TrueCostConfig or CalibratedTruth, optional
-        Which truth: the calibrated one (None, the default) or the hand-set formula, by name or
-        with its settings.
+    truth : str (:data:`learch.names.TRUTHS`), TrueCostConfig or CalibratedTruth, optional
+        Which truth: the calibrated one (None, the default), the calibrated one with hazards
+        grown by the robot's footprint, or the hand-set formula, by name or with its settings.
 
     Returns
     -------

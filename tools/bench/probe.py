@@ -4,13 +4,15 @@ others?
 Usage::
 
     python tools/bench/probe.py [--seed 0] [--cells 600] [--workers 2] [--heading axis|swath]
-                                [--offsets 0 0.1 -0.1] [--out tools/bench/results/probe.json]
+                                [--offsets 0 0.1 -0.1] [--truth calibrated]
+                                [--out tools/bench/results/probe.json]
 
 The held-out worlds of the full demo's configuration (``ExperimentConfig(seed=--seed)``, its
-``test`` split) are costed by the calibrated truth. ``--cells`` cells are drawn from them, half
-among those it calls passable and half among those it calls impassable (seeded, away from the
-map's edge). Each cell is probed by a short straight drive across it, through its centre, from
-1 m before it to 1 m beyond it, at its *worst heading*:
+``test`` split) are costed by the calibrated truth (``--truth``: ``calibrated``, the default, or
+``calibrated-footprint``; its scores are reported under ``calibrated``). ``--cells`` cells are
+drawn from them, half among those it calls passable and half among those it calls impassable
+(seeded, away from the map's edge). Each cell is probed by a short straight drive across it,
+through its centre, from 1 m before it to 1 m beyond it, at its *worst heading*:
 
 - where the cell holds samples too steep to drive, along the fall line of that ground, uphill
   or downhill or across, whichever the calibration's limits make hardest (the least limit);
@@ -68,6 +70,7 @@ from learch.evaluation.metrics import wilson_interval
 from learch.experiment.config import ExperimentConfig
 from learch.experiment.data import make_worlds
 from learch.fileio import write_json
+from learch.names import TRUTHS
 from learch.terrain.truecost import BLOCK_REASONS, blocked_axes, calibrated_truth, true_cost
 from sim.batch import drive_batch
 from sim.workers import worker_pool
@@ -173,6 +176,12 @@ def main(argv: list[str] | None = None) -> int:
         "--heading", choices=HEADING_RULES, default="swath", help="the rule of worst headings"
     )
     parser.add_argument(
+        "--truth",
+        choices=[t for t in TRUTHS if t != "handset"],
+        default="calibrated",
+        help="the calibrated truth to score (calibrated)",
+    )
+    parser.add_argument(
         "--offsets",
         type=float,
         nargs="+",
@@ -185,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--offsets must be finite shifts of at most {LEAD_M} m")
     logging.basicConfig(level=logging.WARNING)
 
-    config = ExperimentConfig(seed=args.seed)
+    config = ExperimentConfig(seed=args.seed, truth=args.truth)
     h = config.cell_size
     worlds = make_worlds(config, "test")
     model = config.truth_model()
@@ -294,6 +303,7 @@ def main(argv: list[str] | None = None) -> int:
         "benchmark": "probe",
         "seed": args.seed,
         "heading": args.heading,
+        "truth": args.truth,
         "worlds": [w.world_id for w in worlds],
         "cells": len(probes),
         "free_ends": score("truth", free_ends=True),

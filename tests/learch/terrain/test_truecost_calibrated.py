@@ -16,6 +16,7 @@ from learch.terrain.truecost import (
     blocked_axes,
     calibrated_truth,
     crossing_sides,
+    inflation_element,
     true_cost,
     truth_named,
     vegetation_limit,
@@ -181,6 +182,36 @@ def test_truths_by_name_and_their_refusals(tmp_path):
         truth_named("calibrated", str(tmp_path / "missing.json"))
     with pytest.raises(InputError, match="limit_margin"):
         CalibratedTruth(limit_margin=0.0)
+    assert truth_named("calibrated").inflation == "square"
+    assert truth_named("calibrated-footprint").inflation == "footprint"
+    with pytest.raises(InputError, match="inflation must be one of"):
+        CalibratedTruth(inflation="disc")
+
+
+def test_the_footprint_blocks_less_than_the_block_and_nothing_the_block_leaves_free():
+    world = _rocks([[2.0, 2.0], [5.3, 5.8]])
+    block = calibrated_truth(world, CELL, _truth())
+    foot = calibrated_truth(world, CELL, CalibratedTruth(_calibration(), inflation="footprint"))
+    assert np.all(foot.sample_blocked <= block.sample_blocked)
+    assert foot.sample_blocked.sum() < block.sample_blocked.sum()
+
+
+@settings(max_examples=40, deadline=None)
+@given(half_width=st.floats(0.05, 1.2), resolution=st.sampled_from([0.25, 0.5, 1.0]))
+def test_footprint_inflation_reaches_the_samples_within_half_width_of_a_hazard_square(
+    half_width, resolution
+):
+    grow = inflation_element(half_width, resolution, "footprint")
+    n = grow.shape[0] // 2
+    # oracle: the distance to the hazard sample's square, by brute force over its points
+    side = np.linspace(-resolution / 2, resolution / 2, 201)
+    sx, sy = np.meshgrid(side, side)
+    for i in range(-n, n + 1):
+        for j in range(-n, n + 1):
+            nearest = np.hypot(sx - i * resolution, sy - j * resolution).min()
+            if abs(nearest - half_width) > resolution / 100:
+                assert grow[i + n, j + n] == (nearest < half_width), (i, j, nearest)
+    assert not grow[0].any() or n == 0 or grow[0, n]  # the element's edge: axis neighbours first
 
 
 def test_the_bundled_calibration_gives_flat_ground_one():
