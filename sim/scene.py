@@ -317,13 +317,13 @@ def _add_rocks(spec: mujoco.MjSpec, world: World, loose: np.ndarray) -> None:
     # The ground under each rock and around its footprint, for all rocks in one call each.
     grounds = world.height_at(world.rock_xy)
     rims = world.height_at(world.rock_xy[:, None, :] + world.rock_radius[:, None, None] * unit)
+    lows, highs = rims.min(axis=1), rims.max(axis=1)
     for i, (xy, radius, height, seed) in enumerate(
         zip(world.rock_xy, world.rock_radius, world.rock_height, world.rock_seed, strict=True)
     ):
         ground = float(grounds[i])
-        low, high = rims[i].min(), rims[i].max()
         name = C.rock_name(i)
-        sink = 0.0 if loose[i] else ground - low + 0.03
+        sink = 0.0 if loose[i] else ground - lows[i] + 0.03
         vertices, faces = _rock_arrays(float(radius), float(height), int(seed), float(sink))
         spec.add_mesh(name=name, uservert=vertices, userface=faces)
         geom = dict(
@@ -334,7 +334,7 @@ def _add_rocks(spec: mujoco.MjSpec, world: World, loose: np.ndarray) -> None:
             rgba=[0.5, 0.5, 0.52, 1],
         )
         if loose[i]:
-            body = spec.worldbody.add_body(name=name, pos=[*xy, max(ground, high) + 0.02])
+            body = spec.worldbody.add_body(name=name, pos=[*xy, max(ground, highs[i]) + 0.02])
             body.add_freejoint()
             body.add_geom(
                 **geom,

@@ -223,10 +223,7 @@ class CalibratedTruth:
             raise InputError(f"around_m must be a length in [0, 10] m, got {self.around_m!r}")
         if not 0.0 < self.limit_margin <= 1.0:
             raise InputError(f"limit_margin must lie in (0, 1], got {self.limit_margin!r}")
-        if self.inflation not in INFLATIONS:
-            raise InputError(
-                f"inflation must be one of {', '.join(INFLATIONS)}, got {self.inflation!r}"
-            )
+        _check_inflation(self.inflation)
 
     @property
     def robot(self) -> RobotCalibration:
@@ -372,6 +369,11 @@ INFLATIONS = ("square", "footprint")
 """How :class:`CalibratedTruth` grows hazards by half the robot's width."""
 
 
+def _check_inflation(rule: str) -> None:
+    if rule not in INFLATIONS:
+        raise InputError(f"inflation must be one of {', '.join(INFLATIONS)}, got {rule!r}")
+
+
 def inflation_element(half_width: float, resolution: float, rule: str) -> np.ndarray | None:
     """The structuring element that grows a hazard mask by ``half_width`` (m) on samples of
     ``resolution`` (m) by ``rule`` (:data:`INFLATIONS`); None where nothing grows.
@@ -381,8 +383,7 @@ def inflation_element(half_width: float, resolution: float, rule: str) -> np.nda
     >>> inflation_element(0.335, 0.5, "footprint").astype(int).tolist()
     [[0, 1, 0], [1, 1, 1], [0, 1, 0]]
     """
-    if rule not in INFLATIONS:
-        raise InputError(f"inflation must be one of {', '.join(INFLATIONS)}, got {rule!r}")
+    _check_inflation(rule)
     reach = math.ceil(half_width / resolution - 1e-9)
     if reach <= 0:
         return None

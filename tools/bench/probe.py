@@ -236,16 +236,17 @@ def main(argv: list[str] | None = None) -> int:
         heading = worst_heading(truth, gradient, r, c, k, world.resolution, limits, int(axes[r, c]))
         middle = np.array(world.origin) + (np.array([c, r]) + 0.5) * h
         d = np.array([math.cos(heading), math.sin(heading)])
-        lines, free_ends = [], []
+        lines = []
         for offset in args.offsets:
             centre = middle + offset * np.array([-d[1], d[0]])
             ends = _free_ends(truth, world, centre, d, h)
-            free_ends.append(ends is not None)
+            if not lines:
+                on_free = ends is not None  # of the scored (first) line
             if ends is None:
                 reach = h / 2 + LEAD_M
                 ends = np.array([centre - reach * d, centre + reach * d])
             lines.append(ends)
-        on_free, ends = free_ends[0], lines[0]
+        ends = lines[0]
         probes.append(
             {
                 "world": world.world_id,
