@@ -45,11 +45,12 @@ WORLD_KINDS = ("flat", "slopes", "rubble", "vegetation", "mixed")
 ACTIVATIONS = ("tanh", "logistic")
 """Hidden-unit nonlinearities of :class:`learch.learning.regressors.MLPRegressor`."""
 
-TRUTHS = ("calibrated", "calibrated-footprint", "handset")
+TRUTHS = ("calibrated", "calibrated-footprint", "calibrated-fine", "handset")
 """The hidden true costs of :mod:`learch.terrain.truecost`: measured in physics (the default);
 the same with hazards grown by the robot's footprint instead of a whole block of samples
-(``CalibratedTruth(inflation="footprint")``); or the hand-set formula that earlier results were
-made with."""
+(``CalibratedTruth(inflation="footprint")``); the same with rocks read from the solids the robot
+drives against and vegetation by how far the robot crawls (``CalibratedTruth(rocks="mesh",
+vegetation="crawl")``); or the hand-set formula that earlier results were made with."""
 
 FEEDBACK = ("off", "on")
 """Physics feedback in training (docs/formulation.md §6): without it, LEARCH learns from the

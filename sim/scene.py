@@ -26,7 +26,6 @@ The model, built through :class:`mujoco.MjSpec`:
 from __future__ import annotations
 
 import functools
-import math
 import struct
 from pathlib import Path
 
@@ -37,6 +36,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from learch.errors import InputError
 from learch.fileio import atomic_write, write_text
+from learch.world.rocks import BASE_CLEARANCE, QHULL_OPTIONS, rock_placement, rock_points
 from learch.world.world import World
 from sim import constants as C
 from sim.configs import PhysicsConfig
@@ -50,29 +50,6 @@ ROCK_DENSITY = 2600.0
 """Density of loose rocks, kg/m^3 (granite)."""
 FRICTION = (0.8, 0.005, 0.0001)
 """Sliding, torsional and rolling friction of the ground and the rocks."""
-_ROCK_POINTS = 24
-
-
-def rock_points(radius: float, height: float, seed: int, sink: float = 0.0) -> np.ndarray:
-    """The seeded random points whose convex hull is a rock (:func:`rock_mesh`), (32, 3) m."""
-    for name, value in (("radius", radius), ("height", height)):
-        if not (math.isfinite(value) and value > 0):
-            raise InputError(f"rock {name} must be a finite number > 0 m, got {value!r}")
-    if not (math.isfinite(sink) and sink >= 0):
-        raise InputError(f"rock sink must be a finite number >= 0 m, got {sink!r}")
-    rng = np.random.default_rng(int(seed))
-    az = rng.uniform(0.0, 2.0 * math.pi, _ROCK_POINTS)
-    el = rng.uniform(0.05, 0.5 * math.pi, _ROCK_POINTS)
-    r = rng.uniform(0.7, 1.0, _ROCK_POINTS)
-    top = np.column_stack(
-        [r * np.cos(el) * np.cos(az), r * np.cos(el) * np.sin(az), r * np.sin(el)]
-    )
-    top[:, :2] *= radius / np.hypot(top[:, 0], top[:, 1]).max()
-    top[:, 2] *= height / top[:, 2].max()
-    ring_az = np.linspace(0.0, 2.0 * math.pi, 8, endpoint=False) + rng.uniform(0, 0.7)
-    ring_r = radius * rng.uniform(0.75, 0.95, 8)
-    base = np.column_stack([ring_r * np.cos(ring_az), ring_r * np.sin(ring_az), np.full(8, -sink)])
-    return np.vstack([top, base])
 
 
 def convex_hull(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -86,7 +63,7 @@ def convex_hull(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     points = np.asarray(points, dtype=np.float64)
     try:
-        hull = ConvexHull(points, qhull_options="QbB Pp Qt")
+        hull = ConvexHull(points, qhull_options=QHULL_OPTIONS)
     except QhullError:
         hull = None
     if hull is not None:
@@ -312,18 +289,13 @@ def _rock_arrays(radius: float, height: float, seed: int, sink: float):
 
 
 def _add_rocks(spec: mujoco.MjSpec, world: World, loose: np.ndarray) -> None:
-    ring = np.linspace(0.0, 2.0 * math.pi, 8, endpoint=False)
-    unit = np.column_stack([np.cos(ring), np.sin(ring)])
-    # The ground under each rock and around its footprint, for all rocks in one call each.
-    grounds = world.height_at(world.rock_xy)
-    rims = world.height_at(world.rock_xy[:, None, :] + world.rock_radius[:, None, None] * unit)
-    lows, highs = rims.min(axis=1), rims.max(axis=1)
+    grounds, lows, highs = rock_placement(world)
     for i, (xy, radius, height, seed) in enumerate(
         zip(world.rock_xy, world.rock_radius, world.rock_height, world.rock_seed, strict=True)
     ):
         ground = float(grounds[i])
         name = C.rock_name(i)
-        sink = 0.0 if loose[i] else ground - lows[i] + 0.03
+        sink = 0.0 if loose[i] else ground - lows[i] + BASE_CLEARANCE
         vertices, faces = _rock_arrays(float(radius), float(height), int(seed), float(sink))
         spec.add_mesh(name=name, uservert=vertices, userface=faces)
         geom = dict(

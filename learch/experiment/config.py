@@ -87,8 +87,9 @@ class ExperimentConfig:
     truth: str = "calibrated"
     """The hidden true cost the expert plans on and paths are scored against (see
     :data:`learch.names.TRUTHS`): ``calibrated`` from the robot's calibration,
-    ``calibrated-footprint`` the same with hazards grown by the robot's footprint, or
-    ``handset``, the formula of earlier results."""
+    ``calibrated-footprint`` the same with hazards grown by the robot's footprint,
+    ``calibrated-fine`` the same with rocks read from their solids and vegetation by how far the
+    robot crawls, or ``handset``, the formula of earlier results."""
     calibration: str | None = None
     """The robot's calibration file (JSON) behind the calibrated truth; None for the bundled
     ``assets/husky_calibration.json``."""

@@ -2,7 +2,7 @@
 
 The expert of :mod:`learch.demonstrations.expert` plans on a true cost; no feature space reads it
 (features come from :mod:`learch.terrain.annotate`, the true cost straight from the physical
-world). Three truths are available by name (:data:`learch.names.TRUTHS`).
+world). Four truths are available by name (:data:`learch.names.TRUTHS`).
 
 **calibrated** (the default) is the robot's expected time to cross a metre of the cell, relative
 to flat open ground, from what :mod:`learch.terrain.calibration` measured in physics. It is
@@ -19,6 +19,16 @@ decided at the scale of the robot, the world's 0.5 m samples, not only the 4 m p
    ``calibrated`` grows each hazard sample to its whole 3 x 3 block of samples (at 0.5 m);
    ``calibrated-footprint`` only to the samples whose centre lies within half the robot's width
    of the hazard sample's square (:func:`inflation_element`), everything else the same.
+
+   ``calibrated-fine`` reads rocks and vegetation as the physics meets them
+   (:attr:`CalibratedTruth.rocks`, :attr:`CalibratedTruth.vegetation`): a rock blocks where a
+   part of its solid (the hull the scene collides with, :func:`learch.world.rocks.rock_surface`)
+   taller than the limit lies within half the robot's width of its centre, on pixels five times
+   finer than the samples, and where a window holds a rock its crossing (step 3) is decided on
+   those pixels (:func:`rock_blocked`); vegetation blocks where a metre of progress through it
+   along the easier axis takes longer than the drive's ``stuck`` rule allows
+   (:func:`crawl_time`, :func:`crawl_hazard`), not grown, since the resistance is already the
+   field averaged over the robot's footprint. Slopes are as in ``calibrated``.
 3. A cell is **impassable** unless, in its *window* (the cell and ``around_m`` = 1 m beyond each
    side: the local planner's 3 m corridor about a path through the cell's centre reaches that
    far past a 4 m cell), one 4-connected region of free samples touches all four sides of the
@@ -68,23 +78,30 @@ from learch.errors import InputError
 from learch.names import TRUTHS
 from learch.terrain.calibration import DEFAULT_CALIBRATION, RobotCalibration, load_calibration
 from learch.terrain.cells import CellStats, blocks, cell_grid, cell_stats, surface_layers
-from learch.terrain.vegetation import traction_limit, vegetation_resistance
+from learch.terrain.vegetation import VegetationDrag, traction_limit, vegetation_resistance
+from learch.world.rocks import rock_surface
 from learch.world.world import World
 
 __all__ = [
     "AXES",
     "BLOCK_REASONS",
     "INFLATIONS",
+    "ROCK_RULES",
+    "ROCK_SUPERSAMPLE",
     "SIDES",
+    "VEGETATION_RULES",
     "CalibratedTruth",
     "TrueCostConfig",
     "TruthMap",
     "blocked_axes",
     "calibrated_truth",
     "cost_from_stats",
+    "crawl_hazard",
+    "crawl_time",
     "crossing_sides",
     "default_calibration",
     "inflation_element",
+    "rock_blocked",
     "true_cost",
     "truth_named",
     "vegetation_limit",
@@ -212,6 +229,24 @@ class CalibratedTruth:
     lies within ``half_width`` of a hazard sample's square (at 0.5 m, the four axis
     neighbours: a diagonal neighbour's centre is 0.354 m from the square's corner)."""
 
+    rocks: str = "cap"
+    """Where a rock blocks (:data:`ROCK_RULES`): ``mesh``, where any part of a rock's solid
+    (the hull the physics drives against, :func:`learch.world.rocks.rock_surface`) taller than
+    the calibrated limit lies within ``half_width`` of the robot's centre; ``cap``, where the
+    perception layer's spherical cap over the rock's whole disc
+    (:func:`learch.terrain.cells.surface_layers`) is taller than the limit at a sample, grown
+    by ``inflation``."""
+    vegetation: str = "limit"
+    """Where vegetation blocks (:data:`VEGETATION_RULES`): ``crawl``, where the robot's
+    centre, moving through it along the easier axis, would need more than ``crawl_time_s`` for
+    ``crawl_window_m`` of progress (:func:`crawl_time`; the drive's ``stuck`` rule), not grown
+    (the resistance is already the field averaged over the robot's footprint); ``limit``,
+    every sample whose resistance exceeds the calibrated limit, grown by ``inflation``."""
+    crawl_window_m: float = 1.0
+    """The progress the ``crawl`` rule asks for, m (the drive's ``stuck_progress``)."""
+    crawl_time_s: float = 10.0
+    """The time the ``crawl`` rule allows for it, s (the drive's ``stuck_time``)."""
+
     def __post_init__(self) -> None:
         if self.calibration is not None and not isinstance(self.calibration, RobotCalibration):
             raise InputError(
@@ -224,6 +259,15 @@ class CalibratedTruth:
         if not 0.0 < self.limit_margin <= 1.0:
             raise InputError(f"limit_margin must lie in (0, 1], got {self.limit_margin!r}")
         _check_inflation(self.inflation)
+        for name, rules in (("rocks", ROCK_RULES), ("vegetation", VEGETATION_RULES)):
+            if getattr(self, name) not in rules:
+                raise InputError(
+                    f"{name} must be one of {', '.join(rules)}, got {getattr(self, name)!r}"
+                )
+        for name in ("crawl_window_m", "crawl_time_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise InputError(f"{name} must be a finite number > 0, got {value!r}")
 
     @property
     def robot(self) -> RobotCalibration:
@@ -282,17 +326,31 @@ SIDES = ("south", "north", "west", "east")
 """The sides of a cell, in the bit order of :attr:`TruthMap.sides` (bit 0: south)."""
 
 
-def _window_regions(free: np.ndarray, k: int, margin: int) -> tuple[np.ndarray, np.ndarray, int]:
+def _windows(a: np.ndarray, k: int, margin: int) -> np.ndarray:
+    """Each cell's window of ``a`` (its ``k x k`` samples and ``margin`` more on every side,
+    the edge sample repeated beyond the map), a ``(R, C, n, n)`` view."""
+    rows, cols = a.shape[0] // k, a.shape[1] // k
+    n = k + 2 * margin
+    padded = np.pad(np.asarray(a, dtype=bool), margin, mode="edge")
+    return np.lib.stride_tricks.sliding_window_view(padded, (n, n))[::k, ::k][:rows, :cols]
+
+
+def _window_regions(
+    free: np.ndarray, k: int, margin: int, where: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, int]:
     """The 4-connected regions of ``free`` in each cell's window (see :func:`crossing_sides`).
 
     Returns ``(sides, window_of, cells)``: per region (label 1 on; entry 0 is no region) the bit
-    mask over :data:`SIDES` of the window sides it touches, and the flat index of its window.
+    mask over :data:`SIDES` of the window sides it touches, and the flat index of its window
+    among the cells (of ``where``, a ``(R, C)`` bool mask, when given).
     """
     rows, cols = free.shape[0] // k, free.shape[1] // k
     n = k + 2 * margin
-    padded = np.pad(np.asarray(free, dtype=bool), margin, mode="edge")
-    windows = np.lib.stride_tricks.sliding_window_view(padded, (n, n))[::k, ::k][:rows, :cols]
-    stack = np.ascontiguousarray(windows).reshape(rows * cols, n, n)
+    windows = _windows(free, k, margin)
+    if where is None:
+        stack = np.ascontiguousarray(windows).reshape(rows * cols, n, n)
+    else:
+        stack = np.ascontiguousarray(windows[where])
     structure = np.zeros((3, 3, 3), dtype=bool)
     structure[1] = ndimage.generate_binary_structure(2, 1)  # no links between windows
     labels, count = ndimage.label(stack, structure=structure)
@@ -303,23 +361,31 @@ def _window_regions(free: np.ndarray, k: int, margin: int) -> tuple[np.ndarray, 
         mask |= (np.bincount(side.ravel(), minlength=count + 1) > 0).astype(np.int64) << bit
     mask[0] = 0
     window_of = np.zeros(count + 1, dtype=np.int64)
-    window_of[labels.ravel()] = np.repeat(np.arange(rows * cols), n * n)
-    return mask, window_of, rows * cols
+    window_of[labels.ravel()] = np.repeat(np.arange(len(stack)), n * n)
+    return mask, window_of, len(stack)
 
 
-def crossing_sides(free: np.ndarray, k: int, margin: int = 0) -> np.ndarray:
+def crossing_sides(
+    free: np.ndarray, k: int, margin: int = 0, where: np.ndarray | None = None
+) -> np.ndarray:
     """Per cell, the sides of its window touched by the one 4-connected region of ``free``
     samples in the window that touches the most of them: a bit mask over :data:`SIDES`,
     ``(R, C)`` int64 (15: all four).
 
     A cell's window is its ``k x k`` samples and ``margin`` samples more on every side (beyond
-    the map's edge, the edge sample repeated); regions do not link across windows.
+    the map's edge, the edge sample repeated); regions do not link across windows. With
+    ``where`` (``(R, C)`` bool) only those cells are looked at; the others get 0.
     """
-    mask, window_of, cells = _window_regions(free, k, margin)
+    rows, cols = free.shape[0] // k, free.shape[1] // k
+    mask, window_of, cells = _window_regions(free, k, margin, where)
     touched = np.array([bin(m).count("1") for m in range(16)])[mask]
     best = np.zeros(cells, dtype=np.int64)  # the most sides first, then the larger mask
     np.maximum.at(best, window_of[1:], 16 * touched[1:] + mask[1:])
-    return (best % 16).reshape(free.shape[0] // k, free.shape[1] // k)
+    if where is None:
+        return (best % 16).reshape(rows, cols)
+    out = np.zeros((rows, cols), dtype=np.int64)
+    out[where] = best % 16
+    return out
 
 
 AXES = ("south-north", "west-east")
@@ -365,6 +431,88 @@ def vegetation_limit(calibration: RobotCalibration, slope_deg: np.ndarray) -> np
     return traction_limit(calibration.limit("vegetation_n"), sigma, climb)
 
 
+def crawl_time(
+    calibration: RobotCalibration,
+    resistance: np.ndarray,
+    slope_deg: np.ndarray,
+    margin: float = 1.0,
+    drag: VegetationDrag | None = None,
+) -> np.ndarray:
+    """Seconds per metre the robot's centre needs through ``resistance`` (N) uphill on
+    ``slope_deg`` (deg), same shape.
+
+    Up to what it pushes through there (:func:`vegetation_limit`, times ``margin``) this is the
+    calibration's measured time factor over the flat speed, read at the resistance scaled to
+    level ground. Beyond it the robot crawls: its wheels push with the force that meets the
+    drag at the limit's speed (:meth:`VegetationDrag.force`), and the speed is where the drag
+    law meets that push (:meth:`VegetationDrag.speed_at`), falling as ``1 / R`` once it is
+    below the law's ``speed_scale``. The two agree at the limit.
+    """
+    drag = VegetationDrag() if drag is None else drag
+    curve = calibration.curves["vegetation"]
+    level = margin * calibration.limit("vegetation_n")
+    limit = np.maximum(margin * vegetation_limit(calibration, slope_deg), 1e-9)
+    resistance = np.asarray(resistance, dtype=np.float64)
+    speed_at_limit = calibration.flat_speed / float(curve.time_at(np.asarray(level)))
+    measured = curve.time_at(np.minimum(resistance * (level / limit), level))
+    push = drag.force(1.0, speed_at_limit) * limit
+    with np.errstate(divide="ignore"):
+        beyond = 1.0 / drag.speed_at(resistance, push)
+    return np.where(resistance <= limit, measured / calibration.flat_speed, beyond)
+
+
+def crawl_hazard(seconds_per_m: np.ndarray, resolution: float, window: float, allowed: float):
+    """Samples where ``window`` m of progress through them, along the easier of the two axes,
+    takes longer than ``allowed`` s: ``seconds_per_m`` averaged over the window centred on the
+    sample (trapezoid weights over ``round(window / resolution)`` steps), the lesser of the row
+    and column averages, above ``allowed / window``.
+
+    >>> tau = np.ones((1, 7)); tau[0, 3] = 30.0  # one slow sample, 0.5 m apart
+    >>> crawl_hazard(tau, 0.5, 1.0, 10.0).astype(int).tolist()  # (1 + 2 * 30 + 1) / 4 = 15.5
+    [[0, 0, 0, 1, 0, 0, 0]]
+    >>> crawl_hazard(np.ones((3, 3)) * 9.0, 0.5, 1.0, 10.0).any()
+    np.False_
+    """
+    steps = max(round(window / resolution), 1)
+    weights = np.ones(steps + 1)
+    weights[[0, -1]] = 0.5
+    weights /= weights.sum()
+    if steps % 2:  # an odd count of steps: centre the window between the middle samples
+        weights = np.r_[weights, 0.0]
+    along = [ndimage.correlate1d(seconds_per_m, weights, axis=a, mode="nearest") for a in (0, 1)]
+    return np.minimum(*along) > allowed / window
+
+
+ROCK_SUPERSAMPLE = 5
+"""Pixels per sample along each axis on which the ``mesh`` rock rule reads the rocks (odd:
+the centre pixel of each sample's block is the sample)."""
+
+
+def rock_blocked(world: World, limit_m: float, half_width: float) -> np.ndarray:
+    """Where the robot's centre has a part of a rock taller than ``limit_m`` within
+    ``half_width`` (m): the ``mesh`` rule of :attr:`CalibratedTruth.rocks`, on pixels
+    :data:`ROCK_SUPERSAMPLE` times finer than the samples, ``(H s, W s)`` bool.
+
+    The rocks' solids are read on those pixels (:func:`learch.world.rocks.rock_surface`) and
+    grown by a disc of ``half_width``, so a rock narrower than a sample blocks only as far as it
+    reaches, and a gap between two rocks stays open where the robot fits through it.
+    """
+    s = ROCK_SUPERSAMPLE
+    tall = rock_surface(world, s, min_height=limit_m) > limit_m
+    reach = half_width / (world.resolution / s) + 1e-9  # in pixels; "within" includes it
+    n = math.floor(reach)
+    if n >= 1 and tall.any():
+        ys, xs = np.mgrid[-n : n + 1, -n : n + 1]
+        tall = ndimage.binary_dilation(tall, structure=np.hypot(ys, xs) <= reach)
+    return tall
+
+
+ROCK_RULES = ("cap", "mesh")
+"""How :class:`CalibratedTruth` finds the samples a rock blocks."""
+VEGETATION_RULES = ("limit", "crawl")
+"""How :class:`CalibratedTruth` finds the samples vegetation blocks."""
+
+
 INFLATIONS = ("square", "footprint")
 """How :class:`CalibratedTruth` grows hazards by half the robot's width."""
 
@@ -408,27 +556,52 @@ def calibrated_truth(
     gy, gx = np.gradient(world.elevation, res)
     grad = np.hypot(gx, gy)
     slope_deg = np.degrees(np.arctan(grad))
-    layers = surface_layers(world)
     resistance = vegetation_resistance(world)
-    hazards = {
-        "slope": slope_deg > lim["slope_deg"],
-        "rock": layers.rock_height > lim["rock_m"],
-        "vegetation": resistance > truth.limit_margin * vegetation_limit(cal, slope_deg),
-    }
-    margin = round(truth.around_m / res)
     grow = inflation_element(truth.half_width, res, truth.inflation)
 
     def inflate(mask: np.ndarray) -> np.ndarray:
         return ndimage.binary_dilation(mask, structure=grow) if grow is not None else mask
 
-    blocked = inflate(hazards["slope"] | hazards["rock"] | hazards["vegetation"])
+    s = ROCK_SUPERSAMPLE
+    rock_px = None
+    if truth.rocks == "mesh":
+        rock_px = rock_blocked(world, lim["rock_m"], truth.half_width)
+        rock = rock_px[s // 2 :: s, s // 2 :: s]  # at the samples themselves
+    else:
+        rock = inflate(surface_layers(world).rock_height > lim["rock_m"])
+    if truth.vegetation == "crawl":
+        seconds = crawl_time(cal, resistance, slope_deg, truth.limit_margin)
+        vegetation = crawl_hazard(seconds, res, truth.crawl_window_m, truth.crawl_time_s)
+    else:
+        vegetation = inflate(resistance > truth.limit_margin * vegetation_limit(cal, slope_deg))
+    # Each hazard's samples where the robot's centre cannot stand.
+    hazards = {
+        "slope": inflate(slope_deg > lim["slope_deg"]),
+        "rock": rock,
+        "vegetation": vegetation,
+    }
+    margin = round(truth.around_m / res)
+    blocked = hazards["slope"] | hazards["rock"] | hazards["vegetation"]
     free = ~blocked
     sides = crossing_sides(free, k, margin)
+    alone = {name: crossing_sides(~hazards[name], k, margin) for name in ("slope", "vegetation")}
+    if rock_px is None:
+        alone["rock"] = crossing_sides(~rock, k, margin)
+    else:
+        # Where a window holds a rock, its crossing is decided on the rocks' pixels: the free
+        # space between rocks is finer than the samples.
+        touched = rock_px.reshape(rock.shape[0], s, rock.shape[1], s).any(axis=(1, 3))
+        near = _windows(touched, k, margin).any(axis=(-1, -2))
+        alone["rock"] = np.full((rows, cols), 15, dtype=np.int64)
+        if near.any():
+            other = np.repeat(np.repeat(hazards["slope"] | vegetation, s, axis=0), s, axis=1)
+            fine = crossing_sides(~(rock_px | other), k * s, margin * s, where=near)
+            sides = np.where(near, fine, sides)
+            alone["rock"][near] = crossing_sides(~rock_px, k * s, margin * s, where=near)[near]
     passable = sides == 15
     reason = np.zeros((rows, cols), dtype=np.int8)
     for code, name in enumerate(BLOCK_REASONS[1:4], start=1):
-        alone = crossing_sides(~inflate(hazards[name]), k, margin) != 15
-        reason[alone & ~passable & (reason == 0)] = code
+        reason[(alone[name] != 15) & ~passable & (reason == 0)] = code
     reason[~passable & (reason == 0)] = BLOCK_REASONS.index("cut")
 
     # Time factors of the free ground, each relative to flat open ground.
@@ -479,11 +652,20 @@ def truth_named(truth: str | Truth | None, calibration: str | None = None) -> Tr
         if calibration is not None:
             raise InputError("a calibration file applies to the calibrated truth, not to handset")
         return TrueCostConfig()
-    inflation = "footprint" if truth == "calibrated-footprint" else "square"
+    rules = CALIBRATED_TRUTHS[truth or "calibrated"]
     if calibration is None:
         default_calibration()  # a missing or stale bundled file fails here, not mid-run
-        return CalibratedTruth(inflation=inflation)
-    return CalibratedTruth(calibration=load_calibration(calibration), inflation=inflation)
+        return CalibratedTruth(**rules)
+    return CalibratedTruth(calibration=load_calibration(calibration), **rules)
+
+
+CALIBRATED_TRUTHS = {
+    "calibrated": {},
+    "calibrated-footprint": {"inflation": "footprint"},
+    "calibrated-fine": {"rocks": "mesh", "vegetation": "crawl"},
+}
+"""The rules of each calibrated truth of :data:`learch.names.TRUTHS`, as
+:class:`CalibratedTruth` settings."""
 
 
 def true_cost(world: World, cell_size: float = 4.0, truth: str | Truth | None = None) -> np.ndarray:

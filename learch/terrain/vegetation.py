@@ -83,6 +83,25 @@ class VegetationDrag:
             (1.0 - a) * min(speed / self.speed_scale, 1.0) + a * speed / self.reference_speed
         )
 
+    def speed_at(self, resistance: np.ndarray, push: np.ndarray) -> np.ndarray:
+        """The steady speed (m/s) at which the drag through ``resistance`` (N) equals ``push``
+        (N): the inverse of :meth:`force` in speed (unbounded above: no motor limit here).
+
+        >>> drag = VegetationDrag()
+        >>> drag.speed_at(np.array([100.0, 100.0]), np.array([100.0, 27.5])).round(9).tolist()
+        [1.0, 0.05]
+        """
+        r = np.maximum(np.asarray(resistance, dtype=np.float64), 1e-9)
+        push = np.asarray(push, dtype=np.float64)
+        a = self.viscous_fraction
+        knee = self.force(1.0, self.speed_scale)  # drag per newton of R at speed_scale
+        slow = push / (r * ((1.0 - a) / self.speed_scale + a / self.reference_speed))
+        if a == 0.0:  # pure Coulomb: past the knee nothing holds it back
+            fast = np.full(np.broadcast(r, push).shape, np.inf)
+        else:
+            fast = self.reference_speed * (push / r - (1.0 - a)) / a
+        return np.where(push >= knee * r, fast, slow)
+
     def stiffness(self, resistance: float) -> float:
         """Largest d(force)/d(speed) of the law at ``resistance`` (N), in N s/m."""
         a = self.viscous_fraction

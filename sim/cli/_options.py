@@ -255,8 +255,9 @@ def add_truth_options(parser: argparse.ArgumentParser) -> None:
         "--truth",
         choices=TRUTHS,
         default="calibrated",
-        help="hidden true cost: calibrated from the robot's calibration, or the hand-set "
-        "formula of earlier results (calibrated)",
+        help="hidden true cost: calibrated from the robot's calibration (with -footprint: "
+        "hazards grown by the robot's footprint; -fine: rocks' solids and crawling through "
+        "vegetation), or the hand-set formula of earlier results (calibrated)",
     )
     parser.add_argument(
         "--calibration",

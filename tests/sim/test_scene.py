@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from learch.errors import InputError
 from learch.terrain.vegetation import VegetationDrag, vegetation_resistance
 from learch.world.generate import generate_world
+from learch.world.rocks import rock_surface
 from learch.world.world import World
 from sim import constants as C
 from sim.robot import RobotIds, pose_on_ground
@@ -234,6 +235,57 @@ def test_rocks_stand_on_the_ground_at_their_height():
         low = world.height_at(world_v[:, :2]).min()
         assert world_v[:, 2].min() < low
         assert model.geom_contype[g.id] == C.STATIC_CONTYPE
+
+
+def test_the_truths_rock_surface_is_the_top_of_the_scenes_rocks():
+    # Rays cast straight down in the built scene against learch.world.rocks.rock_surface, the
+    # solids the calibrated truth reads: on a tilted plane (where MuJoCo's triangles and the
+    # bilinear ground agree), over every pixel near four rocks, one of them overlapping another.
+    world = _incline(10.0).replace(
+        rock_xy=[[12.0, 10.0], [16.3, 15.1], [16.9, 15.6], [21.0, 20.0]],
+        rock_radius=[0.4, 0.9, 0.5, 1.2],
+        rock_height=[0.3, 1.1, 0.6, 0.2],
+        rock_seed=[1, 2, 3, 4],
+    )
+    model = build_scene(world)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    s = 5
+    surface = rock_surface(world, s)
+    px = world.resolution / s
+    checked = on_rock = 0
+    for (cx, cy), radius in zip(world.rock_xy, world.rock_radius, strict=True):
+        for i in range(int((cy - radius - 0.3) / px), int((cy + radius + 0.3) / px) + 1):
+            for j in range(int((cx - radius - 0.3) / px), int((cx + radius + 0.3) / px) + 1):
+                xy = np.array([world.origin[0] + (j + 0.5) * px, world.origin[1] + (i + 0.5) * px])
+                geomid = np.zeros(1, np.int32)
+                top = 100.0
+                dist = mujoco.mj_ray(
+                    model,
+                    data,
+                    np.array([*xy, top]),
+                    np.array([0.0, 0.0, -1.0]),
+                    None,
+                    1,
+                    -1,
+                    geomid,
+                )
+                above = top - dist - float(world.height_at(xy))
+                if geomid[0] == model.geom(C.TERRAIN_GEOM).id:
+                    assert surface[i, j] <= 1e-4
+                else:
+                    on_rock += 1
+                    assert surface[i, j] == pytest.approx(above, abs=1e-4)
+                checked += 1
+    assert on_rock > 200 and checked > on_rock
+    # Rocks not taller than min_height are left out, the others are kept whole.
+    three = world.replace(
+        rock_xy=world.rock_xy[:3],
+        rock_radius=world.rock_radius[:3],
+        rock_height=world.rock_height[:3],
+        rock_seed=world.rock_seed[:3],
+    )
+    np.testing.assert_array_equal(rock_surface(world, s, 0.25), rock_surface(three, s))
 
 
 def test_loose_rocks_are_free_bodies_that_come_to_rest_on_the_ground():

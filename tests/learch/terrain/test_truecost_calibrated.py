@@ -1,26 +1,33 @@
 """The calibrated truth: impassable where the robot cannot get across, time factors elsewhere."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy import ndimage
 
 from learch.errors import InputError
 from learch.terrain.calibration import Curve, Limit, RobotCalibration
 from learch.terrain.truecost import (
     BLOCK_REASONS,
+    ROCK_SUPERSAMPLE,
     CalibratedTruth,
     TrueCostConfig,
     blocked_axes,
     calibrated_truth,
+    crawl_hazard,
+    crawl_time,
     crossing_sides,
     inflation_element,
+    rock_blocked,
     true_cost,
     truth_named,
     vegetation_limit,
 )
+from learch.world.rocks import rock_surface
 from learch.world.world import World
 
 RES, CELL = 0.5, 4.0
@@ -106,28 +113,29 @@ def _rocks(xy, height=0.5, radius=0.4) -> World:
     )
 
 
-def test_a_rock_the_robot_can_get_round_leaves_its_cell_passable():
-    m = calibrated_truth(_rocks([[2.0, 2.0]]), CELL, _truth())
+@pytest.mark.parametrize("rocks", ["cap", "mesh"])
+def test_a_rock_the_robot_can_get_round_leaves_its_cell_passable(rocks):
+    m = calibrated_truth(_rocks([[2.0, 2.0]]), CELL, CalibratedTruth(_calibration(), rocks=rocks))
     assert np.isfinite(m.cost[0, 0]) and m.cost[0, 0] > 1.0  # the detour round it
     assert m.free[0, 0] < 1.0 and np.all(m.cost.ravel()[1:] == 1.0)
 
 
-def test_a_wall_of_rocks_across_a_cell_blocks_it_unless_it_ends_near_enough_to_go_round():
+@pytest.mark.parametrize("rocks", ["cap", "mesh"])
+def test_a_wall_of_rocks_across_a_cell_blocks_it_unless_it_ends_near_enough_to_go_round(rocks):
+    truth = CalibratedTruth(_calibration(), rocks=rocks)
     wall = [[x, 2.0] for x in np.arange(0.25, 8.0, 0.5)]  # across the whole map
-    m = calibrated_truth(_rocks(wall), CELL, _truth())
+    m = calibrated_truth(_rocks(wall), CELL, truth)
     assert np.all(np.isinf(m.cost[0])) and np.all(m.reason[0] == BLOCK_REASONS.index("rock"))
     assert np.all(np.isfinite(m.cost[1]))
-    low = calibrated_truth(_rocks(wall, height=0.15), CELL, _truth())
+    low = calibrated_truth(_rocks(wall, height=0.15), CELL, truth)
     assert np.all(np.isfinite(low.cost))  # rocks under the limit are driven over
     # a wall across one cell only, open 0.5 m beyond its east side: the robot goes round it
-    short = calibrated_truth(
-        _rocks(wall[:7]),
-        CELL,
-        _truth(),
-    )
+    short = calibrated_truth(_rocks(wall[:7]), CELL, truth)
     assert np.isfinite(short.cost[0, 0]) and short.cost[0, 0] > 1.0
-    closed = calibrated_truth(_rocks(wall[:7]), CELL, CalibratedTruth(_calibration(), around_m=0))
+    # to the cell's east edge: with no way round beyond the cell, it is closed
+    closed = calibrated_truth(_rocks(wall[:8]), CELL, dataclasses.replace(truth, around_m=0))
     assert np.isinf(closed.cost[0, 0])
+    assert np.isfinite(calibrated_truth(_rocks(wall[:8]), CELL, truth).cost[0, 0])
 
 
 def _shrub(density: float, n: int = 16) -> World:
@@ -148,6 +156,71 @@ def test_vegetation_costs_its_measured_time_and_blocks_beyond_the_limit():
     dense = calibrated_truth(_shrub(0.6), CELL, _truth(vegetation=curve))  # 600 N > 500 N
     assert np.all(np.isinf(dense.cost))
     assert np.all(dense.reason == BLOCK_REASONS.index("vegetation"))
+
+
+def test_vegetation_blocks_where_the_robot_crawls_slower_than_its_stuck_rule():
+    # Limit 500 N at 1 / 3 m/s (time factor 3 at the flat speed 1 m/s): the wheels push
+    # 500 (0.5 + 0.5 / 3) = 333.3 N. Through 600 N that is 0.111 m/s (9.0 s/m): slow, not
+    # stuck; through 900 N it is 333.3 / (5.5 * 900) = 0.0673 m/s (14.85 s/m): stuck.
+    curve = Curve(np.array([0.0, 500.0]), np.array([1.0, 3.0]), np.ones(2))
+    cal = _calibration(vegetation=curve)
+    np.testing.assert_allclose(
+        crawl_time(cal, np.array([0.0, 500.0, 600.0, 900.0]), np.zeros(4)),
+        [1.0, 3.0, 9.0, 5.5 * 900.0 / (1000.0 / 3.0)],
+        rtol=1e-12,
+    )
+    crawl = CalibratedTruth(cal, vegetation="crawl")
+    slow = calibrated_truth(_shrub(0.6), CELL, crawl)
+    assert np.all(np.isfinite(slow.cost))
+    stuck = calibrated_truth(_shrub(0.9), CELL, crawl)
+    assert np.all(np.isinf(stuck.cost))
+    assert np.all(stuck.reason == BLOCK_REASONS.index("vegetation"))
+    # A stricter stuck rule (1 m in 8 s) blocks the 600 N too.
+    strict = CalibratedTruth(cal, vegetation="crawl", crawl_time_s=8.0)
+    assert np.all(np.isinf(calibrated_truth(_shrub(0.6), CELL, strict).cost))
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.floats(0.0, 3000.0), st.floats(0.0, 3000.0), st.floats(0.0, 34.0))
+def test_crawling_never_gets_faster_through_more_resistance(a, b, slope):
+    cal = _calibration(vegetation=Curve(np.array([0.0, 500.0]), np.array([1.0, 3.0]), np.ones(2)))
+    lo, hi = sorted((a, b))
+    t = crawl_time(cal, np.array([lo, hi]), np.full(2, slope))
+    assert t[1] >= t[0] * (1 - 1e-12) and t[0] >= 1.0 - 1e-12
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.integers(1, 6),
+    st.floats(600.0, 3000.0),
+    st.sampled_from([0.25, 0.5, 1.0]),
+    st.integers(0, 3),
+)
+def test_a_band_blocks_exactly_where_every_axis_crawl_over_the_window_is_too_slow(
+    width, force, res, length
+):
+    # A band of ``width`` rows of ``force`` on free ground (1 s/m), ``length`` samples short of
+    # the map's east edge; brute force: a sample blocks where the trapezoid mean over the
+    # window centred on it is above 10 s/m along both axes (edge samples repeated).
+    cal = _calibration(vegetation=Curve(np.array([0.0, 500.0]), np.array([1.0, 3.0]), np.ones(2)))
+    tau = np.ones((12, 9))
+    tau[4 : 4 + width, : 9 - length] = float(crawl_time(cal, np.array(force), np.array(0.0)))
+    hazard = crawl_hazard(tau, res, 1.0, 10.0)
+    steps = max(round(1.0 / res), 1)
+    w = np.ones(steps + 1)
+    w[[0, -1]] = 0.5
+    w /= w.sum()
+    offsets = range(-(steps // 2), steps - steps // 2 + 1)
+    if steps % 2:
+        return  # an odd count of steps: its centring is the doctest's
+    for r in range(12):
+        for c in range(9):
+            along_y = np.dot(w, [tau[min(max(r + j, 0), 11), c] for j in offsets])
+            along_x = np.dot(w, [tau[r, min(max(c + j, 0), 8)] for j in offsets])
+            mean = min(along_y, along_x)
+            if abs(mean - 10.0) > 1e-9:  # off the tie, where rounding decides
+                assert hazard[r, c] == (mean > 10.0)
+    assert not hazard[0].any() and not hazard[-1].any()
 
 
 def test_hazards_that_only_block_together_are_cut():
@@ -182,10 +255,20 @@ def test_truths_by_name_and_their_refusals(tmp_path):
         truth_named("calibrated", str(tmp_path / "missing.json"))
     with pytest.raises(InputError, match="limit_margin"):
         CalibratedTruth(limit_margin=0.0)
-    assert truth_named("calibrated").inflation == "square"
-    assert truth_named("calibrated-footprint").inflation == "footprint"
+    block = truth_named("calibrated")
+    assert (block.inflation, block.rocks, block.vegetation) == ("square", "cap", "limit")
+    fine = truth_named("calibrated-fine")
+    assert (fine.inflation, fine.rocks, fine.vegetation) == ("square", "mesh", "crawl")
+    foot = truth_named("calibrated-footprint")
+    assert (foot.inflation, foot.rocks, foot.vegetation) == ("footprint", "cap", "limit")
     with pytest.raises(InputError, match="inflation must be one of"):
         CalibratedTruth(inflation="disc")
+    with pytest.raises(InputError, match="rocks must be one of"):
+        CalibratedTruth(rocks="sphere")
+    with pytest.raises(InputError, match="vegetation must be one of"):
+        CalibratedTruth(vegetation="none")
+    with pytest.raises(InputError, match="crawl_time_s"):
+        CalibratedTruth(crawl_time_s=0.0)
 
 
 def test_the_footprint_blocks_less_than_the_block_and_nothing_the_block_leaves_free():
@@ -267,3 +350,62 @@ def test_vegetation_the_robot_pushes_through_falls_uphill():
     assert limit[0] == 600.0 and limit[-2] == pytest.approx(0.0, abs=1e-9) and limit[-1] == 0.0
     assert np.all(np.diff(limit) <= 0)
     np.testing.assert_allclose(limit[1], 600.0 * np.sin(np.radians(20)) / np.sin(np.radians(30)))
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.floats(0.5, 7.5), st.floats(0.5, 7.5), st.floats(0.1, 1.0), st.floats(0.1, 0.8)
+        ),
+        min_size=1,
+        max_size=5,
+    ),
+    st.floats(0.0, 0.7),
+)
+def test_rocks_block_the_disc_of_half_width_round_every_pixel_taller_than_the_limit(rocks, hw):
+    xy = [[x, y] for x, y, _, _ in rocks]
+    world = World(
+        np.zeros((16, 16)),
+        resolution=RES,
+        rock_xy=xy,
+        rock_radius=[r for *_, r, _ in rocks],
+        rock_height=[h for *_, h in rocks],
+        rock_seed=np.arange(len(rocks)),
+    )
+    s = ROCK_SUPERSAMPLE
+    tall = rock_surface(world, s) > 0.2
+    got = rock_blocked(world, 0.2, hw)
+    if not tall.any():
+        assert not got.any()
+        return
+    # brute force: every pixel whose centre is within hw of a tall pixel's centre
+    near = ndimage.distance_transform_edt(~tall) * (RES / s) <= hw + 1e-9
+    np.testing.assert_array_equal(got, near)
+
+
+def test_a_gap_in_a_wall_of_rocks_opens_the_cell_once_the_robot_fits_through_it():
+    # Rocks 0.6 m tall along y = 2 across the 8 m map, with a gap round x = 2 in cell (0, 0):
+    # it opens once the robot's disc (half-width 0.335 m) clears the rocks on both sides.
+    def world(gap: float) -> World:
+        xs = [x for x in np.arange(0.1, 8.0, 0.3) if abs(x - 2.0) >= gap / 2]
+        return _rocks([[x, 2.0] for x in xs], height=0.6, radius=0.3)
+
+    truth = CalibratedTruth(_calibration(), rocks="mesh")
+    limit = truth.robot.limit("rock_m")
+    passable = []
+    for gap in np.arange(0.0, 2.5, 0.3):
+        m = calibrated_truth(world(gap), CELL, truth)
+        passable.append(bool(np.isfinite(m.cost[0, 0])))
+        if not passable[-1]:
+            assert BLOCK_REASONS[m.reason[0, 0]] == "rock"
+        # the widest clear stretch between tall rock pixels along the wall
+        tall = (rock_surface(world(gap), ROCK_SUPERSAMPLE) > limit).any(axis=0)
+        cols = np.flatnonzero(tall[: 4 * ROCK_SUPERSAMPLE * 2])
+        clear = (np.diff(cols).max() - 1) * RES / ROCK_SUPERSAMPLE
+        if clear > 2 * truth.half_width + 2 * RES / ROCK_SUPERSAMPLE:
+            assert passable[-1]  # room for the robot with a pixel to spare either side
+        if clear < 2 * truth.half_width:
+            assert not passable[-1]
+    assert not passable[0] and passable[-1]
+    assert passable == sorted(passable)  # once open, wider gaps stay open
