@@ -121,3 +121,22 @@ def test_physics_agreement_drives_each_pair_under_both_settings(tmp_path):
     assert result["configs"]["reference"]["physics"]["wheel_contact"] == "cylinder"
     assert result["configs"]["fast"]["physics"]["wheel_contact"] == "sphere"
     assert "calibration" not in result and "verdicts agree" in done.stdout
+
+
+def test_crossings_scores_the_same_planned_paths_under_each_truth(tmp_path, hostile_inputs):
+    import shutil
+
+    shutil.copytree(hostile_inputs.folder / "M", tmp_path / "R" / "models" / "hybrid")
+    out = tmp_path / "crossings.json"
+    args = ["--run", "R", "--models", "hybrid", "--truths", "calibrated", "calibrated-fine"]
+    done = _tool(str(ROOT / "tools/crossings.py"), *args, "--out", str(out), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    table = json.loads(out.read_text())["crossings"]["hybrid"]
+    assert set(table) == {"calibrated", "calibrated-fine"}
+    assert len({row["n"] for row in table.values()}) == 1  # the same paths under both
+    for row in table.values():
+        assert 0 <= row["count"] <= row["n"] and row["ci95"][0] <= row["share"] <= row["ci95"][1]
+    # a folder that is not a demo run: one line, exit 2, nothing written
+    missing = _tool(str(ROOT / "tools/crossings.py"), "--run", "nowhere", cwd=tmp_path)
+    assert missing.returncode == 2 and missing.stderr.count("\n") == 1
+    assert "no such model folder" in missing.stderr
