@@ -81,13 +81,6 @@ TILTED_DEG = 10.0
 """A cell whose ground plane is tilted more than this is probed along its fall line."""
 
 
-ENDS_RULES = ("line", "shift")
-"""Where a probe's ends go when the robot cannot stand on them (``--ends``): ``line``, only
-outward along the line (up to 1 m more); ``shift``, then the whole line moved sideways, the
-heading kept, by the least of :data:`SHIFTS` that puts both ends on such ground."""
-SHIFTS = (0.25, -0.25, 0.5, -0.5, 0.75, -0.75, 1.0, -1.0)
-"""Sideways moves of a probe's line that ``--ends shift`` tries, metres, nearest first."""
-
 HEADING_RULES = ("swath", "axis")
 """How :func:`worst_heading` picks the heading of a cell without steep samples."""
 
@@ -195,12 +188,6 @@ def main(argv: list[str] | None = None) -> int:
         default=[0.0],
         help="sideways shifts of every probe's line, metres (the first is scored; 0)",
     )
-    parser.add_argument(
-        "--ends",
-        choices=ENDS_RULES,
-        default="line",
-        help="where ends the robot cannot stand on go: line (along it) or shift (the line aside)",
-    )
     parser.add_argument("--out", type=Path, default=Path("tools/bench/results/probe.json"))
     args = parser.parse_args(argv)
     if not all(math.isfinite(o) and abs(o) <= LEAD_M for o in args.offsets):
@@ -250,16 +237,8 @@ def main(argv: list[str] | None = None) -> int:
         middle = np.array(world.origin) + (np.array([c, r]) + 0.5) * h
         d = np.array([math.cos(heading), math.sin(heading)])
         lines = []
-        side = np.array([-d[1], d[0]])
-        shift = 0.0
-        if args.ends == "shift" and _free_ends(truth, world, middle, d, h) is None:
-            # the nearest parallel line, at most 1 m aside, whose ends the robot can stand on
-            for step in SHIFTS:
-                if _free_ends(truth, world, middle + step * side, d, h) is not None:
-                    shift = step
-                    break
         for offset in args.offsets:
-            centre = middle + (shift + offset) * side
+            centre = middle + offset * np.array([-d[1], d[0]])
             ends = _free_ends(truth, world, centre, d, h)
             if not lines:
                 on_free = ends is not None  # of the scored (first) line
@@ -276,7 +255,6 @@ def main(argv: list[str] | None = None) -> int:
                 "reason": BLOCK_REASONS[int(truth.reason[r, c])],
                 "handset": "passable" if np.isfinite(handset[r, c]) else "impassable",
                 "heading_deg": math.degrees(heading) % 360.0,
-                "shift_m": shift,
                 "sides": int(truth.sides[r, c]),
                 "blocked_axes": int(axes[r, c]),
                 "free": float(truth.free[r, c]),
@@ -326,7 +304,6 @@ def main(argv: list[str] | None = None) -> int:
         "benchmark": "probe",
         "seed": args.seed,
         "heading": args.heading,
-        "ends": args.ends,
         "truth": args.truth,
         "worlds": [w.world_id for w in worlds],
         "cells": len(probes),
