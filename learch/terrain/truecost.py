@@ -461,7 +461,9 @@ def crawl_time(
     return np.where(resistance <= limit, measured / calibration.flat_speed, beyond)
 
 
-def crawl_hazard(seconds_per_m: np.ndarray, resolution: float, window: float, allowed: float):
+def crawl_hazard(
+    seconds_per_m: np.ndarray, resolution: float, window: float, allowed: float
+) -> np.ndarray:
     """Samples where ``window`` m of progress through them, along the easier of the two axes,
     takes longer than ``allowed`` s: ``seconds_per_m`` averaged over the window centred on the
     sample (trapezoid weights over ``round(window / resolution)`` steps), the lesser of the row
