@@ -680,7 +680,8 @@ def true_cost(world: World, cell_size: float = 4.0, truth: str | Truth | None = 
         Cell edge, metres; a whole multiple of the world resolution that divides the map.
     truth : str (:data:`learch.names.TRUTHS`), TrueCostConfig or CalibratedTruth, optional
         Which truth: the calibrated one (None, the default), the calibrated one with hazards
-        grown by the robot's footprint, or the hand-set formula, by name or with its settings.
+        grown by the robot's footprint, the one with rocks' solids and crawling through
+        vegetation, or the hand-set formula, by name or with its settings.
 
     Returns
     -------

@@ -22,7 +22,14 @@ from scipy.spatial import ConvexHull
 from learch.errors import InputError
 from learch.world.world import World
 
-__all__ = ["QHULL_OPTIONS", "ROCK_POINTS", "rock_placement", "rock_points", "rock_surface"]
+__all__ = [
+    "BASE_CLEARANCE",
+    "QHULL_OPTIONS",
+    "ROCK_POINTS",
+    "rock_placement",
+    "rock_points",
+    "rock_surface",
+]
 
 ROCK_POINTS = 24
 """Random points on the dome of a rock (eight base points come on top of them)."""

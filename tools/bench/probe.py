@@ -8,11 +8,12 @@ Usage::
                                 [--out tools/bench/results/probe.json]
 
 The held-out worlds of the full demo's configuration (``ExperimentConfig(seed=--seed)``, its
-``test`` split) are costed by the calibrated truth (``--truth``: ``calibrated``, the default, or
-``calibrated-footprint``; its scores are reported under ``calibrated``). ``--cells`` cells are
-drawn from them, half among those it calls passable and half among those it calls impassable
-(seeded, away from the map's edge). Each cell is probed by a short straight drive across it,
-through its centre, from 1 m before it to 1 m beyond it, at its *worst heading*:
+``test`` split) are costed by the calibrated truth (``--truth``: ``calibrated``, the default,
+``calibrated-footprint`` or ``calibrated-fine``; its scores are reported under ``calibrated``).
+``--cells`` cells are drawn from them, half among those it calls passable and half among those
+it calls impassable (seeded, away from the map's edge). Each cell is probed by a short straight
+drive across it, through its centre, from 1 m before it to 1 m beyond it, at its *worst
+heading*:
 
 - where the cell holds samples too steep to drive, along the fall line of that ground, uphill
   or downhill or across, whichever the calibration's limits make hardest (the least limit);

@@ -10,9 +10,11 @@ from hypothesis import strategies as st
 from scipy import ndimage
 
 from learch.errors import InputError
+from learch.names import TRUTHS
 from learch.terrain.calibration import Curve, Limit, RobotCalibration
 from learch.terrain.truecost import (
     BLOCK_REASONS,
+    CALIBRATED_TRUTHS,
     ROCK_SUPERSAMPLE,
     CalibratedTruth,
     TrueCostConfig,
@@ -255,6 +257,7 @@ def test_truths_by_name_and_their_refusals(tmp_path):
         truth_named("calibrated", str(tmp_path / "missing.json"))
     with pytest.raises(InputError, match="limit_margin"):
         CalibratedTruth(limit_margin=0.0)
+    assert {*CALIBRATED_TRUTHS, "handset"} == set(TRUTHS)  # every name has its rules
     block = truth_named("calibrated")
     assert (block.inflation, block.rocks, block.vegetation) == ("square", "cap", "limit")
     fine = truth_named("calibrated-fine")
